@@ -1,0 +1,72 @@
+"""Input coercion and validation shared by every public function.
+
+Python coerces (dtype, contiguity); the Rust core only checks. Every error is a
+``ValueError`` whose message names the argument and the problem.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def as_points(points, *, name: str = "points", dims=(1, 2), min_points: int = 1) -> np.ndarray:
+    """Return ``points`` as a C-contiguous ``(n, d)`` float64 array, validated.
+
+    A 1-D array of length n is taken as n points in 1D.
+    """
+    try:
+        a = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array of shape (n, d): {exc}") from None
+    if a.ndim == 1 and 1 in dims:
+        a = a[:, None]
+    if a.ndim != 2:
+        raise ValueError(f"{name} must have shape (n, d), got an array with shape {a.shape}")
+    if a.shape[1] not in dims:
+        raise ValueError(
+            f"{name} must have shape (n, d) with d in {tuple(dims)}, got shape {a.shape}"
+        )
+    if a.shape[0] < min_points:
+        raise ValueError(f"{name} needs at least {min_points} points, got {a.shape[0]}")
+    bad = ~np.isfinite(a).all(axis=1)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise ValueError(
+            f"{name} has non-finite coordinates at index {idx[:10].tolist()}"
+            + (f" and {idx.size - 10} more" if idx.size > 10 else "")
+        )
+    return np.ascontiguousarray(a)
+
+
+def as_values(values, n: int, *, name: str = "values") -> np.ndarray:
+    """Return nodal ``values`` as a C-contiguous ``(n,)`` float64 array, validated."""
+    a = np.ascontiguousarray(np.asarray(values, dtype=np.float64))
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} has non-finite entries at {np.flatnonzero(~np.isfinite(a))[:10]}")
+    return a
+
+
+def as_mask(mask, n: int, *, name: str = "boundary") -> np.ndarray:
+    """Return a boolean ``(n,)`` mask; accepts booleans or an index array."""
+    a = np.asarray(mask)
+    if a.dtype == bool:
+        if a.shape != (n,):
+            raise ValueError(f"{name} mask must have shape ({n},), got {a.shape}")
+        return np.ascontiguousarray(a)
+    if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"{name} must be a boolean mask of shape ({n},) or an index array")
+    if a.size and (a.min() < 0 or a.max() >= n):
+        raise ValueError(f"{name} indices must lie in [0, {n})")
+    out = np.zeros(n, dtype=bool)
+    out[a] = True
+    return out
+
+
+def positive(x, name: str) -> float:
+    """Return ``x`` as a float, raising if it is not finite and > 0."""
+    x = float(x)
+    if not np.isfinite(x) or x <= 0:
+        raise ValueError(f"{name} must be a finite positive number, got {x}")
+    return x

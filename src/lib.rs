@@ -1,0 +1,19 @@
+//! # partdiff core
+//!
+//! Differential operators on scattered particles and the geometry they stand on:
+//!
+//! * [`kdtree`]: k-nearest and radius queries (const-generic dimension), `local_h`.
+//! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
+//! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
+//! * [`sparse`]: the CSR operator type every discretisation returns.
+//! * [`fem`], [`voronoi_ops`], [`sph`], [`maxent`]: the discretisations.
+//!
+//! The Python bindings live in `py` (feature `python`) and nowhere else.
+
+pub mod error;
+pub mod sparse;
+
+#[cfg(feature = "python")]
+mod py;
+
+pub use error::{Error, Result};

@@ -1,0 +1,58 @@
+//! numpy <-> Rust conversions. Python coerces (dtype, contiguity) before calling;
+//! here we only check, borrow without copying, and hand results back without copying.
+
+use numpy::prelude::*;
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::sparse::Csr;
+
+/// Borrow an `(n, D)` C-contiguous float64 array as `&[[f64; D]]` without copying.
+pub fn as_points<'a, const D: usize>(
+    a: &'a PyReadonlyArray2<'_, f64>,
+) -> PyResult<&'a [[f64; D]]> {
+    if a.shape()[1] != D {
+        return Err(PyValueError::new_err(format!(
+            "expected points of shape (n, {D}), got {:?}",
+            a.shape()
+        )));
+    }
+    let flat = a
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("points must be a C-contiguous float64 array"))?;
+    Ok(flat.as_chunks::<D>().0)
+}
+
+/// Borrow a contiguous 1-D float64 array.
+pub fn as_slice<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err("array must be C-contiguous float64"))
+}
+
+/// Move a `Vec<usize>` into a numpy intp array (the allocation is reused in place).
+pub fn usize_to_numpy(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<isize>> {
+    #[allow(clippy::cast_possible_wrap)]
+    let v: Vec<isize> = v.into_iter().map(|x| x as isize).collect();
+    v.into_pyarray(py)
+}
+
+/// The CSR parts `(data, indices, indptr, (nrows, ncols))` that
+/// `scipy.sparse.csr_array` takes, moved into numpy without copying.
+pub type CsrParts<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<isize>>,
+    Bound<'py, PyArray1<isize>>,
+    (usize, usize),
+);
+
+/// Hand a [`Csr`] to Python as [`CsrParts`].
+pub fn csr_to_py(py: Python<'_>, m: Csr) -> CsrParts<'_> {
+    let shape = (m.nrows, m.ncols);
+    (
+        m.data.into_pyarray(py),
+        usize_to_numpy(py, m.indices),
+        usize_to_numpy(py, m.indptr),
+        shape,
+    )
+}

@@ -1,0 +1,326 @@
+//! The sparse operator type shared by every discretisation.
+//!
+//! An operator `L` acts on nodal values: `(L f)_a = Σ_b L_ab f_b`. It is stored in
+//! compressed sparse row form (`indptr`, `indices`, `data`), exactly the layout of
+//! `scipy.sparse.csr_array`, so the bindings hand the three vectors to numpy without
+//! copying them. Rows are built in parallel ([`Csr::from_row_fn`]) or assembled from
+//! element contributions ([`Csr::from_triplets`]); within a row, columns are sorted
+//! and unique.
+
+use rayon::prelude::*;
+
+/// A sparse matrix in compressed sparse row form with sorted, unique column indices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Csr {
+    /// Number of rows.
+    pub nrows: usize,
+    /// Number of columns.
+    pub ncols: usize,
+    /// Row `i` holds entries `indptr[i]..indptr[i + 1]`; length `nrows + 1`.
+    pub indptr: Vec<usize>,
+    /// Column of each stored entry.
+    pub indices: Vec<usize>,
+    /// Value of each stored entry.
+    pub data: Vec<f64>,
+}
+
+/// Scratch space for one row under construction: push `(column, value)` pairs in any
+/// order, duplicates are summed when the row is finished.
+#[derive(Debug, Default)]
+pub struct RowBuilder {
+    entries: Vec<(usize, f64)>,
+}
+
+impl RowBuilder {
+    /// Add `value` at `col` (summed with earlier entries of the same column).
+    #[inline]
+    pub fn push(&mut self, col: usize, value: f64) {
+        self.entries.push((col, value));
+    }
+
+    /// Sort, merge duplicate columns and append the row to `indices` / `data`.
+    fn finish_into(&mut self, indices: &mut Vec<usize>, data: &mut Vec<f64>) -> usize {
+        self.entries.sort_unstable_by_key(|e| e.0);
+        let start = indices.len();
+        for &(c, v) in &self.entries {
+            if indices.len() > start && *indices.last().unwrap() == c {
+                *data.last_mut().unwrap() += v;
+            } else {
+                indices.push(c);
+                data.push(v);
+            }
+        }
+        self.entries.clear();
+        indices.len() - start
+    }
+}
+
+/// Rows per parallel work item when building row by row.
+const ROW_CHUNK: usize = 1024;
+
+impl Csr {
+    /// The empty `nrows × ncols` matrix.
+    #[must_use]
+    pub fn zeros(nrows: usize, ncols: usize) -> Self {
+        Self { nrows, ncols, indptr: vec![0; nrows + 1], indices: Vec::new(), data: Vec::new() }
+    }
+
+    /// The `n × n` diagonal matrix with `diag` on its diagonal.
+    #[must_use]
+    pub fn diagonal(diag: &[f64]) -> Self {
+        let n = diag.len();
+        Self {
+            nrows: n,
+            ncols: n,
+            indptr: (0..=n).collect(),
+            indices: (0..n).collect(),
+            data: diag.to_vec(),
+        }
+    }
+
+    /// Build row by row in parallel: `row(i, &mut builder)` pushes the entries of row `i`.
+    /// The builder is reused across the rows of one chunk, so no allocation happens per row
+    /// once it has grown.
+    pub fn from_row_fn<F>(nrows: usize, ncols: usize, row: F) -> Self
+    where
+        F: Fn(usize, &mut RowBuilder) + Sync,
+    {
+        let chunks: Vec<(Vec<usize>, Vec<usize>, Vec<f64>)> = (0..nrows.div_ceil(ROW_CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let lo = c * ROW_CHUNK;
+                let hi = (lo + ROW_CHUNK).min(nrows);
+                let mut b = RowBuilder::default();
+                let mut lens = Vec::with_capacity(hi - lo);
+                let mut idx = Vec::new();
+                let mut dat = Vec::new();
+                for i in lo..hi {
+                    row(i, &mut b);
+                    lens.push(b.finish_into(&mut idx, &mut dat));
+                }
+                (lens, idx, dat)
+            })
+            .collect();
+        let nnz: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let mut indptr = Vec::with_capacity(nrows + 1);
+        let mut indices = Vec::with_capacity(nnz);
+        let mut data = Vec::with_capacity(nnz);
+        indptr.push(0);
+        for (lens, idx, dat) in chunks {
+            for l in lens {
+                indptr.push(indptr.last().unwrap() + l);
+            }
+            indices.extend_from_slice(&idx);
+            data.extend_from_slice(&dat);
+        }
+        let m = Self { nrows, ncols, indptr, indices, data };
+        debug_assert!(m.indices.iter().all(|&c| c < ncols));
+        m
+    }
+
+    /// Assemble from `(row, col, value)` triplets, summing duplicates (element assembly).
+    #[must_use]
+    pub fn from_triplets(nrows: usize, ncols: usize, triplets: &[(usize, usize, f64)]) -> Self {
+        // Counting sort by row, then sort each row by column and merge.
+        let mut counts = vec![0usize; nrows + 1];
+        for &(r, _, _) in triplets {
+            counts[r + 1] += 1;
+        }
+        for i in 0..nrows {
+            counts[i + 1] += counts[i];
+        }
+        let mut next = counts.clone();
+        let mut cols = vec![0usize; triplets.len()];
+        let mut vals = vec![0f64; triplets.len()];
+        for &(r, c, v) in triplets {
+            let k = next[r];
+            cols[k] = c;
+            vals[k] = v;
+            next[r] += 1;
+        }
+        Self::from_row_fn(nrows, ncols, |i, b| {
+            for k in counts[i]..counts[i + 1] {
+                b.push(cols[k], vals[k]);
+            }
+        })
+    }
+
+    /// Number of stored entries.
+    #[must_use]
+    pub fn nnz(&self) -> usize {
+        self.data.len()
+    }
+
+    /// Row `i` as `(columns, values)`.
+    #[must_use]
+    pub fn row(&self, i: usize) -> (&[usize], &[f64]) {
+        let r = self.indptr[i]..self.indptr[i + 1];
+        (&self.indices[r.clone()], &self.data[r])
+    }
+
+    /// `y = A x`.
+    #[must_use]
+    pub fn matvec(&self, x: &[f64]) -> Vec<f64> {
+        assert_eq!(x.len(), self.ncols, "matvec: x has the wrong length");
+        (0..self.nrows)
+            .into_par_iter()
+            .map(|i| {
+                let (c, v) = self.row(i);
+                c.iter().zip(v).map(|(&j, &a)| a * x[j]).sum()
+            })
+            .collect()
+    }
+
+    /// The transpose, in CSR form.
+    #[must_use]
+    pub fn transpose(&self) -> Self {
+        let mut counts = vec![0usize; self.ncols + 1];
+        for &c in &self.indices {
+            counts[c + 1] += 1;
+        }
+        for j in 0..self.ncols {
+            counts[j + 1] += counts[j];
+        }
+        let mut next = counts.clone();
+        let mut indices = vec![0usize; self.nnz()];
+        let mut data = vec![0f64; self.nnz()];
+        for i in 0..self.nrows {
+            let (c, v) = self.row(i);
+            for (&j, &a) in c.iter().zip(v) {
+                indices[next[j]] = i;
+                data[next[j]] = a;
+                next[j] += 1;
+            }
+        }
+        Self { nrows: self.ncols, ncols: self.nrows, indptr: counts, indices, data }
+    }
+
+    /// Multiply row `i` by `s[i]` in place (`diag(s) A`).
+    pub fn scale_rows(&mut self, s: &[f64]) {
+        assert_eq!(s.len(), self.nrows, "scale_rows: wrong length");
+        for i in 0..self.nrows {
+            for v in &mut self.data[self.indptr[i]..self.indptr[i + 1]] {
+                *v *= s[i];
+            }
+        }
+    }
+
+    /// The sparse product `self · other` (Gustavson's row-by-row algorithm, parallel over rows).
+    #[must_use]
+    pub fn matmul(&self, other: &Csr) -> Csr {
+        assert_eq!(self.ncols, other.nrows, "matmul: inner dimensions differ");
+        Csr::from_row_fn(self.nrows, other.ncols, |i, b| {
+            let (ca, va) = self.row(i);
+            for (&k, &a) in ca.iter().zip(va) {
+                let (cb, vb) = other.row(k);
+                for (&j, &v) in cb.iter().zip(vb) {
+                    b.push(j, a * v);
+                }
+            }
+        })
+    }
+
+    /// `alpha A + beta B` for matrices of the same shape.
+    #[must_use]
+    pub fn add(&self, alpha: f64, other: &Csr, beta: f64) -> Csr {
+        assert_eq!((self.nrows, self.ncols), (other.nrows, other.ncols), "add: shapes differ");
+        Csr::from_row_fn(self.nrows, self.ncols, |i, b| {
+            let (c, v) = self.row(i);
+            for (&j, &a) in c.iter().zip(v) {
+                b.push(j, alpha * a);
+            }
+            let (c, v) = other.row(i);
+            for (&j, &a) in c.iter().zip(v) {
+                b.push(j, beta * a);
+            }
+        })
+    }
+
+    /// Keep only the rows where `keep[i]` is true (others become empty).
+    #[must_use]
+    pub fn with_rows_cleared(&self, clear: &[bool]) -> Csr {
+        Csr::from_row_fn(self.nrows, self.ncols, |i, b| {
+            if !clear[i] {
+                let (c, v) = self.row(i);
+                for (&j, &a) in c.iter().zip(v) {
+                    b.push(j, a);
+                }
+            }
+        })
+    }
+
+    /// Dense copy, row-major (tests and tiny problems only).
+    #[must_use]
+    pub fn to_dense(&self) -> Vec<f64> {
+        let mut d = vec![0.0; self.nrows * self.ncols];
+        for i in 0..self.nrows {
+            let (c, v) = self.row(i);
+            for (&j, &a) in c.iter().zip(v) {
+                d[i * self.ncols + j] += a;
+            }
+        }
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example() -> Csr {
+        // [[1, 0, 2], [0, 0, 0], [3, 4, 0]]
+        Csr::from_triplets(3, 3, &[(0, 2, 2.0), (2, 1, 4.0), (0, 0, 1.0), (2, 0, 1.0), (2, 0, 2.0)])
+    }
+
+    #[test]
+    fn triplets_sum_duplicates_and_sort() {
+        let a = example();
+        assert_eq!(a.indptr, vec![0, 2, 2, 4]);
+        assert_eq!(a.indices, vec![0, 2, 0, 1]);
+        assert_eq!(a.data, vec![1.0, 2.0, 3.0, 4.0]);
+    }
+
+    #[test]
+    fn matvec_transpose_matmul_agree_with_dense() {
+        let a = example();
+        let d = a.to_dense();
+        let x = [1.0, -2.0, 0.5];
+        let y = a.matvec(&x);
+        for i in 0..3 {
+            let e: f64 = (0..3).map(|j| d[i * 3 + j] * x[j]).sum();
+            assert_eq!(y[i], e);
+        }
+        let t = a.transpose().to_dense();
+        for i in 0..3 {
+            for j in 0..3 {
+                assert_eq!(t[i * 3 + j], d[j * 3 + i]);
+            }
+        }
+        let p = a.matmul(&a.transpose()).to_dense();
+        for i in 0..3 {
+            for j in 0..3 {
+                let e: f64 = (0..3).map(|k| d[i * 3 + k] * d[j * 3 + k]).sum();
+                assert_eq!(p[i * 3 + j], e);
+            }
+        }
+        let s = a.add(2.0, &Csr::diagonal(&[1.0, 1.0, 1.0]), -1.0).to_dense();
+        for i in 0..3 {
+            for j in 0..3 {
+                assert_eq!(s[i * 3 + j], 2.0 * d[i * 3 + j] - f64::from(u8::from(i == j)));
+            }
+        }
+    }
+
+    #[test]
+    fn many_rows_cross_chunk_boundaries() {
+        let n = 3 * ROW_CHUNK + 7;
+        let a = Csr::from_row_fn(n, n, |i, b| {
+            b.push((i + 1) % n, 1.0);
+            b.push(i, 2.0);
+            b.push((i + 1) % n, 1.0);
+        });
+        assert_eq!(a.nnz(), 2 * n);
+        let y = a.matvec(&vec![1.0; n]);
+        assert!(y.iter().all(|&v| v == 4.0));
+    }
+}
