@@ -1,0 +1,266 @@
+"""Benchmarks: partdiff against scipy / NumPy run in the same process.
+
+``partdiff bench`` (or ``python benches/geometry.py``) prints, for each size, the
+time of partdiff and of the obvious alternative and their ratio:
+
+* kd-tree build + kNN (k = 7) of every point vs ``scipy.spatial.cKDTree(workers=1)``;
+* radius neighbour lists (~50 neighbours per point) as CSR vs ``query_ball_point``;
+* Delaunay vs ``scipy.spatial.Delaunay`` (Qhull);
+* Delaunay + Voronoi dual (areas, face lengths, midpoints) vs scipy Delaunay + a
+  NumPy dual, and vs ``scipy.spatial.Voronoi``;
+* FEM lumped Laplacian (triangulation + cotangent assembly) vs scipy + NumPy;
+* SME Laplacian throughput (particles per second).
+
+Single-thread numbers come from a worker process started with
+``RAYON_NUM_THREADS=1``, two-thread numbers from one with 2; each worker times
+partdiff and the alternative itself, so every ratio is taken in one process.
+Extra memory is the peak resident set (VmHWM) of a fresh process minus its
+resident set before the call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _best(f, repeat: int) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        f()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def numpy_dual(points, simplices):
+    """Voronoi dual from a triangulation with NumPy: cell areas, faces, midpoints.
+
+    Cell areas use V_a = Σ_b A_ab r_ab / 4 over interior Delaunay edges (hull
+    cells are unbounded and come out truncated; the benchmark only times it).
+    """
+    p = points[simplices]  # (M, 3, 2)
+    a, b, c = p[:, 0], p[:, 1], p[:, 2]
+    d = 2 * (
+        a[:, 0] * (b[:, 1] - c[:, 1])
+        + b[:, 0] * (c[:, 1] - a[:, 1])
+        + c[:, 0] * (a[:, 1] - b[:, 1])
+    )
+    na, nb, nc = (a**2).sum(1), (b**2).sum(1), (c**2).sum(1)
+    cc = np.column_stack(
+        [
+            (na * (b[:, 1] - c[:, 1]) + nb * (c[:, 1] - a[:, 1]) + nc * (a[:, 1] - b[:, 1])) / d,
+            (na * (c[:, 0] - b[:, 0]) + nb * (a[:, 0] - c[:, 0]) + nc * (b[:, 0] - a[:, 0])) / d,
+        ]
+    )
+    m = len(simplices)
+    e = np.concatenate([simplices[:, [1, 2]], simplices[:, [2, 0]], simplices[:, [0, 1]]])
+    tri = np.tile(np.arange(m), 3)
+    lo, hi = e.min(1), e.max(1)
+    key = lo.astype(np.int64) * len(points) + hi
+    order = np.argsort(key, kind="stable")
+    key, tri, lo, hi = key[order], tri[order], lo[order], hi[order]
+    pair = np.flatnonzero(key[1:] == key[:-1])
+    t1, t2 = tri[pair], tri[pair + 1]
+    ea, eb = lo[pair], hi[pair]
+    length = np.linalg.norm(cc[t1] - cc[t2], axis=1)
+    mid = 0.5 * (cc[t1] + cc[t2])
+    r = np.linalg.norm(points[eb] - points[ea], axis=1)
+    areas = np.bincount(ea, length * r / 4, len(points)) + np.bincount(
+        eb, length * r / 4, len(points)
+    )
+    return areas, np.column_stack([ea, eb]), length, mid
+
+
+def numpy_fem_lumped_laplacian(points, simplices):
+    """FEM lumped Laplacian m0⁻¹ Λ with NumPy + scipy.sparse (cotangent formula)."""
+    import scipy.sparse as sp
+
+    n = len(points)
+    p = points[simplices]
+    rows, cols, vals = [], [], []
+    area = 0.5 * np.abs(
+        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+        - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1])
+    )
+    for k in range(3):
+        i, j, o = simplices[:, (k + 1) % 3], simplices[:, (k + 2) % 3], simplices[:, k]
+        u = points[i] - points[o]
+        v = points[j] - points[o]
+        cot = (u * v).sum(1) / np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+        w = 0.5 * cot
+        rows += [i, j, i, j]
+        cols += [j, i, i, j]
+        vals += [w, w, -w, -w]
+    K = sp.csr_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+    m0 = np.bincount(simplices.ravel(), np.repeat(area / 3, 3), n)
+    return sp.diags_array(1.0 / m0) @ K
+
+
+def _vm(key: str) -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def _worker(sizes, repeat, parts) -> dict:
+    return {str(n): _bench_size(n, repeat, parts) for n in sizes}
+
+
+def _bench_size(n, repeat, parts) -> dict:
+    import scipy.spatial as ss
+
+    import partdiff as pdf
+
+    pts = np.random.default_rng(0).random((n, 2))
+    res = {}
+    if "kdtree" in parts:
+
+        def pd_knn():
+            pdf.KDTree(pts).query(pts, k=7)
+
+        def sp_knn():
+            ss.cKDTree(pts).query(pts, k=7, workers=1)
+
+        res["knn7_partdiff"] = _best(pd_knn, repeat)
+        res["knn7_scipy"] = _best(sp_knn, repeat)
+        r = np.sqrt(50.0 / (np.pi * n))
+        tree = pdf.KDTree(pts)
+        res["radius_partdiff"] = _best(lambda: tree.query_radius(pts, r), repeat)
+        indptr, indices = tree.query_radius(pts, r)
+        res["radius_mean_neighbours"] = float(len(indices) / n)
+        res["radius_csr_bytes"] = int(indptr.nbytes + indices.nbytes)
+        if n <= 200_000:
+            ct = ss.cKDTree(pts)
+            res["radius_scipy"] = _best(lambda: ct.query_ball_point(pts, r, workers=1), 1)
+    if "delaunay" in parts:
+        res["delaunay_partdiff"] = _best(lambda: pdf.Delaunay(pts), repeat)
+        res["delaunay_scipy"] = _best(lambda: ss.Delaunay(pts), max(1, repeat - 1))
+        res["dual_partdiff"] = _best(lambda: pdf.Voronoi(pts, closure="box"), repeat)
+        res["dual_scipy_numpy"] = _best(lambda: numpy_dual(pts, ss.Delaunay(pts).simplices), 1)
+        if n <= 200_000:
+            res["voronoi_scipy"] = _best(lambda: ss.Voronoi(pts), 1)
+    if "fem" in parts:
+        res["fem_lumped_partdiff"] = _best(lambda: pdf.laplacian(pts, method="fem-lumped"), repeat)
+        res["fem_lumped_numpy"] = _best(
+            lambda: numpy_fem_lumped_laplacian(pts, ss.Delaunay(pts).simplices), 1
+        )
+    if "sme" in parts:
+        res["sme_laplacian_partdiff"] = _best(
+            lambda: pdf.laplacian(pts, method="sme", on_failure="drop"), 1
+        )
+    return res
+
+
+def _memory(part: str, n: int) -> int:
+    import partdiff as pdf
+
+    pts = np.random.default_rng(0).random((n, 2))
+    pdf.KDTree(pts[:10])  # load the extension before the baseline
+    base = _vm("VmRSS")
+    if part == "delaunay":
+        t = pdf.Delaunay(pts)
+        del t
+    elif part == "radius":
+        r = np.sqrt(50.0 / (np.pi * n))
+        res = pdf.KDTree(pts).query_radius(pts, r)
+        del res
+    return _vm("VmHWM") - base
+
+
+def _spawn(args, threads: int):
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    cmd = [sys.executable, "-m", "partdiff.bench", *args]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _ratio(a, b):
+    return f"{b / a:6.1f}x" if a and b and np.isfinite(a) and np.isfinite(b) else "     -"
+
+
+def main(sizes=None, repeat: int = 3, parts=("kdtree", "delaunay", "fem", "sme")) -> int:
+    """Run every benchmark and print the tables (see the module docstring)."""
+    sizes = list(sizes or [10_000, 100_000, 1_000_000])
+    s = ",".join(map(str, sizes))
+    p = ",".join(parts)
+    one = _spawn(["--worker", "--sizes", s, "--repeat", str(repeat), "--parts", p], 1)
+    two = _spawn(["--worker", "--sizes", s, "--repeat", str(repeat), "--parts", p], 2)
+    print("single thread (RAYON_NUM_THREADS=1); ratio = alternative / partdiff")
+    print(f"{'N':>9} | {'task':<34} | {'partdiff s':>10} | {'other s':>9} | ratio")
+    rows = [
+        ("build + kNN(7) vs cKDTree", "knn7_partdiff", "knn7_scipy"),
+        ("radius CSR (~50 nbrs) vs ball_point", "radius_partdiff", "radius_scipy"),
+        ("Delaunay vs scipy (Qhull)", "delaunay_partdiff", "delaunay_scipy"),
+        ("Delaunay+dual vs scipy+NumPy dual", "dual_partdiff", "dual_scipy_numpy"),
+        ("Delaunay+dual vs scipy Voronoi", "dual_partdiff", "voronoi_scipy"),
+        ("FEM lumped Laplacian vs NumPy", "fem_lumped_partdiff", "fem_lumped_numpy"),
+    ]
+    for n in sizes:
+        r = one[str(n)]
+        for label, a, b in rows:
+            if a in r:
+                print(
+                    f"{n:>9} | {label:<34} | {r[a]:10.3f} | {r.get(b, np.nan):9.3f} | {_ratio(r[a], r.get(b))}"
+                )
+        if "sme_laplacian_partdiff" in r:
+            print(
+                f"{n:>9} | {'SME Laplacian (1 thread)':<34} | {r['sme_laplacian_partdiff']:10.3f} | "
+                f"{'':>9} | {n / r['sme_laplacian_partdiff']:.3g} particles/s"
+            )
+    print("\nparallel speed-up, 2 threads vs 1 (same tasks)")
+    for n in sizes:
+        for key in (
+            "knn7_partdiff",
+            "radius_partdiff",
+            "dual_partdiff",
+            "fem_lumped_partdiff",
+            "sme_laplacian_partdiff",
+        ):
+            if key in one[str(n)]:
+                a, b = one[str(n)][key], two[str(n)][key]
+                extra = f"  ({n / b:.3g} particles/s)" if key == "sme_laplacian_partdiff" else ""
+                print(f"{n:>9} | {key:<34} | 1T {a:8.3f} s | 2T {b:8.3f} s | {a / b:4.2f}x{extra}")
+    if "kdtree" in parts or "delaunay" in parts:
+        print("\nextra memory (peak RSS minus RSS before the call)")
+        for n in sizes:
+            mem_parts = [
+                x for x, need in (("delaunay", "delaunay"), ("radius", "kdtree")) if need in parts
+            ]
+            for part in mem_parts:
+                mem = _spawn(["--memory", part, "--sizes", str(n)], 1)
+                print(f"{n:>9} | {part:<10} | {mem / 1e6:8.1f} MB")
+    return 0
+
+
+def _cli(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m partdiff.bench")
+    ap.add_argument("--sizes", default="10000,100000,1000000")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--parts", default="kdtree,delaunay,fem,sme")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--memory", default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    sizes = [int(float(x)) for x in a.sizes.split(",")]
+    parts = tuple(a.parts.split(","))
+    if a.worker:
+        print(json.dumps(_worker(sizes, a.repeat, parts)))
+        return 0
+    if a.memory:
+        print(json.dumps(_memory(a.memory, sizes[0])))
+        return 0
+    return main(sizes, a.repeat, parts)
+
+
+if __name__ == "__main__":
+    raise SystemExit(_cli())

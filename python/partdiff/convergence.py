@@ -1,0 +1,611 @@
+"""Convergence studies: methods × layouts × sizes × seeds, as reproducible runs.
+
+Every definition is fixed by SPEC §4 so that numbers are comparable with the
+document's figures:
+
+* domain [0, 1] (1D) or [0, 1]² (2D); layouts ``regular``, ``perturbed``,
+  ``random`` with a boundary ring that carries the exact values of f; nothing is
+  evaluated on the ring (``partdiff.layouts``);
+* errors over the N interior particles: relative L2
+  ``sqrt(Σ (g_exact − g)² / Σ g_exact²)`` (document eq. 5.3), the same over the
+  deep interior (distance ≥ 0.1 from the boundary), the L1 error
+  ``(1/N) Σ |g − g_exact|`` and pointwise quantiles of ``|g − g_exact| / rms(g_exact)``
+  (median, 99 %, max), because on random clouds a few particles dominate L2;
+* a power law ``err ∝ N^p`` fitted by least squares to the per-N geometric mean
+  over seeds (log–log), per (quantity, method, layout, metric).
+
+Studies (``STUDIES``): ``fem1d`` (Fig. 5.5), ``poisson1d`` (Fig. 5.6), ``fem2d``
+(Fig. 5.9), ``graddiv`` (Fig. 5.2 and the FEM gradient/divergence of §5.3.3),
+``laplacians2d`` (every Laplacian on the same clouds), ``maxent1d`` (Fig. 7.2),
+``maxent2d`` (Fig. 7.3).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+__all__ = ["STUDIES", "ConvergenceResult", "Study", "convergence", "fit_exponent"]
+
+METRICS = ("L2_all", "L2_deep", "L1", "med", "p99", "max")
+
+
+@dataclass(frozen=True)
+class Study:
+    """Definition of one convergence study (see ``STUDIES``)."""
+
+    name: str
+    dim: int
+    quantity: str  # "laplacian" | "poisson" | "graddiv"
+    functions: tuple[str, ...]
+    methods: tuple[str, ...]
+    layouts: tuple[str, ...]
+    sizes: tuple[int, ...]
+    seeds: tuple[int, ...] = (0, 1, 2)
+    options: dict = field(default_factory=dict)  # per-method builder options
+    description: str = ""
+
+
+_SIZES_1D = tuple(10 * 2**k for k in range(10))  # 10 … 5120
+_SIZES_2D = tuple(100 * 4**k for k in range(5))  # 100 … 25 600
+
+STUDIES: dict[str, Study] = {
+    s.name: s
+    for s in (
+        Study(
+            "fem1d",
+            1,
+            "laplacian",
+            ("sin1d",),
+            ("fem-full", "fem-lumped"),
+            ("regular", "random"),
+            _SIZES_1D,
+            description="1D FEM Laplacian, full and lumped mass (document Fig. 5.5)",
+        ),
+        Study(
+            "poisson1d",
+            1,
+            "poisson",
+            ("sin1d",),
+            ("fem-full", "fem-lumped"),
+            ("regular", "random"),
+            _SIZES_1D,
+            description="1D inverse (Poisson) problem f = Λ⁻¹ m g (document Fig. 5.6)",
+        ),
+        Study(
+            "fem2d",
+            2,
+            "laplacian",
+            ("sin2d",),
+            ("fem-full", "fem-lumped"),
+            ("regular", "perturbed", "random"),
+            _SIZES_2D,
+            description="2D FEM Laplacian, full and lumped mass (document Fig. 5.9)",
+        ),
+        Study(
+            "graddiv",
+            2,
+            "graddiv",
+            ("P",),
+            ("voronoi", "fem"),
+            ("regular", "random"),
+            _SIZES_2D,
+            description="gradient of P = sin 2πx and divergence of v = (sin 2πx, 0) "
+            "(document Fig. 5.2 and §5.3.3)",
+        ),
+        Study(
+            "laplacians2d",
+            2,
+            "laplacian",
+            ("sin2d",),
+            (
+                "fem-lumped",
+                "fem-full",
+                "fem-divgrad",
+                "voronoi-divgrad",
+                "covolume",
+                "sph",
+                "sph-direct",
+                "lme",
+                "sme",
+            ),
+            ("regular", "random"),
+            _SIZES_2D,
+            description="every 2D Laplacian on the same clouds",
+        ),
+        Study(
+            "maxent1d",
+            1,
+            "laplacian",
+            ("cos1d",),
+            ("fem-full", "lme", "sme"),
+            ("random",),
+            _SIZES_1D,
+            description="1D max-ent Laplacians vs FEM (document Fig. 7.2)",
+        ),
+        Study(
+            "maxent2d",
+            2,
+            "laplacian",
+            ("cos2d_x", "cos2d"),
+            ("sme", "lme", "fem-lumped", "sph", "sme-galerkin"),
+            ("random",),
+            _SIZES_2D,
+            description="2D max-ent Laplacians vs FEM and SPH (document Fig. 7.3)",
+        ),
+    )
+}
+
+#: Options every study passes to a method's builder (studies keep going past a
+#: failed max-ent node: its row is dropped from the error and counted).
+_METHOD_OPTIONS = {
+    "lme": {"on_failure": "drop"},
+    "sme": {"on_failure": "drop"},
+    "sme-galerkin": {"on_failure": "drop"},
+}
+
+
+def error_metrics(approx, exact, deep=None) -> dict:
+    """Error measures of an approximation at the evaluated particles.
+
+    Parameters
+    ----------
+    approx, exact : (M,) or (M, d) array_like
+        Approximate and exact values at the M evaluated particles (vector
+        fields: the pointwise error is the Euclidean norm of the difference).
+    deep : (M,) bool, optional
+        Which of them lie in the deep interior.
+
+    Returns
+    -------
+    dict with ``L2_all``, ``L2_deep``, ``L1``, ``med``, ``p99``, ``max``
+    (the last three are pointwise errors relative to the RMS of ``exact``).
+    """
+    approx = np.asarray(approx, dtype=float)
+    exact = np.asarray(exact, dtype=float)
+    diff = approx - exact
+    if diff.ndim == 2:
+        pw, ex2 = np.linalg.norm(diff, axis=1), np.sum(exact**2, axis=1)
+    else:
+        pw, ex2 = np.abs(diff), exact**2
+    if pw.size == 0:
+        return dict.fromkeys(METRICS, math.nan)
+
+    def rel_l2(m):
+        den = ex2[m].sum()
+        return float(np.sqrt((pw[m] ** 2).sum() / den)) if den > 0 else math.nan
+
+    rms = math.sqrt(ex2.mean()) if ex2.mean() > 0 else 1.0
+    q = np.quantile(pw, [0.5, 0.99]) / rms
+    out = {
+        "L2_all": rel_l2(np.ones(pw.size, dtype=bool)),
+        "L2_deep": rel_l2(deep) if deep is not None and np.any(deep) else math.nan,
+        "L1": float(pw.mean()),
+        "med": float(q[0]),
+        "p99": float(q[1]),
+        "max": float(pw.max() / rms),
+    }
+    return out
+
+
+def fit_exponent(n, err) -> float:
+    """Least-squares slope p of ``log err = a + p log N`` on the per-N geometric mean.
+
+    Non-finite and non-positive errors are ignored; NaN if fewer than two sizes remain.
+    """
+    n = np.asarray(n, dtype=float)
+    err = np.asarray(err, dtype=float)
+    ok = np.isfinite(err) & (err > 0)
+    sizes = np.unique(n[ok])
+    if sizes.size < 2:
+        return math.nan
+    logm = np.array([np.log(err[ok & (n == s)]).mean() for s in sizes])
+    return float(np.polyfit(np.log(sizes), logm, 1)[0])
+
+
+class ConvergenceResult:
+    """Result of :func:`convergence`.
+
+    Attributes
+    ----------
+    study : Study
+    table : list of dict
+        One row per (quantity, function, method, layout, N, seed) with the columns
+        ``quantity, function, method, dim, layout, N, seed, L2_all, L2_deep, L1,
+        med, p99, max, failed, seconds``.
+    exponents : list of dict
+        Fitted exponents: ``quantity, function, method, layout, metric, exponent,
+        N_min, N_max``.
+    """
+
+    COLUMNS = (
+        "quantity",
+        "function",
+        "method",
+        "dim",
+        "layout",
+        "N",
+        "seed",
+        *METRICS,
+        "failed",
+        "seconds",
+    )
+
+    def __init__(self, study: Study, table: list[dict]):
+        self.study = study
+        self.table = sorted(
+            table,
+            key=lambda r: (
+                r["quantity"],
+                r["function"],
+                r["method"],
+                r["layout"],
+                r["N"],
+                r["seed"],
+            ),
+        )
+        self.exponents = self._fit()
+
+    def curves(self):
+        """Iterate over ``((quantity, function, method, layout), rows)``."""
+        keys = []
+        for r in self.table:
+            k = (r["quantity"], r["function"], r["method"], r["layout"])
+            if k not in keys:
+                keys.append(k)
+        for k in keys:
+            yield (
+                k,
+                [
+                    r
+                    for r in self.table
+                    if (r["quantity"], r["function"], r["method"], r["layout"]) == k
+                ],
+            )
+
+    def _fit(self):
+        out = []
+        for (quantity, function, method, layout), rows in self.curves():
+            n = [r["N"] for r in rows]
+            for metric in METRICS:
+                e = [r[metric] for r in rows]
+                out.append(
+                    {
+                        "quantity": quantity,
+                        "function": function,
+                        "method": method,
+                        "layout": layout,
+                        "metric": metric,
+                        "exponent": fit_exponent(n, e),
+                        "N_min": min(n),
+                        "N_max": max(n),
+                    }
+                )
+        return out
+
+    def exponent(self, method, layout, metric="L2_all", quantity=None, function=None) -> float:
+        """The fitted exponent of one curve (NaN if absent)."""
+        for e in self.exponents:
+            if (
+                e["method"] == method
+                and e["layout"] == layout
+                and e["metric"] == metric
+                and (quantity is None or e["quantity"] == quantity)
+                and (function is None or e["function"] == function)
+            ):
+                return e["exponent"]
+        return math.nan
+
+    # -- output ---------------------------------------------------------------------
+    def to_csv(self, path) -> None:
+        """Write the table as CSV (atomically)."""
+        _atomic_write(path, lambda f: _write_csv(f, self.COLUMNS, self.table))
+
+    def to_json(self, path) -> None:
+        """Write study definition, table and exponents as JSON (atomically)."""
+        doc = {
+            "study": {k: v for k, v in self.study.__dict__.items()},
+            "table": self.table,
+            "exponents": self.exponents,
+        }
+        _atomic_write(path, lambda f: json.dump(doc, f, indent=1, default=_json_default))
+
+    def exponent_table(self, metric="L2_all") -> str:
+        """The fitted exponents of one metric as a Markdown table."""
+        lines = [
+            "| quantity | function | method | layout | exponent | N range |",
+            "|---|---|---|---|---|---|",
+        ]
+        for e in self.exponents:
+            if e["metric"] == metric:
+                lines.append(
+                    f"| {e['quantity']} | {e['function']} | {e['method']} | {e['layout']} | "
+                    f"{e['exponent']:+.2f} | {e['N_min']}–{e['N_max']} |"
+                )
+        return "\n".join(lines)
+
+    def plot(self, ax=None, metric="L2_all", quantity=None, function=None):
+        """Log–log error vs N in the document's style, one curve per method and layout.
+
+        Points are individual seeds; lines are the fitted power laws (exponent in
+        the legend). Returns the matplotlib figure.
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        else:
+            fig = ax.figure
+        markers = "osD^vx+*<>ph"
+        for i, ((q, fn, method, layout), rows) in enumerate(self.curves()):
+            if (quantity is not None and q != quantity) or (
+                function is not None and fn != function
+            ):
+                continue
+            n = np.array([r["N"] for r in rows], dtype=float)
+            e = np.array([r[metric] for r in rows], dtype=float)
+            ok = np.isfinite(e) & (e > 0)
+            if not ok.any():
+                continue
+            p = fit_exponent(n, e)
+            label = f"{method} {layout}" + (
+                f" {q}" if quantity is None and self.study.quantity == "graddiv" else ""
+            )
+            line = ax.loglog(
+                n[ok],
+                e[ok],
+                markers[i % len(markers)],
+                ms=4,
+                alpha=0.7,
+                label=f"{label} ({p:+.2f})",
+            )[0]
+            if np.isfinite(p):
+                sizes = np.unique(n[ok])
+                logm = np.array([np.log(e[ok & (n == s)]).mean() for s in sizes])
+                a = np.polyfit(np.log(sizes), logm, 1)[1]
+                ax.loglog(sizes, np.exp(a) * sizes**p, "-", color=line.get_color(), lw=1)
+        ax.set_xlabel("N (interior particles)")
+        ax.set_ylabel(
+            {
+                "L2_all": "relative L2 error",
+                "L2_deep": "relative L2 error (deep interior)",
+                "L1": "L1 error",
+                "med": "median pointwise error",
+                "p99": "99% pointwise error",
+                "max": "max pointwise error",
+            }[metric]
+        )
+        ax.set_title(self.study.description or self.study.name, fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+        return fig
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, tuple | set):
+        return list(o)
+    raise TypeError(type(o))
+
+
+def _write_csv(f, columns, rows):
+    w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+
+
+def _atomic_write(path, write) -> None:
+    path = os.fspath(path)
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w", newline="") as f:
+        write(f)
+    os.replace(tmp, path)
+
+
+# -- one task ------------------------------------------------------------------------
+
+
+def _interior_values(op, f):
+    return op @ f
+
+
+def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[dict]:
+    """Run one (method, layout, N, seed) case of ``study``; returns table rows."""
+    from . import layouts
+    from .operators import divergence, gradient, laplacian
+
+    opts = {**_METHOD_OPTIONS.get(method, {}), **study.options.get(method, {})}
+    rows = []
+    t0 = time.perf_counter()
+    if study.quantity == "graddiv":
+        cloud = layouts.layout(layout, n, study.dim, seed=seed)
+        pts = cloud.points
+        P = layouts.test_function("P")
+        v = layouts.test_function("v")
+        ev = cloud.interior
+        G = gradient(pts, method=method, **opts)
+        approx = np.column_stack([(g @ P.value(pts)) for g in G])[ev]
+        rows.append(
+            ("gradient", "P", error_metrics(approx, P.gradient(pts)[ev], cloud.deep[ev]), 0)
+        )
+        D = divergence(pts, method=method, **opts)
+        vv = v.value(pts)
+        approx = sum(d @ vv[:, i] for i, d in enumerate(D))[ev]
+        rows.append(
+            ("divergence", "v", error_metrics(approx, v.divergence(pts)[ev], cloud.deep[ev]), 0)
+        )
+    else:
+        for fname in study.functions:
+            cloud = layouts.layout(layout, n, study.dim, seed=seed)
+            pts = cloud.points
+            fn = layouts.test_function(fname)
+            f = fn.value(pts)
+            g = fn.laplacian(pts)
+            ev = cloud.interior.copy()
+            if study.quantity == "poisson":
+                from .fem import fem_poisson
+
+                approx = fem_poisson(
+                    pts, g, cloud.boundary, f[cloud.boundary], mass=method.split("-")[1]
+                )
+                rows.append(("poisson", fname, error_metrics(approx[ev], f[ev], cloud.deep[ev]), 0))
+                continue
+            L = laplacian(pts, method=method, boundary=cloud.boundary, **opts)
+            failed = np.asarray(getattr(L, "failed", np.zeros(0, dtype=int)), dtype=int)
+            if failed.size:
+                ev[failed] = False
+            approx = L @ f
+            rows.append(
+                (
+                    "laplacian",
+                    fname,
+                    error_metrics(approx[ev], g[ev], cloud.deep[ev]),
+                    int(np.count_nonzero(cloud.interior) - np.count_nonzero(ev)),
+                )
+            )
+    dt = time.perf_counter() - t0
+    out = []
+    for quantity, fname, errs, failed in rows:
+        out.append(
+            {
+                "quantity": quantity,
+                "function": fname,
+                "method": method,
+                "dim": study.dim,
+                "layout": layout,
+                "N": n,
+                "seed": seed,
+                **errs,
+                "failed": failed,
+                "seconds": dt / len(rows),
+            }
+        )
+    return out
+
+
+def _progress(done, total, label, t0, stream):
+    if stream is None:
+        return
+    width = 30
+    k = int(width * done / total) if total else width
+    el = time.perf_counter() - t0
+    stream.write(f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total} {el:6.1f}s {label[:40]:<40}")
+    if done == total:
+        stream.write("\n")
+    stream.flush()
+
+
+def convergence(
+    study="fem2d",
+    *,
+    methods=None,
+    layouts=None,
+    sizes=None,
+    seeds=None,
+    workers: int = 2,
+    progress: bool = True,
+    out=None,
+) -> ConvergenceResult:
+    """Run a convergence study over methods × layouts × sizes × seeds.
+
+    Parameters
+    ----------
+    study : str or Study
+        A key of ``STUDIES`` (``"fem1d"``, ``"poisson1d"``, ``"fem2d"``,
+        ``"graddiv"``, ``"laplacians2d"``, ``"maxent1d"``, ``"maxent2d"``) or a
+        :class:`Study`.
+    methods, layouts, sizes, seeds : sequence, optional
+        Override the study's defaults.
+    workers : int
+        Cases run concurrently in threads (the Rust core releases the GIL and is
+        itself parallel, so 2 suffices on a 2-core machine).
+    progress : bool
+        Print a progress bar to stderr.
+    out : path, optional
+        Folder to write ``<study>.csv``, ``<study>.json``, ``<study>_exponents.md``
+        and ``<study>.png``.
+
+    Returns
+    -------
+    ConvergenceResult
+    """
+    if isinstance(study, str):
+        if study not in STUDIES:
+            raise ValueError(f"unknown study {study!r}; choose one of {', '.join(STUDIES)}")
+        study = STUDIES[study]
+    study = replace(
+        study,
+        methods=tuple(methods) if methods is not None else study.methods,
+        layouts=tuple(layouts) if layouts is not None else study.layouts,
+        sizes=tuple(int(s) for s in sizes) if sizes is not None else study.sizes,
+        seeds=tuple(int(s) for s in seeds) if seeds is not None else study.seeds,
+    )
+    if not study.methods or not study.layouts or not study.sizes or not study.seeds:
+        raise ValueError("methods, layouts, sizes and seeds must all be non-empty")
+    if any(s < 2 for s in study.sizes):
+        raise ValueError("sizes must be >= 2")
+    cases = [
+        (m, lay, n, s)
+        for n in sorted(study.sizes)
+        for m in study.methods
+        for lay in study.layouts
+        for s in study.seeds
+    ]
+    stream = sys.stderr if progress else None
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
+        futs = {pool.submit(run_case, study, *c): c for c in cases}
+        for done, fut in enumerate(as_completed(futs), 1):
+            rows.extend(fut.result())
+            m, lay, n, s = futs[fut]
+            _progress(done, len(cases), f"{m} {lay} N={n} seed={s}", t0, stream)
+    res = ConvergenceResult(study, rows)
+    if out is not None:
+        save(res, out)
+    return res
+
+
+def save(res: ConvergenceResult, out) -> dict:
+    """Write a result's CSV, JSON, exponent tables and figure(s) into folder ``out``."""
+    os.makedirs(out, exist_ok=True)
+    name = res.study.name
+    paths = {
+        "csv": os.path.join(out, f"{name}.csv"),
+        "json": os.path.join(out, f"{name}.json"),
+        "exponents": os.path.join(out, f"{name}_exponents.md"),
+    }
+    res.to_csv(paths["csv"])
+    res.to_json(paths["json"])
+    md = []
+    for metric in METRICS:
+        md.append(f"## {metric}\n\n{res.exponent_table(metric)}\n")
+    _atomic_write(paths["exponents"], lambda f: f.write("\n".join(md)))
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    quantities = sorted({r["quantity"] for r in res.table})
+    metrics = ("L1",) if res.study.quantity == "graddiv" else ("L2_all", "med")
+    for q in quantities:
+        for metric in metrics:
+            fig = res.plot(metric=metric, quantity=q)
+            suffix = (f"_{q}" if len(quantities) > 1 else "") + (
+                "" if metric in ("L2_all", "L1") else f"_{metric}"
+            )
+            p = os.path.join(out, f"{name}{suffix}.png")
+            fig.savefig(p + ".tmp.png", dpi=120, bbox_inches="tight")
+            os.replace(p + ".tmp.png", p)
+            plt.close(fig)
+            paths[f"png{suffix}"] = p
+    return paths
