@@ -10,6 +10,7 @@
 //!
 //! The Python bindings live in `py` (feature `python`) and nowhere else.
 
+pub mod delaunay;
 pub mod error;
 pub mod sparse;
 

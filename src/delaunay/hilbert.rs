@@ -1,0 +1,152 @@
+//! Insertion order along a Hilbert curve.
+//!
+//! The bounding box of the points is mapped to a `2^16 × 2^16` grid (one common
+//! scale for both axes), each point gets the index `d` of its cell along the
+//! Hilbert curve of order 16 (Hilbert 1891; the iterative `xy → d` map of
+//! Butz / Lam & Shapiro), and the points are sorted by `d`. Consecutive points are
+//! then close in the plane, so the walk from the last created triangle is short and
+//! the triangles touched by one insertion are hot in the cache.
+//!
+//! The order is only a heuristic for speed: correctness never depends on it. Ties
+//! (points in the same cell) are ordered by `(x, y, index)`, which makes exact
+//! duplicates adjacent in the result.
+
+use super::predicates::lex_cmp;
+use rayon::prelude::*;
+
+/// Side of the quantisation grid, `2^ORDER`.
+const ORDER: u32 = 16;
+
+/// Index of the cell `(x, y)` (each `< 2^16`) along the Hilbert curve of order 16.
+#[inline]
+pub fn hilbert_index(mut x: u32, mut y: u32) -> u32 {
+    let n: u32 = 1 << ORDER;
+    let mut d: u32 = 0;
+    let mut s: u32 = n >> 1;
+    while s > 0 {
+        let rx = u32::from(x & s != 0);
+        let ry = u32::from(y & s != 0);
+        d += s * s * ((3 * rx) ^ ry);
+        if ry == 0 {
+            if rx == 1 {
+                x = (n - 1) - x;
+                y = (n - 1) - y;
+            }
+            core::mem::swap(&mut x, &mut y);
+        }
+        s >>= 1;
+    }
+    d
+}
+
+/// Indices of `points` sorted along the Hilbert curve of their bounding box; points
+/// in the same grid cell are sorted by `(x, y, index)`, so equal points are adjacent.
+/// Requires finite coordinates and fewer than `2^32` points.
+pub fn hilbert_order(points: &[[f64; 2]]) -> Vec<u32> {
+    let n = points.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let (mut lo, mut hi) = (points[0], points[0]);
+    for p in points {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+    }
+    let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let cells = f64::from((1u32 << ORDER) - 1);
+    let scale = if side > 0.0 && (cells / side).is_finite() {
+        cells / side
+    } else {
+        0.0
+    };
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let quantise = |v: f64, origin: f64| -> u32 {
+        // (v - origin) can overflow to +inf for huge ranges; clamp keeps it in the grid.
+        ((v - origin) * scale).clamp(0.0, cells) as u32
+    };
+    let mut keys: Vec<u64> = points
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let h = hilbert_index(quantise(p[0], lo[0]), quantise(p[1], lo[1]));
+            (u64::from(h) << 32) | i as u64
+        })
+        .collect();
+    keys.par_sort_unstable();
+    #[allow(clippy::cast_possible_truncation)]
+    let mut order: Vec<u32> = keys.iter().map(|&k| k as u32).collect();
+    // Runs of equal cells: order by coordinates so that duplicates are adjacent.
+    let mut start = 0;
+    while start < n {
+        let cell = keys[start] >> 32;
+        let mut end = start + 1;
+        while end < n && keys[end] >> 32 == cell {
+            end += 1;
+        }
+        if end - start > 1 {
+            order[start..end].sort_unstable_by(|&i, &j| {
+                lex_cmp(points[i as usize], points[j as usize]).then(i.cmp(&j))
+            });
+        }
+        start = end;
+    }
+    order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a 2^k grid the curve visits every cell once and consecutive cells are
+    /// edge-neighbours (the defining property of the Hilbert curve).
+    #[test]
+    fn curve_is_a_bijection_with_unit_steps() {
+        // Order-16 indices restricted to the low 4x4 corner block are the order-2
+        // curve scaled; check the full 2^16 curve on a coarse sub-grid instead:
+        // the cells (x << 12, y << 12) for x, y < 16 map to d >> 24 = order-4 index.
+        let m = 16u32;
+        let mut by_d = vec![None; (m * m) as usize];
+        for x in 0..m {
+            for y in 0..m {
+                let d = hilbert_index(x << 12, y << 12) >> 24;
+                assert!(by_d[d as usize].is_none(), "cell index {d} visited twice");
+                by_d[d as usize] = Some((x, y));
+            }
+        }
+        let cells: Vec<(u32, u32)> = by_d.into_iter().map(Option::unwrap).collect();
+        for w in cells.windows(2) {
+            let step = w[0].0.abs_diff(w[1].0) + w[0].1.abs_diff(w[1].1);
+            assert_eq!(step, 1, "{:?} -> {:?}", w[0], w[1]);
+        }
+    }
+
+    #[test]
+    fn order_is_a_permutation_with_duplicates_adjacent() {
+        let mut pts: Vec<[f64; 2]> = (0..500)
+            .map(|i| {
+                let t = f64::from(i) * 0.618_033_988_749_895;
+                [t.fract(), (t * 7.3).fract()]
+            })
+            .collect();
+        pts.push(pts[17]);
+        pts.push(pts[3]);
+        pts.push(pts[17]);
+        let order = hilbert_order(&pts);
+        let mut seen = vec![false; pts.len()];
+        for &i in &order {
+            assert!(!seen[i as usize]);
+            seen[i as usize] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
+        let pos = |i: u32| order.iter().position(|&j| j == i).unwrap();
+        let (a, b, c) = (pos(17), pos(500), pos(502));
+        let mut g = [a, b, c];
+        g.sort_unstable();
+        assert_eq!(
+            g[2] - g[0],
+            2,
+            "the three copies of point 17 are not adjacent"
+        );
+        assert_eq!(pos(3).abs_diff(pos(501)), 1);
+    }
+}

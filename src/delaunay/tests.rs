@@ -1,0 +1,474 @@
+//! Unit tests of the triangulation: sanity checks on degenerate families, a
+//! brute-force empty-circle oracle, uniqueness under permutation of the input,
+//! grid diagonals, errors, point location and adjacency.
+
+use super::predicates::{incircle, orient2d};
+use super::*;
+use rand::rngs::SmallRng;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use std::collections::{BTreeSet, HashSet};
+
+const SEED: u64 = 0x5eed;
+
+fn random_cloud(n: usize, seed: u64) -> Vec<[f64; 2]> {
+    let mut rng = SmallRng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| [rng.random::<f64>(), rng.random::<f64>()])
+        .collect()
+}
+
+/// `nx × ny` grid `origin + i·u + j·v`, index `i·ny + j`.
+fn grid(nx: usize, ny: usize, origin: [f64; 2], u: [f64; 2], v: [f64; 2]) -> Vec<[f64; 2]> {
+    let mut p = Vec::with_capacity(nx * ny);
+    for i in 0..nx {
+        for j in 0..ny {
+            let (fi, fj) = (i as f64, j as f64);
+            p.push([
+                origin[0] + fi * u[0] + fj * v[0],
+                origin[1] + fi * u[1] + fj * v[1],
+            ]);
+        }
+    }
+    p
+}
+
+fn check(points: &[[f64; 2]]) -> Triangulation {
+    let t = Triangulation::new(points).unwrap();
+    t.sanity_check().unwrap();
+    t
+}
+
+/// Independent oracle, O(n · triangles): no point strictly inside any circumcircle
+/// (plain exact in-circle, no perturbation), and hull = brute-force convex hull
+/// vertex set (points with some supporting line... computed as: not strictly inside
+/// and not strictly inside any hull edge's interior side).
+fn brute_force_delaunay(t: &Triangulation) {
+    let p = &t.points;
+    for (k, v) in t.triangles.iter().enumerate() {
+        for (i, &q) in p.iter().enumerate() {
+            if t.merged[i] != i || v.contains(&i) {
+                continue;
+            }
+            assert!(
+                incircle(p[v[0]], p[v[1]], p[v[2]], q) <= 0.0,
+                "point {i} strictly inside the circumcircle of triangle {k}"
+            );
+        }
+    }
+    // every point is on the left of (or on) every hull edge
+    let h = &t.hull;
+    for e in 0..h.len() {
+        let (a, b) = (p[h[e]], p[h[(e + 1) % h.len()]]);
+        for q in p {
+            assert!(orient2d(a, b, *q) >= 0.0, "point outside hull edge {e}");
+        }
+    }
+}
+
+/// Sorted triangle set, each triangle rotated to start at its smallest index.
+fn canonical(t: &Triangulation) -> BTreeSet<[usize; 3]> {
+    t.triangles
+        .iter()
+        .map(|v| {
+            let m = (0..3).min_by_key(|&j| v[j]).unwrap();
+            [v[m], v[(m + 1) % 3], v[(m + 2) % 3]]
+        })
+        .collect()
+}
+
+/// Which diagonal cuts each cell of a grid built by [`grid`]: `true` for
+/// `(i, j)–(i+1, j+1)`. Panics if a cell has neither or both.
+fn diagonals(t: &Triangulation, nx: usize, ny: usize) -> Vec<bool> {
+    let edges: HashSet<[usize; 2]> = t.edges().into_iter().collect();
+    let id = |i: usize, j: usize| i * ny + j;
+    let e = |a: usize, b: usize| edges.contains(&[a.min(b), a.max(b)]);
+    let mut out = Vec::new();
+    for i in 0..nx - 1 {
+        for j in 0..ny - 1 {
+            let main = e(id(i, j), id(i + 1, j + 1));
+            let anti = e(id(i + 1, j), id(i, j + 1));
+            assert!(main != anti, "cell ({i}, {j}): main {main}, anti {anti}");
+            out.push(main);
+        }
+    }
+    out
+}
+
+#[test]
+fn random_clouds_pass_sanity_and_brute_force() {
+    for (k, n) in [3usize, 4, 5, 7, 10, 31, 100, 257].into_iter().enumerate() {
+        for s in 0..4 {
+            let pts = random_cloud(n, SEED + 100 * k as u64 + s);
+            let t = check(&pts);
+            brute_force_delaunay(&t);
+        }
+    }
+    let t = check(&random_cloud(20_000, SEED));
+    assert_eq!(t.merged, (0..20_000).collect::<Vec<_>>());
+}
+
+#[test]
+fn result_does_not_depend_on_input_order() {
+    // Cocircular input (grid) and random input: the perturbed Delaunay
+    // triangulation is unique, so any permutation gives the same triangle set.
+    let mut rng = SmallRng::seed_from_u64(SEED);
+    for pts in [
+        grid(13, 9, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]),
+        random_cloud(500, 7),
+    ] {
+        let reference = canonical(&check(&pts));
+        for _ in 0..5 {
+            let mut perm: Vec<usize> = (0..pts.len()).collect();
+            perm.shuffle(&mut rng);
+            let shuffled: Vec<[f64; 2]> = perm.iter().map(|&i| pts[i]).collect();
+            let t = check(&shuffled);
+            let back: Vec<[usize; 3]> = t.triangles.iter().map(|v| v.map(|x| perm[x])).collect();
+            let t2 = Triangulation {
+                triangles: back,
+                ..t.clone()
+            };
+            assert_eq!(canonical(&t2), reference);
+        }
+    }
+}
+
+#[test]
+fn regular_grids_same_diagonal_everywhere() {
+    // axis-aligned, translated, and exactly rotated (integer basis (4,3), (-3,4))
+    let cases = [
+        (2, 2, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]),
+        (17, 23, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]),
+        (30, 30, [-1.5e3, 7.25], [0.5, 0.0], [0.0, 0.5]),
+        (20, 25, [3.0, -2.0], [0.0, 0.25], [0.25, 0.0]),
+        (25, 20, [100.0, 100.0], [4.0, 3.0], [-3.0, 4.0]),
+        (21, 19, [0.0, 0.0], [4.0, -3.0], [3.0, 4.0]),
+    ];
+    for (nx, ny, o, u, v) in cases {
+        let pts = grid(nx, ny, o, u, v);
+        let t = check(&pts);
+        assert_eq!(t.num_triangles(), 2 * (nx - 1) * (ny - 1));
+        assert_eq!(t.hull.len(), 2 * (nx + ny) - 4);
+        let d = diagonals(&t, nx, ny);
+        assert!(
+            d.iter().all(|&x| x == d[0]),
+            "mixed diagonals for {nx}x{ny} u={u:?}"
+        );
+        brute_force_delaunay(&t);
+    }
+    // axis-aligned unit squares use the anti-diagonal (1,0)-(0,1), as derived in
+    // the predicates docs
+    let t = check(&grid(5, 5, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]));
+    assert!(diagonals(&t, 5, 5).iter().all(|&m| !m));
+}
+
+#[test]
+fn perturbed_and_float_rotated_grids() {
+    let mut rng = SmallRng::seed_from_u64(SEED);
+    let mut pts = grid(60, 60, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]);
+    for p in &mut pts {
+        p[0] += 0.1 * (rng.random::<f64>() - 0.5);
+        p[1] += 0.1 * (rng.random::<f64>() - 0.5);
+    }
+    check(&pts);
+    for angle in [0.3f64, 1e-9, std::f64::consts::FRAC_PI_4, 2.0] {
+        let (s, c) = angle.sin_cos();
+        // rounded rotations bend the boundary rows slightly: only the
+        // invariants (and the brute-force oracle) are exact here
+        let t = check(&grid(30, 20, [0.1, 0.2], [c, s], [-s, c]));
+        brute_force_delaunay(&t);
+    }
+}
+
+#[test]
+fn offset_grid_small_spacing() {
+    // Qhull returns two triangles for this one.
+    let (nx, ny) = (60, 50);
+    let pts = grid(nx, ny, [1e6, 1e6], [1e-3, 0.0], [0.0, 1e-3]);
+    let t = check(&pts);
+    // every point is used, the hull holds every boundary point
+    assert_eq!(t.hull.len(), 2 * (nx + ny) - 4);
+}
+
+#[test]
+fn scaled_inputs() {
+    let base = random_cloud(2000, SEED + 1);
+    let g = grid(30, 30, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]);
+    for scale in [1e-9, 1e-2, 1e2, 1e9] {
+        let pts: Vec<[f64; 2]> = base.iter().map(|p| [p[0] * scale, p[1] * scale]).collect();
+        let reference = canonical(&check(&base));
+        assert_eq!(canonical(&check(&pts)), reference, "scale {scale}");
+        // powers of ten are not exact scalings of a grid in binary, so only check
+        let gs: Vec<[f64; 2]> = g.iter().map(|p| [p[0] * scale, p[1] * scale]).collect();
+        check(&gs);
+    }
+    // exact (power-of-two) scaling of a grid preserves the diagonal choice
+    let t = check(
+        &g.iter()
+            .map(|p| [p[0] * 2f64.powi(-30), p[1] * 2f64.powi(30)])
+            .collect::<Vec<_>>(),
+    );
+    let d = diagonals(&t, 30, 30);
+    assert!(d.iter().all(|&x| x == d[0]));
+}
+
+#[test]
+fn collinear_plus_one_and_collinear_runs() {
+    for n in [2usize, 3, 10, 200] {
+        let mut pts: Vec<[f64; 2]> = (0..n).map(|i| [i as f64, 2.0 * i as f64]).collect();
+        pts.push([0.0, 1.0]);
+        let t = check(&pts);
+        assert_eq!(t.num_triangles(), n - 1);
+        assert_eq!(t.hull.len(), n + 1);
+        // apex first along the line, too
+        pts.rotate_right(1);
+        check(&pts);
+        // and off to the other side, far away
+        pts[0] = [1e6, -1e6];
+        check(&pts);
+    }
+    // points on hull edges and collinear runs inside
+    let mut pts = vec![[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]];
+    for i in 1..4 {
+        let f = f64::from(i);
+        pts.extend([[f, 0.0], [4.0, f], [f, 4.0], [0.0, f], [f, f]]);
+    }
+    let t = check(&pts);
+    assert_eq!(t.hull.len(), 16);
+    brute_force_delaunay(&t);
+}
+
+#[test]
+fn clusters() {
+    let mut rng = SmallRng::seed_from_u64(SEED + 3);
+    let mut pts = Vec::new();
+    for c in 0..20 {
+        let centre = [rng.random::<f64>() * 1e3, rng.random::<f64>() * 1e3];
+        let r = 10f64.powi(-(c % 10));
+        for _ in 0..200 {
+            pts.push([
+                centre[0] + r * rng.random::<f64>(),
+                centre[1] + r * rng.random::<f64>(),
+            ]);
+        }
+    }
+    check(&pts);
+}
+
+#[test]
+fn duplicates_rejected_and_merged() {
+    let mut pts = grid(10, 10, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]);
+    pts.push(pts[42]); // 100
+    pts.push(pts[7]); // 101
+    pts.push(pts[42]); // 102
+    pts.push([-0.0, 0.0]); // 103: equal to point 0 (0.0 == -0.0)
+    assert_eq!(
+        Triangulation::new(&pts).unwrap_err(),
+        Error::Duplicate {
+            first: 42,
+            second: 100
+        }
+    );
+    // the pair with the smallest second index is reported
+    let mut p2 = pts.clone();
+    p2.swap(100, 103);
+    assert_eq!(
+        Triangulation::new(&p2).unwrap_err(),
+        Error::Duplicate {
+            first: 0,
+            second: 100
+        }
+    );
+    let t = Triangulation::with_duplicates(&pts, DuplicatePolicy::Merge).unwrap();
+    t.sanity_check().unwrap();
+    assert_eq!(t.merged[100], 42);
+    assert_eq!(t.merged[101], 7);
+    assert_eq!(t.merged[102], 42);
+    assert_eq!(t.merged[103], 0);
+    assert!((0..100).all(|i| t.merged[i] == i));
+    // same triangles as without the duplicates
+    assert_eq!(canonical(&t), canonical(&check(&pts[..100])));
+    let d = diagonals(&t, 10, 10);
+    assert!(d.iter().all(|&x| x == d[0]));
+}
+
+#[test]
+fn errors() {
+    assert!(matches!(
+        Triangulation::new(&[[0.0, 0.0], [1.0, 1.0]]),
+        Err(Error::TooFewPoints { n: 2, need: 3, .. })
+    ));
+    assert!(matches!(
+        Triangulation::new(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [-5.0, -5.0]]),
+        Err(Error::Collinear { n: 4 })
+    ));
+    assert!(matches!(
+        Triangulation::new(&[[0.0, 0.0], [1.0, f64::NAN], [2.0, 0.0]]),
+        Err(Error::NonFinite { index: 1 })
+    ));
+    // three points, two equal: with Merge only two distinct points remain
+    let pts = [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]];
+    assert_eq!(
+        Triangulation::new(&pts).unwrap_err(),
+        Error::Duplicate {
+            first: 0,
+            second: 2
+        }
+    );
+    assert!(matches!(
+        Triangulation::with_duplicates(&pts, DuplicatePolicy::Merge),
+        Err(Error::TooFewPoints { n: 2, .. })
+    ));
+    // collinear after merging
+    let pts = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 0.0]];
+    assert!(matches!(
+        Triangulation::with_duplicates(&pts, DuplicatePolicy::Merge),
+        Err(Error::Collinear { n: 3 })
+    ));
+}
+
+#[test]
+fn find_simplex_matches_brute_force() {
+    let pts = random_cloud(3000, SEED + 5);
+    let t = check(&pts);
+    let mut rng = SmallRng::seed_from_u64(SEED + 6);
+    let contains = |k: usize, q: [f64; 2]| {
+        let v = t.triangles[k];
+        (0..3).all(|j| orient2d(pts[v[j]], pts[v[(j + 1) % 3]], q) >= 0.0)
+    };
+    let mut hint = 0;
+    for i in 0..4000 {
+        let q = [
+            rng.random::<f64>() * 1.2 - 0.1,
+            rng.random::<f64>() * 1.2 - 0.1,
+        ];
+        let brute = (0..t.num_triangles()).find(|&k| contains(k, q));
+        let found = if i % 2 == 0 {
+            t.find_simplex(q)
+        } else {
+            t.find_simplex_from(q, hint)
+        };
+        match (found, brute) {
+            (Some(k), Some(_)) => {
+                assert!(contains(k, q));
+                hint = k;
+            }
+            (None, None) => {}
+            _ => panic!("query {q:?}: walk {found:?}, brute force {brute:?}"),
+        }
+    }
+    // vertices and edge midpoints of a grid lie on triangle boundaries
+    let g = grid(8, 8, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]);
+    let t = check(&g);
+    for p in &g {
+        assert!(t.find_simplex(*p).is_some());
+    }
+    assert!(t.find_simplex([3.5, 0.0]).is_some());
+    assert!(t.find_simplex([3.5, -1e-300]).is_none());
+    assert!(t.find_simplex([f64::NAN, 0.0]).is_none());
+}
+
+#[test]
+fn edges_and_vertex_neighbours_match_triangles() {
+    let pts = random_cloud(700, SEED + 8);
+    let t = check(&pts);
+    let mut brute = BTreeSet::new();
+    for v in &t.triangles {
+        for j in 0..3 {
+            let (a, b) = (v[j], v[(j + 1) % 3]);
+            brute.insert([a.min(b), a.max(b)]);
+        }
+    }
+    let edges = t.edges();
+    assert_eq!(edges, brute.iter().copied().collect::<Vec<_>>());
+    // Euler for a triangulated disk: E = 3n - 3 - h
+    assert_eq!(edges.len(), 3 * pts.len() - 3 - t.hull.len());
+    let (indptr, indices) = t.vertex_neighbours();
+    assert_eq!(indptr.len(), pts.len() + 1);
+    for i in 0..pts.len() {
+        let row = &indices[indptr[i]..indptr[i + 1]];
+        let expect: Vec<usize> = brute
+            .iter()
+            .filter_map(|&[a, b]| {
+                if a == i {
+                    Some(b)
+                } else if b == i {
+                    Some(a)
+                } else {
+                    None
+                }
+            })
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        assert_eq!(row, expect.as_slice(), "row {i}");
+    }
+}
+
+#[test]
+fn sanity_check_catches_corruption() {
+    let pts = grid(6, 6, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]);
+    let good = check(&pts);
+    // flip one triangle's orientation
+    let mut t = good.clone();
+    t.triangles[3].swap(0, 1);
+    assert!(t.sanity_check().is_err());
+    // break adjacency
+    let mut t = good.clone();
+    let j = (0..3).find(|&j| t.neighbors[5][j] != NONE).unwrap();
+    t.neighbors[5][j] = NONE;
+    assert!(t.sanity_check().is_err());
+    // flip one grid diagonal: still a valid triangulation of cocircular squares
+    // (so only the perturbed empty-circle test can object)
+    let mut t = good.clone();
+    let (ta, j) = (0..t.num_triangles())
+        .flat_map(|a| (0..3).map(move |j| (a, j)))
+        .find(|&(a, j)| {
+            let b = good.neighbors[a][j];
+            if b == NONE {
+                return false;
+            }
+            let v = good.triangles[a];
+            let k = (0..3).find(|&k| good.neighbors[b][k] == a).unwrap();
+            let r = good.triangles[b][k];
+            incircle(pts[v[0]], pts[v[1]], pts[v[2]], pts[r]) == 0.0
+        })
+        .unwrap();
+    flip(&mut t, ta, j);
+    let msg = t.sanity_check().unwrap_err();
+    assert!(msg.contains("not Delaunay"), "{msg}");
+    // drop a triangle: Euler / boundary fails
+    let mut t = good.clone();
+    t.triangles.pop();
+    t.neighbors.pop();
+    assert!(t.sanity_check().is_err());
+}
+
+/// Flip the edge opposite `triangles[ta][j]` (the quad must be convex).
+fn flip(t: &mut Triangulation, ta: usize, j: usize) {
+    let tb = t.neighbors[ta][j];
+    let k = (0..3).find(|&k| t.neighbors[tb][k] == ta).unwrap();
+    let (va, vb) = (t.triangles[ta], t.triangles[tb]);
+    let (p, q, s) = (va[j], va[(j + 1) % 3], va[(j + 2) % 3]);
+    let r = vb[k];
+    assert_eq!((vb[(k + 1) % 3], vb[(k + 2) % 3]), (s, q));
+    let n_pq = t.neighbors[ta][(j + 2) % 3];
+    let n_sp = t.neighbors[ta][(j + 1) % 3];
+    let n_qr = t.neighbors[tb][(k + 1) % 3];
+    let n_rs = t.neighbors[tb][(k + 2) % 3];
+    t.triangles[ta] = [p, q, r];
+    t.neighbors[ta] = [n_qr, tb, n_pq];
+    t.triangles[tb] = [p, r, s];
+    t.neighbors[tb] = [n_rs, n_sp, ta];
+    let mut repoint = |outer: usize, from: usize, to: usize| {
+        if outer != NONE {
+            for x in &mut t.neighbors[outer] {
+                if *x == from {
+                    *x = to;
+                }
+            }
+        }
+    };
+    repoint(n_qr, tb, ta);
+    repoint(n_sp, ta, tb);
+}
