@@ -1,0 +1,377 @@
+//! Sparse solves with the consistent mass matrix and the stiffness matrix: the full-mass
+//! Laplacian `g = m⁻¹ Λ f` and the inverse (Poisson) problem `Λ f = m g`.
+//!
+//! Both factor a symmetric positive definite principal submatrix once with faer's sparse
+//! Cholesky (`m_II`, resp. `−Λ_II`, over the non-boundary nodes `I`).
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::Llt;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::Side;
+
+use super::Mesh;
+use crate::error::{Error, Result};
+use crate::sparse::Csr;
+
+/// How the full-mass Laplacian treats the mass coupling `m_IB` between evaluated
+/// (interior) nodes `I` and Dirichlet (boundary) nodes `B`.
+///
+/// The Galerkin equations are `Σ_b m_ab g_b = (Λ f)_a` for interior `a`; they involve
+/// the unknown Laplacian `g_B` on the boundary, whose own rows of `Λ` are not a
+/// Laplacian (they miss the boundary term). Document §4.2.2 introduces boundary nodes
+/// "that then do not appear in the matrices", and in §5.3.1–5.3.2 the boundary
+/// particles are neighbours but "the Laplacian is not computed on them". Two rules
+/// follow:
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MassBoundaryRule {
+    /// Boundary nodes do not appear in the mass matrix (the document's rule):
+    /// `m_II g_I = (Λ f)_I − m_IB g_B` with `g_B` given ([`FullLaplacian::apply_with_boundary`])
+    /// or zero ([`FullLaplacian::apply`]) — exact Dirichlet data for `g`, or the
+    /// homogeneous data that the document's test functions satisfy
+    /// (`g = −sin 2πx`, `−2 sin 2πx sin 2πy` vanish on the boundary). With exact `g_B`
+    /// this rule is exact on cubics in 1D for any node set (see the tests).
+    #[default]
+    Exclude,
+    /// Boundary couplings are lumped onto the diagonal:
+    /// `(m_II + diag(m_IB 1)) g_I = (Λ f)_I`, i.e. `g_B` is taken equal to `g` at the
+    /// interior node it couples to. Needs no boundary data for `g`, is exact whenever `g`
+    /// is constant (so on every quadratic in 1D, for any node set), and is first-order
+    /// accurate in the rows next to the boundary.
+    Lump,
+}
+
+/// Mass matrix used on the right-hand side of the Poisson problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MassKind {
+    /// `m₀ g` with the lumped mass.
+    #[default]
+    Lumped,
+    /// `m g` with the consistent mass matrix.
+    Full,
+}
+
+/// Interior/boundary split of the nodes: `interior[k]` is the node of compact index `k`,
+/// `compact[a]` the compact index of node `a` (`usize::MAX` on the boundary).
+#[derive(Debug, Clone)]
+struct Split {
+    interior: Vec<usize>,
+    compact: Vec<usize>,
+}
+
+impl Split {
+    fn new(n: usize, boundary: Option<&[bool]>) -> Self {
+        let mut compact = vec![usize::MAX; n];
+        let mut interior = Vec::with_capacity(n);
+        for a in 0..n {
+            if !boundary.is_some_and(|b| b[a]) {
+                compact[a] = interior.len();
+                interior.push(a);
+            }
+        }
+        Self { interior, compact }
+    }
+
+    /// The principal submatrix `A_II` in compact indices, `scale · A_II + diag(extra)`.
+    fn submatrix(&self, a: &Csr, scale: f64, extra: Option<&[f64]>) -> Csr {
+        let ni = self.interior.len();
+        Csr::from_row_fn(ni, ni, |r, row| {
+            let (cols, vals) = a.row(self.interior[r]);
+            for (&j, &v) in cols.iter().zip(vals) {
+                let c = self.compact[j];
+                if c != usize::MAX {
+                    row.push(c, scale * v);
+                }
+            }
+            if let Some(d) = extra {
+                row.push(r, d[r]);
+            }
+        })
+    }
+}
+
+/// Sparse Cholesky of a symmetric positive definite [`Csr`] (full storage).
+fn cholesky(a: &Csr, what: &str) -> Result<Llt<usize, f64>> {
+    // A symmetric matrix in CSR form is its own CSC form.
+    let sym = SymbolicSparseColMatRef::new_checked(a.nrows, a.ncols, &a.indptr, None, &a.indices);
+    SparseColMatRef::new(sym, &a.data)
+        .sp_cholesky(Side::Lower)
+        .map_err(|e| Error::Singular(format!("{what} is not positive definite ({e:?})")))
+}
+
+fn solve_in_place(llt: &Llt<usize, f64>, rhs: &mut [f64]) {
+    llt.solve_in_place(faer::ColMut::from_slice_mut(rhs));
+}
+
+fn check_values(v: &[f64], n: usize, what: &str) -> Result<()> {
+    if v.len() != n {
+        return Err(Error::InvalidInput(format!(
+            "{what} has length {}, expected one value per node ({n})",
+            v.len()
+        )));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(Error::InvalidInput(format!(
+            "{what} is not finite at node {i}"
+        )));
+    }
+    Ok(())
+}
+
+/// The full-mass FEM Laplacian `g = m⁻¹ Λ f` (`fem-full`), with the mass matrix
+/// factorised once (sparse Cholesky of `m_II`).
+///
+/// Without a boundary mask every node is evaluated: `m g = Λ f` over all nodes. With a
+/// mask, the interior equations are solved as described by [`MassBoundaryRule`], and the
+/// output is 0 at boundary nodes (as the empty boundary rows of the lumped Laplacian).
+///
+/// ```
+/// use _core::fem::{Mesh, MassBoundaryRule};
+/// let x: Vec<f64> = vec![0.0, 0.3, 0.45, 0.8, 1.0];
+/// let mesh = Mesh::from_nodes_1d(&x).unwrap();
+/// let boundary = [true, false, false, false, true];
+/// let lap = mesh.full_laplacian(Some(&boundary), MassBoundaryRule::Lump).unwrap();
+/// let f: Vec<f64> = x.iter().map(|x| x * x).collect();
+/// let g = lap.apply(&f).unwrap();          // exact: 2 at interior nodes
+/// assert!(g[1..4].iter().all(|g| (g - 2.0).abs() < 1e-12));
+/// ```
+#[derive(Debug, Clone)]
+pub struct FullLaplacian {
+    n: usize,
+    stiffness: Csr,
+    mass: Csr,
+    boundary: Vec<bool>,
+    rule: MassBoundaryRule,
+    split: Split,
+    llt: Llt<usize, f64>,
+}
+
+impl Mesh {
+    /// Factorise the full-mass Laplacian; see [`FullLaplacian`].
+    pub fn full_laplacian(
+        &self,
+        boundary: Option<&[bool]>,
+        rule: MassBoundaryRule,
+    ) -> Result<FullLaplacian> {
+        self.check_mask(boundary)?;
+        let stiffness = self.stiffness();
+        let mass = self.mass();
+        let split = Split::new(self.n, boundary);
+        if split.interior.is_empty() {
+            return Err(Error::InvalidInput("every node is a boundary node".into()));
+        }
+        let m0 = self.lumped_mass();
+        if let Some(&a) = split.interior.iter().find(|&&a| m0[a] <= 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "node {a} belongs to no element, so its FEM rows are undefined; remove it or \
+                 mark it as a boundary node"
+            )));
+        }
+        let extra: Option<Vec<f64>> = match (rule, boundary) {
+            (MassBoundaryRule::Lump, Some(b)) => Some(
+                split
+                    .interior
+                    .iter()
+                    .map(|&a| {
+                        let (cols, vals) = mass.row(a);
+                        cols.iter()
+                            .zip(vals)
+                            .filter(|(&j, _)| b[j])
+                            .map(|(_, &v)| v)
+                            .sum()
+                    })
+                    .collect(),
+            ),
+            _ => None,
+        };
+        let m_ii = split.submatrix(&mass, 1.0, extra.as_deref());
+        let llt = cholesky(&m_ii, "the interior mass matrix")?;
+        Ok(FullLaplacian {
+            n: self.n,
+            stiffness,
+            mass,
+            boundary: boundary.map_or_else(|| vec![false; self.n], <[bool]>::to_vec),
+            rule,
+            split,
+            llt,
+        })
+    }
+
+    /// The inverse (Poisson) problem: find `f` with `Λ f = M g` on the interior nodes and
+    /// `f = f_boundary` on the Dirichlet nodes (document §4.2.1–4.2.2 and §5.3.1; the
+    /// document writes `g = Λ⁻¹ m f` with `f` and `g` swapped, SPEC §9).
+    ///
+    /// Solves `(−Λ_II) f_I = −(M g)_I + Λ_IB f_B` by sparse Cholesky (`−Λ_II` is symmetric
+    /// positive definite when every interior node is connected to a boundary node), with
+    /// `M = m₀` ([`MassKind::Lumped`]) or the consistent `m` ([`MassKind::Full`]; then `g`
+    /// at boundary nodes enters `(m g)_I` too). `g` and `f_boundary` have one entry per
+    /// node; the entries of `f_boundary` at interior nodes are ignored. In 1D the lumped
+    /// solution is nodally exact on quadratics and the full one on cubics, for any node
+    /// set (the 1D Green's function is piecewise linear).
+    pub fn poisson(
+        &self,
+        g: &[f64],
+        boundary: &[bool],
+        f_boundary: &[f64],
+        mass: MassKind,
+    ) -> Result<Vec<f64>> {
+        let n = self.n;
+        self.check_mask(Some(boundary))?;
+        check_values(g, n, "g")?;
+        if f_boundary.len() != n {
+            return Err(Error::InvalidInput(format!(
+                "f_boundary has length {}, expected one value per node ({n})",
+                f_boundary.len()
+            )));
+        }
+        if let Some(i) = (0..n).find(|&i| boundary[i] && !f_boundary[i].is_finite()) {
+            return Err(Error::InvalidInput(format!(
+                "f_boundary is not finite at node {i}"
+            )));
+        }
+        if !boundary.iter().any(|&b| b) {
+            return Err(Error::InvalidInput(
+                "the Poisson problem needs at least one Dirichlet (boundary) node".into(),
+            ));
+        }
+        let stiffness = self.stiffness();
+        self.check_connected_to_boundary(&stiffness, boundary)?;
+        let split = Split::new(n, Some(boundary));
+        let mut f: Vec<f64> = (0..n)
+            .map(|i| if boundary[i] { f_boundary[i] } else { 0.0 })
+            .collect();
+        if split.interior.is_empty() {
+            return Ok(f);
+        }
+        let mg = match mass {
+            MassKind::Lumped => self
+                .lumped_mass()
+                .iter()
+                .zip(g)
+                .map(|(m, g)| m * g)
+                .collect(),
+            MassKind::Full => self.mass().matvec(g),
+        };
+        // rhs_I = −(M g)_I + Λ_IB f_B   (f is zero on I here).
+        let lf_b = stiffness.matvec(&f);
+        let mut rhs: Vec<f64> = split.interior.iter().map(|&a| lf_b[a] - mg[a]).collect();
+        let a_ii = split.submatrix(&stiffness, -1.0, None);
+        let llt = cholesky(&a_ii, "minus the interior stiffness matrix")?;
+        solve_in_place(&llt, &mut rhs);
+        for (k, &a) in split.interior.iter().enumerate() {
+            f[a] = rhs[k];
+        }
+        Ok(f)
+    }
+
+    /// Every node must be reachable from a Dirichlet node along mesh edges, otherwise
+    /// `Λ_II` is singular (a floating component has a free constant).
+    fn check_connected_to_boundary(&self, stiffness: &Csr, boundary: &[bool]) -> Result<()> {
+        let mut seen = boundary.to_vec();
+        let mut stack: Vec<usize> = (0..self.n).filter(|&a| boundary[a]).collect();
+        while let Some(a) = stack.pop() {
+            for &b in stiffness.row(a).0 {
+                if !seen[b] {
+                    seen[b] = true;
+                    stack.push(b);
+                }
+            }
+        }
+        match seen.iter().position(|&s| !s) {
+            Some(a) => Err(Error::Singular(format!(
+                "node {a} is not connected to any boundary node, so the Poisson problem has no \
+                 unique solution"
+            ))),
+            None => Ok(()),
+        }
+    }
+}
+
+impl FullLaplacian {
+    /// Number of nodes.
+    #[must_use]
+    pub fn num_nodes(&self) -> usize {
+        self.n
+    }
+
+    /// The stiffness matrix `Λ`.
+    #[must_use]
+    pub fn stiffness(&self) -> &Csr {
+        &self.stiffness
+    }
+
+    /// The consistent mass matrix `m` (all nodes).
+    #[must_use]
+    pub fn mass(&self) -> &Csr {
+        &self.mass
+    }
+
+    /// The boundary mask (all false without one).
+    #[must_use]
+    pub fn boundary(&self) -> &[bool] {
+        &self.boundary
+    }
+
+    /// The boundary rule.
+    #[must_use]
+    pub fn rule(&self) -> MassBoundaryRule {
+        self.rule
+    }
+
+    /// `g = m⁻¹ Λ f` on the interior nodes, with `g_B = 0` under
+    /// [`MassBoundaryRule::Exclude`]; 0 at boundary nodes.
+    pub fn apply(&self, f: &[f64]) -> Result<Vec<f64>> {
+        self.solve(f, None)
+    }
+
+    /// As [`FullLaplacian::apply`], with the Laplacian on the boundary nodes known:
+    /// `m_II g_I = (Λ f)_I − m_IB g_B`. `g_boundary` has one entry per node; only the
+    /// boundary entries are used. Only for [`MassBoundaryRule::Exclude`].
+    pub fn apply_with_boundary(&self, f: &[f64], g_boundary: &[f64]) -> Result<Vec<f64>> {
+        if self.rule != MassBoundaryRule::Exclude {
+            return Err(Error::InvalidInput(
+                "boundary values of the Laplacian are only used by the Exclude rule".into(),
+            ));
+        }
+        if g_boundary.len() != self.n {
+            return Err(Error::InvalidInput(format!(
+                "g_boundary has length {}, expected one value per node ({})",
+                g_boundary.len(),
+                self.n
+            )));
+        }
+        if let Some(i) = (0..self.n).find(|&i| self.boundary[i] && !g_boundary[i].is_finite()) {
+            return Err(Error::InvalidInput(format!(
+                "g_boundary is not finite at node {i}"
+            )));
+        }
+        self.solve(f, Some(g_boundary))
+    }
+
+    fn solve(&self, f: &[f64], g_boundary: Option<&[f64]>) -> Result<Vec<f64>> {
+        check_values(f, self.n, "f")?;
+        let lf = self.stiffness.matvec(f);
+        let mut rhs: Vec<f64> = self
+            .split
+            .interior
+            .iter()
+            .map(|&a| {
+                let mut r = lf[a];
+                if let Some(gb) = g_boundary {
+                    let (cols, vals) = self.mass.row(a);
+                    for (&j, &m) in cols.iter().zip(vals) {
+                        if self.boundary[j] {
+                            r -= m * gb[j];
+                        }
+                    }
+                }
+                r
+            })
+            .collect();
+        solve_in_place(&self.llt, &mut rhs);
+        let mut g = vec![0.0; self.n];
+        for (k, &a) in self.split.interior.iter().enumerate() {
+            g[a] = rhs[k];
+        }
+        Ok(g)
+    }
+}
