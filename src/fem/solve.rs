@@ -277,7 +277,7 @@ impl Mesh {
             }
         }
         match seen.iter().position(|&s| !s) {
-            Some(a) => Err(Error::Singular(format!(
+            Some(a) => Err(Error::InvalidInput(format!(
                 "node {a} is not connected to any boundary node, so the Poisson problem has no \
                  unique solution"
             ))),

@@ -582,7 +582,7 @@ fn bad_input_is_reported() {
             &f0,
             MassKind::Lumped
         ),
-        Err(Error::Singular(_))
+        Err(Error::InvalidInput(_))
     ));
     assert!(mesh
         .poisson(&[f64::NAN; 5], &b, &f0, MassKind::Lumped)

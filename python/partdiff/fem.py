@@ -1,0 +1,575 @@
+"""Piecewise-linear finite elements (Galerkin) in 1D and 2D.
+
+Document §4.2 (eq. 4.2, the cotangent formula) and §5.3; SPEC §3 item 1. With the
+hat functions ``s_a`` of a mesh (1D: segments between consecutive nodes; 2D: a
+counter-clockwise triangulation):
+
+* stiffness ``Λ_ab = −∫ ∇s_a·∇s_b`` (2D: ``½ (cot θ_ab + cot θ'_ab)``),
+* consistent mass ``m_ab = ∫ s_a s_b`` (1D ``h/3``, ``h/6``; 2D ``A/6``, ``A/12`` per
+  triangle) and lumped mass ``m_a = Σ_b m_ab``,
+* ``G_ab = ∫ s_a ∇s_b`` (one matrix per component).
+
+Operators: the lumped Laplacian ``m₀⁻¹ Λ`` (``fem-lumped``); the full Laplacian
+``m⁻¹ Λ`` (``fem-full``, a factorised :class:`FemFullLaplacian`); the gradient
+``m₀⁻¹ G``; the divergence ``−m₀⁻¹ Gᵀ``, adjoint of the gradient as in the generic
+particle formulation (document §4.3.1, eqs. 4.7 and 4.15), equal to ``m₀⁻¹ G·v`` on
+interior rows; their product div∘grad (``fem-divgrad``); and the inverse (Poisson)
+problem ``Λ f = m g`` with Dirichlet nodes (the document's §5.3.1 swaps ``f`` and
+``g``, SPEC §9).
+
+Boundary nodes (a ``boundary`` mask) carry known values and act as neighbours, but
+nothing is evaluated on them: their rows are zero. The Rust core (``src/fem``) has
+the derivations; the tests check every exactness claim.
+
+Also here: operator diagnostics that apply to any method (consistency residuals,
+symmetry, largest eigenvalue of the symmetric part; SPEC §3 item 6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import LinearOperator
+
+from . import _core
+from ._sparse import csr_from_parts
+from ._validate import as_mask, as_points, as_values
+
+__all__ = [
+    "FemFullLaplacian",
+    "consistency_residuals",
+    "fem_divergence",
+    "fem_divgrad",
+    "fem_gradient",
+    "fem_gradient_matrices",
+    "fem_laplacian",
+    "fem_mass",
+    "fem_poisson",
+    "fem_stiffness",
+    "max_symmetric_eigenvalue",
+    "symmetry_defect",
+]
+
+
+# -- meshes --------------------------------------------------------------------------
+
+
+def _triangulate(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise Delaunay triangles ``(m, 3)`` intp of ``(n, 2)`` points.
+
+    The one place that chooses the triangulator (scipy's Qhull for now; the
+    coordinator swaps in ``partdiff.Delaunay``). Zero-area simplices, which Qhull's
+    triangulated output can contain for degenerate input, are dropped.
+    """
+    from scipy.spatial import Delaunay
+
+    s = np.array(Delaunay(points).simplices, dtype=np.intp, order="C")
+    p = points[s]
+    cross = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
+        p[:, 2, 0] - p[:, 0, 0]
+    )
+    cw = cross < 0
+    s[cw] = s[cw][:, [0, 2, 1]]
+    return np.ascontiguousarray(s[cross != 0])
+
+
+def _as_simplices(simplices, n: int) -> np.ndarray:
+    a = np.asarray(simplices)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"simplices must have shape (m, 3), got {a.shape}")
+    if not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"simplices must be an integer array, got dtype {a.dtype}")
+    if a.size and (a.min() < 0 or a.max() >= n):
+        raise ValueError(f"simplices must index the {n} points (values in [0, {n}))")
+    return np.ascontiguousarray(a, dtype=np.intp)
+
+
+def _mesh(points, simplices=None):
+    """Validate and build the core mesh; returns ``(mesh, points)``."""
+    pts = as_points(points, dims=(1, 2), min_points=2)
+    if pts.shape[1] == 1:
+        if simplices is not None:
+            raise ValueError("simplices are only used in 2D; 1D elements join sorted nodes")
+        return _core.FemMesh.from_nodes_1d(np.ascontiguousarray(pts[:, 0])), pts
+    if pts.shape[0] < 3:
+        raise ValueError(f"points needs at least 3 points in 2D, got {pts.shape[0]}")
+    tris = _triangulate(pts) if simplices is None else _as_simplices(simplices, len(pts))
+    return _core.FemMesh.from_triangles(pts, tris), pts
+
+
+def _mask(boundary, n):
+    return None if boundary is None else as_mask(boundary, n)
+
+
+# -- matrices ------------------------------------------------------------------------
+
+
+def fem_stiffness(points, simplices=None) -> sp.csr_array:
+    """Stiffness matrix ``Λ_ab = −∫ ∇s_a·∇s_b`` of linear elements.
+
+    Parameters
+    ----------
+    points : (n,) or (n, 1) or (n, 2) array_like
+        Node positions. 1D nodes may come in any order.
+    simplices : (m, 3) int array_like, optional
+        Counter-clockwise triangles (2D only). Default: the Delaunay triangulation.
+
+    Returns
+    -------
+    K : (n, n) scipy.sparse.csr_array
+        Symmetric, zero row sums, negative semi-definite. In 2D the cotangent
+        formula (document eq. 4.2).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> K = fem_stiffness(np.array([0.0, 0.5, 1.0]))
+    >>> K.toarray()
+    array([[-2.,  2.,  0.],
+           [ 2., -4.,  2.],
+           [ 0.,  2., -2.]])
+    """
+    mesh, _ = _mesh(points, simplices)
+    return csr_from_parts(mesh.stiffness())
+
+
+def fem_mass(points, simplices=None, *, lumped: bool = False):
+    """Consistent mass matrix ``m_ab = ∫ s_a s_b`` or the lumped masses ``m_a = ∫ s_a``.
+
+    Parameters
+    ----------
+    points : (n,) or (n, d) array_like, d in {1, 2}
+    simplices : (m, 3) int array_like, optional
+        Counter-clockwise triangles (2D). Default: Delaunay.
+    lumped : bool, optional
+        Return the lumped masses (row sums) instead of the matrix.
+
+    Returns
+    -------
+    m : (n, n) scipy.sparse.csr_array, or (n,) ndarray if ``lumped``
+        The lumped masses sum to the measure of the meshed domain.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fem_mass(np.array([0.0, 0.25, 1.0]), lumped=True)
+    array([0.125, 0.5  , 0.375])
+    """
+    mesh, _ = _mesh(points, simplices)
+    if lumped:
+        return mesh.lumped_mass()
+    return csr_from_parts(mesh.mass())
+
+
+def fem_gradient_matrices(points, simplices=None) -> tuple[sp.csr_array, ...]:
+    """The matrices ``G_ab = ∫ s_a ∂_i s_b``, one per dimension.
+
+    Parameters
+    ----------
+    points : (n,) or (n, d) array_like
+    simplices : (m, 3) int array_like, optional
+
+    Returns
+    -------
+    G : tuple of d (n, n) scipy.sparse.csr_array
+    """
+    mesh, _ = _mesh(points, simplices)
+    return tuple(csr_from_parts(p) for p in mesh.gradient_matrices())
+
+
+# -- operators -----------------------------------------------------------------------
+
+
+class FemFullLaplacian(LinearOperator):
+    """The full-mass FEM Laplacian ``g = m⁻¹ Λ f`` as a factorised linear operator.
+
+    ``L @ f`` solves the sparse mass system (Cholesky factor computed once in Rust).
+    Build it with :func:`fem_laplacian` (``variant="full"``).
+
+    Boundary rows: the Galerkin rows of interior nodes ``I`` couple to the unknown
+    Laplacian ``g_B`` on the Dirichlet nodes ``B``, whose own rows of ``Λ`` are not a
+    Laplacian. ``boundary_rule="exclude"`` (default; document §4.2.2, boundary nodes
+    "do not appear in the matrices") solves ``m_II g_I = (Λ f)_I − m_IB g_B`` with
+    ``g_B = 0`` in ``L @ f`` — the document's test functions have ``∇²f = 0`` on the
+    boundary — or a given ``g_B`` in :meth:`apply`. ``"lump"`` moves ``m_IB`` onto the
+    diagonal (``g_B`` taken equal to its interior neighbour's ``g``): exact whenever
+    ``∇²f`` is constant, first order next to the boundary. The output is 0 at boundary
+    nodes. Without a mask, ``m g = Λ f`` is solved over all nodes.
+
+    Attributes
+    ----------
+    stiffness : (n, n) scipy.sparse.csr_array
+    mass : (n, n) scipy.sparse.csr_array
+    boundary : (n,) bool ndarray
+    boundary_rule : str
+    """
+
+    def __init__(self, core, boundary: np.ndarray):
+        self._core = core
+        n = core.num_nodes
+        self.boundary = boundary
+        self.boundary_rule = core.rule
+        self._stiffness = None
+        self._mass = None
+        super().__init__(dtype=np.float64, shape=(n, n))
+
+    @property
+    def stiffness(self) -> sp.csr_array:
+        """The stiffness matrix ``Λ``."""
+        if self._stiffness is None:
+            self._stiffness = csr_from_parts(self._core.stiffness())
+        return self._stiffness
+
+    @property
+    def mass(self) -> sp.csr_array:
+        """The consistent mass matrix ``m``."""
+        if self._mass is None:
+            self._mass = csr_from_parts(self._core.mass())
+        return self._mass
+
+    def _matvec(self, f):
+        f = np.ascontiguousarray(np.asarray(f, dtype=np.float64).reshape(-1))
+        return self._core.apply(f)
+
+    def apply(self, f, g_boundary=None) -> np.ndarray:
+        """Apply the operator, optionally with the Laplacian known on the boundary.
+
+        Parameters
+        ----------
+        f : (n,) array_like
+            Nodal values.
+        g_boundary : (n_boundary,) or (n,) array_like, optional
+            ``∇²f`` at the boundary nodes (in index order, or a full-length array whose
+            boundary entries are used). Only with ``boundary_rule="exclude"``.
+
+        Returns
+        -------
+        g : (n,) ndarray
+            The Laplacian at interior nodes, 0 at boundary nodes.
+        """
+        n = self.shape[0]
+        f = as_values(f, n, name="f")
+        if g_boundary is None:
+            return self._core.apply(f)
+        gb = _boundary_values(g_boundary, self.boundary, "g_boundary")
+        return self._core.apply_with_boundary(f, gb)
+
+
+def _boundary_values(values, boundary: np.ndarray, name: str) -> np.ndarray:
+    """Full-length array from values at the boundary nodes (or a full-length array)."""
+    n = boundary.size
+    nb = int(np.count_nonzero(boundary))
+    v = np.asarray(values, dtype=np.float64)
+    out = np.zeros(n)
+    if v.ndim == 0:
+        out[boundary] = float(v)
+    elif v.shape == (nb,):
+        out[boundary] = v
+    elif v.shape == (n,):
+        out[boundary] = v[boundary]
+    else:
+        raise ValueError(
+            f"{name} must have shape ({nb},) (one value per boundary node) or ({n},), got {v.shape}"
+        )
+    if not np.isfinite(out).all():
+        raise ValueError(f"{name} has non-finite values at boundary nodes")
+    return out
+
+
+def fem_laplacian(
+    points,
+    simplices=None,
+    *,
+    variant: str = "lumped",
+    boundary=None,
+    boundary_rule: str = "exclude",
+):
+    """FEM Laplacian of linear elements, lumped or full mass (document §5.3).
+
+    Parameters
+    ----------
+    points : (n,) or (n, d) array_like, d in {1, 2}
+        Node positions (1D in any order).
+    simplices : (m, 3) int array_like, optional
+        Counter-clockwise triangles (2D). Default: the Delaunay triangulation.
+    variant : {"lumped", "full"}
+        ``"lumped"``: ``m₀⁻¹ Λ``, a sparse matrix (``fem-lumped``). ``"full"``:
+        ``m⁻¹ Λ`` with the consistent mass, a :class:`FemFullLaplacian` (``fem-full``).
+    boundary : (n,) bool or index array, optional
+        Dirichlet nodes: their rows are zero (nothing is evaluated on them).
+    boundary_rule : {"exclude", "lump"}
+        How the full variant treats the mass coupling to boundary nodes; see
+        :class:`FemFullLaplacian`. Ignored by ``"lumped"``.
+
+    Returns
+    -------
+    L : (n, n) scipy.sparse.csr_array or FemFullLaplacian
+        ``(L @ f)[a] ≈ ∇²f(x_a)``.
+
+    Notes
+    -----
+    In 1D the lumped variant is exact on quadratics for any node set (row ``a`` is
+    ``2/(h₋+h₊) [f₊/h₊ + f₋/h₋ − (1/h₋+1/h₊) f_a]``); in 2D both variants vanish on
+    linear functions at interior nodes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.array([0.0, 0.1, 0.35, 0.4, 0.8, 1.0])
+    >>> L = fem_laplacian(x, boundary=[0, 5])
+    >>> np.round(L @ (3 * x**2), 12)
+    array([0., 6., 6., 6., 6., 0.])
+    """
+    if variant not in ("lumped", "full"):
+        raise ValueError(f"variant must be 'lumped' or 'full', got {variant!r}")
+    if boundary_rule not in ("exclude", "lump"):
+        raise ValueError(f"boundary_rule must be 'exclude' or 'lump', got {boundary_rule!r}")
+    mesh, pts = _mesh(points, simplices)
+    b = _mask(boundary, len(pts))
+    if variant == "lumped":
+        return csr_from_parts(mesh.laplacian_lumped(b))
+    core = mesh.full_laplacian(b, boundary_rule)
+    return FemFullLaplacian(core, np.zeros(len(pts), dtype=bool) if b is None else b)
+
+
+def fem_gradient(points, simplices=None, *, boundary=None) -> tuple[sp.csr_array, ...]:
+    """FEM gradient ``(∇f)_a = (1/m_a) Σ_b G_ab f_b`` with ``G_ab = ∫ s_a ∇s_b``.
+
+    Parameters
+    ----------
+    points : (n,) or (n, d) array_like
+    simplices : (m, 3) int array_like, optional
+        Counter-clockwise triangles (2D). Default: Delaunay.
+    boundary : (n,) bool or index array, optional
+        Nodes whose rows are left empty.
+
+    Returns
+    -------
+    G : tuple of d (n, n) scipy.sparse.csr_array
+        ``(G[i] @ f)[a] ≈ ∂f/∂x_i (x_a)``; exact for linear ``f`` at every node.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> (gx,) = fem_gradient(np.array([0.0, 0.3, 1.0]))
+    >>> np.round(gx @ np.array([1.0, 1.6, 3.0]), 12)
+    array([2., 2., 2.])
+    """
+    mesh, pts = _mesh(points, simplices)
+    return tuple(csr_from_parts(p) for p in mesh.gradient(_mask(boundary, len(pts))))
+
+
+def fem_divergence(points, simplices=None, *, boundary=None) -> tuple[sp.csr_array, ...]:
+    """FEM divergence ``D_i = −m₀⁻¹ G_iᵀ``, the adjoint of :func:`fem_gradient`.
+
+    Follows the generic particle formulation (document §4.3.1): divergence and
+    gradient use the same geometric vectors with swapped indices and opposite sign,
+    so ``Σ_a m_a p_a (∇·v)_a = −Σ_a m_a v_a·(∇p)_a`` exactly. On interior rows this
+    equals ``m₀⁻¹ G·v`` (``(1/m_a) ∫ s_a ∇·v_h``); boundary rows carry the boundary
+    flux and are not a divergence.
+
+    Parameters
+    ----------
+    points : (n,) or (n, d) array_like
+    simplices : (m, 3) int array_like, optional
+    boundary : (n,) bool or index array, optional
+        Nodes whose rows are left empty.
+
+    Returns
+    -------
+    D : tuple of d (n, n) scipy.sparse.csr_array
+        ``∇·v ≈ D[0] @ v_x + D[1] @ v_y``.
+    """
+    mesh, pts = _mesh(points, simplices)
+    return tuple(csr_from_parts(p) for p in mesh.divergence(_mask(boundary, len(pts))))
+
+
+def fem_divgrad(points, simplices=None, *, boundary=None) -> sp.csr_array:
+    """The div∘grad Laplacian ``Σ_i D_i m₀⁻¹ G_i`` (``fem-divgrad``).
+
+    ``m₀`` times it is symmetric negative semi-definite. The inner gradient is taken
+    at every node; only the output rows of ``boundary`` nodes are emptied.
+
+    Parameters
+    ----------
+    points : (n,) or (n, d) array_like
+    simplices : (m, 3) int array_like, optional
+    boundary : (n,) bool or index array, optional
+
+    Returns
+    -------
+    L : (n, n) scipy.sparse.csr_array
+    """
+    mesh, pts = _mesh(points, simplices)
+    return csr_from_parts(mesh.divgrad(_mask(boundary, len(pts))))
+
+
+def fem_poisson(points, g, boundary, f_boundary, simplices=None, *, mass: str = "lumped"):
+    """Solve the FEM Poisson problem ``Λ f = M g`` with Dirichlet values.
+
+    Finds ``f`` with ``(Λ f)_a = (M g)_a`` at every interior node and
+    ``f = f_boundary`` on the boundary nodes: ``(−Λ_II) f_I = −(M g)_I + Λ_IB f_B``,
+    solved by sparse Cholesky (document §4.2.1 and §5.3.1, with ``f`` and ``g`` in
+    their usual roles; SPEC §9).
+
+    Parameters
+    ----------
+    points : (n,) or (n, d) array_like
+    g : (n,) array_like
+        The source ``∇²f`` at every node (boundary nodes too; used by ``mass="full"``).
+    boundary : (n,) bool or index array
+        Dirichlet nodes; at least one, and every node must be connected to one.
+    f_boundary : scalar, (n_boundary,) or (n,) array_like
+        Values of ``f`` on the boundary nodes (in index order), or a full-length
+        array whose boundary entries are used.
+    simplices : (m, 3) int array_like, optional
+    mass : {"lumped", "full"}
+        ``M = m₀`` or the consistent mass matrix ``m``.
+
+    Returns
+    -------
+    f : (n,) ndarray
+        In 1D nodally exact on quadratics (lumped) and cubics (full) for any node set.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.array([0.0, 0.2, 0.7, 1.0])
+    >>> f = fem_poisson(x, np.full(4, 2.0), [0, 3], [0.0, 1.0])
+    >>> np.round(f - x**2, 12) + 0.0
+    array([0., 0., 0., 0.])
+    """
+    if mass not in ("lumped", "full"):
+        raise ValueError(f"mass must be 'lumped' or 'full', got {mass!r}")
+    mesh, pts = _mesh(points, simplices)
+    n = len(pts)
+    gv = as_values(g, n, name="g")
+    b = as_mask(boundary, n)
+    if not b.any():
+        raise ValueError("the Poisson problem needs at least one boundary (Dirichlet) node")
+    fb = _boundary_values(f_boundary, b, "f_boundary")
+    return mesh.poisson(gv, b, fb, mass)
+
+
+# -- diagnostics (any operator) ------------------------------------------------------
+
+_MONOMIALS_1D = {"1": (0, 0), "x": (1, 0), "x2": (2, 0)}
+_MONOMIALS_2D = {"1": (0, 0), "x": (1, 0), "y": (0, 1), "x2": (2, 0), "xy": (1, 1), "y2": (0, 2)}
+
+
+def _apply(op, f):
+    return np.asarray(op @ f, dtype=np.float64).reshape(-1)
+
+
+def consistency_residuals(op, points, *, kind: str = "laplacian", rows=None) -> dict:
+    """Largest residual of an operator on the monomials 1, x, y, x², xy, y².
+
+    Parameters
+    ----------
+    op : (n, n) matrix or LinearOperator, or a tuple of d of them
+        A Laplacian (``kind="laplacian"``) or a gradient (``kind="gradient"``, the
+        tuple of component operators).
+    points : (n,) or (n, d) array_like, d in {1, 2}
+    kind : {"laplacian", "gradient"}
+    rows : (n,) bool or index array, optional
+        Rows to check (e.g. the interior nodes). Default: all rows.
+
+    Returns
+    -------
+    residuals : dict
+        Monomial name (``"1"``, ``"x"``, ``"y"``, ``"x2"``, ``"xy"``, ``"y2"``; 1D:
+        ``"1"``, ``"x"``, ``"x2"``) → ``max |op p − exact|`` over ``rows`` (for a
+        gradient, over all components).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.linspace(0.0, 1.0, 6)
+    >>> L = fem_laplacian(x, boundary=[0, 5])
+    >>> r = consistency_residuals(L, x, rows=np.arange(1, 5))
+    >>> bool(max(r.values()) < 1e-10)
+    True
+    """
+    pts = as_points(points, dims=(1, 2))
+    n, d = pts.shape
+    sel = np.ones(n, dtype=bool) if rows is None else as_mask(rows, n, name="rows")
+    monos = _MONOMIALS_1D if d == 1 else _MONOMIALS_2D
+    x = pts[:, 0]
+    y = pts[:, 1] if d == 2 else np.zeros(n)
+    out = {}
+    for name, (i, j) in monos.items():
+        f = x**i * y**j
+        if kind == "laplacian":
+            exact = i * (i - 1) * x ** max(i - 2, 0) * y**j + j * (j - 1) * x**i * y ** max(
+                j - 2, 0
+            )
+            res = _apply(op, f) - exact
+        elif kind == "gradient":
+            if len(op) != d:
+                raise ValueError(f"a gradient needs {d} component operators, got {len(op)}")
+            grads = [i * x ** max(i - 1, 0) * y**j, j * x**i * y ** max(j - 1, 0)][:d]
+            res = np.concatenate([_apply(g, f) - e for g, e in zip(op, grads, strict=True)])
+            sel_all = np.tile(sel, d)
+            out[name] = float(np.max(np.abs(res[sel_all]), initial=0.0))
+            continue
+        else:
+            raise ValueError(f"kind must be 'laplacian' or 'gradient', got {kind!r}")
+        out[name] = float(np.max(np.abs(res[sel]), initial=0.0))
+    return out
+
+
+def _as_matrix(op, n_max: int = 4000):
+    if sp.issparse(op):
+        return sp.csr_array(op)
+    if isinstance(op, LinearOperator):
+        n = op.shape[1]
+        if n > n_max:
+            raise ValueError(
+                f"materialising a {n}×{n} LinearOperator is too costly (limit {n_max})"
+            )
+        return sp.csr_array(op @ np.eye(n))
+    return sp.csr_array(np.asarray(op, dtype=np.float64))
+
+
+def symmetry_defect(op) -> float:
+    """Relative asymmetry ``‖L − Lᵀ‖_F / ‖L‖_F`` (0 for a symmetric operator).
+
+    Parameters
+    ----------
+    op : (n, n) sparse or dense matrix, or a LinearOperator (materialised; n ≤ 4000)
+
+    Returns
+    -------
+    defect : float
+    """
+    a = _as_matrix(op)
+    norm = sp.linalg.norm(a)
+    return 0.0 if norm == 0 else float(sp.linalg.norm(a - a.T) / norm)
+
+
+def max_symmetric_eigenvalue(op, *, rows=None) -> float:
+    """Largest eigenvalue of the symmetric part ``(L + Lᵀ)/2``.
+
+    A value ≤ 0 (to round-off) means the operator is negative semi-definite, the
+    discrete "second law" of document §8.2.
+
+    Parameters
+    ----------
+    op : (n, n) sparse or dense matrix, or a LinearOperator (materialised; n ≤ 4000)
+    rows : (n,) bool or index array, optional
+        Restrict to the principal submatrix of these nodes (e.g. the interior).
+
+    Returns
+    -------
+    lam : float
+    """
+    a = _as_matrix(op)
+    if rows is not None:
+        idx = np.flatnonzero(as_mask(rows, a.shape[0], name="rows"))
+        a = a[idx][:, idx]
+    s = ((a + a.T) * 0.5).tocsr()
+    if s.shape[0] <= 2000:
+        return float(np.linalg.eigvalsh(s.toarray())[-1])
+    from scipy.sparse.linalg import eigsh
+
+    return float(eigsh(s, k=1, which="LA", return_eigenvectors=False, tol=1e-10)[0])

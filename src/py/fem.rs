@@ -1,0 +1,268 @@
+//! Bindings of [`crate::fem`]: a mesh object (`FemMesh`) that builds every FEM matrix
+//! and operator, and the factorised full-mass Laplacian (`FemFullLaplacian`). The Python
+//! layer `partdiff.fem` coerces and validates the arrays before calling these.
+
+use numpy::prelude::*;
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use super::convert::{as_points, as_slice, csr_to_py, CsrParts};
+use crate::fem::{FullLaplacian, MassBoundaryRule, MassKind, Mesh};
+
+/// A 1D or 2D mesh of linear elements (see `crate::fem::Mesh`).
+#[pyclass(name = "FemMesh", module = "partdiff._core", frozen)]
+pub struct PyFemMesh(Mesh);
+
+/// The factorised full-mass Laplacian `g = m⁻¹ Λ f`.
+#[pyclass(name = "FemFullLaplacian", module = "partdiff._core", frozen)]
+pub struct PyFemFullLaplacian(FullLaplacian);
+
+fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option<&'a [bool]>> {
+    m.as_ref()
+        .map(|a| {
+            a.as_slice()
+                .map_err(|_| PyValueError::new_err("boundary mask must be a contiguous bool array"))
+        })
+        .transpose()
+}
+
+fn rule_from(s: &str) -> PyResult<MassBoundaryRule> {
+    match s {
+        "exclude" => Ok(MassBoundaryRule::Exclude),
+        "lump" => Ok(MassBoundaryRule::Lump),
+        _ => Err(PyValueError::new_err(format!(
+            "boundary_rule must be 'exclude' or 'lump', got {s:?}"
+        ))),
+    }
+}
+
+fn mass_from(s: &str) -> PyResult<MassKind> {
+    match s {
+        "lumped" => Ok(MassKind::Lumped),
+        "full" => Ok(MassKind::Full),
+        _ => Err(PyValueError::new_err(format!(
+            "mass must be 'lumped' or 'full', got {s:?}"
+        ))),
+    }
+}
+
+fn csr_list<'py>(py: Python<'py>, v: Vec<crate::sparse::Csr>) -> Vec<CsrParts<'py>> {
+    v.into_iter().map(|m| csr_to_py(py, m)).collect()
+}
+
+#[pymethods]
+impl PyFemMesh {
+    /// 1D mesh on nodes `x` (any order).
+    #[staticmethod]
+    fn from_nodes_1d(py: Python<'_>, x: PyReadonlyArray1<'_, f64>) -> PyResult<Self> {
+        let x = as_slice(&x)?;
+        Ok(Self(py.detach(|| Mesh::from_nodes_1d(x))?))
+    }
+
+    /// 2D mesh from `(n, 2)` points and `(m, 3)` counter-clockwise triangles (intp).
+    #[staticmethod]
+    fn from_triangles(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        triangles: PyReadonlyArray2<'_, isize>,
+    ) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        if triangles.shape()[1] != 3 {
+            return Err(PyValueError::new_err(format!(
+                "simplices must have shape (m, 3), got {:?}",
+                triangles.shape()
+            )));
+        }
+        let flat = triangles
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("simplices must be a C-contiguous intp array"))?;
+        if let Some(pos) = flat.iter().position(|&v| v < 0) {
+            return Err(PyValueError::new_err(format!(
+                "simplex {} has a negative vertex index",
+                pos / 3
+            )));
+        }
+        #[allow(clippy::cast_sign_loss)]
+        let tris: Vec<[usize; 3]> = flat
+            .chunks_exact(3)
+            .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
+            .collect();
+        Ok(Self(py.detach(|| Mesh::from_triangles(pts, &tris))?))
+    }
+
+    /// Number of nodes.
+    #[getter]
+    fn num_nodes(&self) -> usize {
+        self.0.num_nodes()
+    }
+
+    /// Spatial dimension.
+    #[getter]
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+
+    /// Number of elements.
+    #[getter]
+    fn num_elements(&self) -> usize {
+        self.0.num_elements()
+    }
+
+    /// Stiffness matrix as CSR parts.
+    fn stiffness<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
+        csr_to_py(py, py.detach(|| self.0.stiffness()))
+    }
+
+    /// Consistent mass matrix as CSR parts.
+    fn mass<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
+        csr_to_py(py, py.detach(|| self.0.mass()))
+    }
+
+    /// Lumped mass, `(n,)`.
+    fn lumped_mass<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        py.detach(|| self.0.lumped_mass()).into_pyarray(py)
+    }
+
+    /// `G_ab = ∫ s_a ∂_i s_b`, one CSR per component.
+    fn gradient_matrices<'py>(&self, py: Python<'py>) -> Vec<CsrParts<'py>> {
+        csr_list(py, py.detach(|| self.0.gradient_matrices()))
+    }
+
+    /// Lumped Laplacian `m₀⁻¹ Λ`.
+    #[pyo3(signature = (boundary = None))]
+    fn laplacian_lumped<'py>(
+        &self,
+        py: Python<'py>,
+        boundary: Option<PyReadonlyArray1<'py, bool>>,
+    ) -> PyResult<CsrParts<'py>> {
+        let b = as_mask(&boundary)?;
+        Ok(csr_to_py(py, py.detach(|| self.0.laplacian_lumped(b))?))
+    }
+
+    /// Gradient operators `m₀⁻¹ G_i`.
+    #[pyo3(signature = (boundary = None))]
+    fn gradient<'py>(
+        &self,
+        py: Python<'py>,
+        boundary: Option<PyReadonlyArray1<'py, bool>>,
+    ) -> PyResult<Vec<CsrParts<'py>>> {
+        let b = as_mask(&boundary)?;
+        Ok(csr_list(py, py.detach(|| self.0.gradient(b))?))
+    }
+
+    /// Divergence operators `−m₀⁻¹ G_iᵀ`.
+    #[pyo3(signature = (boundary = None))]
+    fn divergence<'py>(
+        &self,
+        py: Python<'py>,
+        boundary: Option<PyReadonlyArray1<'py, bool>>,
+    ) -> PyResult<Vec<CsrParts<'py>>> {
+        let b = as_mask(&boundary)?;
+        Ok(csr_list(py, py.detach(|| self.0.divergence(b))?))
+    }
+
+    /// div∘grad Laplacian.
+    #[pyo3(signature = (boundary = None))]
+    fn divgrad<'py>(
+        &self,
+        py: Python<'py>,
+        boundary: Option<PyReadonlyArray1<'py, bool>>,
+    ) -> PyResult<CsrParts<'py>> {
+        let b = as_mask(&boundary)?;
+        Ok(csr_to_py(py, py.detach(|| self.0.divgrad(b))?))
+    }
+
+    /// Factorise the full-mass Laplacian.
+    #[pyo3(signature = (boundary = None, rule = "exclude"))]
+    fn full_laplacian(
+        &self,
+        py: Python<'_>,
+        boundary: Option<PyReadonlyArray1<'_, bool>>,
+        rule: &str,
+    ) -> PyResult<PyFemFullLaplacian> {
+        let rule = rule_from(rule)?;
+        let b = as_mask(&boundary)?;
+        Ok(PyFemFullLaplacian(
+            py.detach(|| self.0.full_laplacian(b, rule))?,
+        ))
+    }
+
+    /// Poisson problem `Λ f = M g` with Dirichlet values `f_boundary` (full length).
+    #[pyo3(signature = (g, boundary, f_boundary, mass = "lumped"))]
+    fn poisson<'py>(
+        &self,
+        py: Python<'py>,
+        g: PyReadonlyArray1<'py, f64>,
+        boundary: PyReadonlyArray1<'py, bool>,
+        f_boundary: PyReadonlyArray1<'py, f64>,
+        mass: &str,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let kind = mass_from(mass)?;
+        let (g, fb) = (as_slice(&g)?, as_slice(&f_boundary)?);
+        let b = boundary
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("boundary mask must be a contiguous bool array"))?;
+        Ok(py
+            .detach(|| self.0.poisson(g, b, fb, kind))?
+            .into_pyarray(py))
+    }
+}
+
+#[pymethods]
+impl PyFemFullLaplacian {
+    /// Number of nodes.
+    #[getter]
+    fn num_nodes(&self) -> usize {
+        self.0.num_nodes()
+    }
+
+    /// `"exclude"` or `"lump"`.
+    #[getter]
+    fn rule(&self) -> &'static str {
+        match self.0.rule() {
+            MassBoundaryRule::Exclude => "exclude",
+            MassBoundaryRule::Lump => "lump",
+        }
+    }
+
+    /// `g = m⁻¹ Λ f` (0 at boundary nodes).
+    fn apply<'py>(
+        &self,
+        py: Python<'py>,
+        f: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let f = as_slice(&f)?;
+        Ok(py.detach(|| self.0.apply(f))?.into_pyarray(py))
+    }
+
+    /// As `apply`, with the Laplacian known at the boundary nodes (Exclude rule).
+    fn apply_with_boundary<'py>(
+        &self,
+        py: Python<'py>,
+        f: PyReadonlyArray1<'py, f64>,
+        g_boundary: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (f, gb) = (as_slice(&f)?, as_slice(&g_boundary)?);
+        Ok(py
+            .detach(|| self.0.apply_with_boundary(f, gb))?
+            .into_pyarray(py))
+    }
+
+    /// Stiffness matrix as CSR parts (a copy).
+    fn stiffness<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
+        csr_to_py(py, self.0.stiffness().clone())
+    }
+
+    /// Mass matrix as CSR parts (a copy).
+    fn mass<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
+        csr_to_py(py, self.0.mass().clone())
+    }
+}
+
+/// Register the FEM classes.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyFemMesh>()?;
+    m.add_class::<PyFemFullLaplacian>()?;
+    Ok(())
+}
