@@ -1,0 +1,400 @@
+"""FEM operators (partdiff.fem): exact answers, an independent NumPy assembly as oracle,
+scipy solves as oracles for the factorised operators, and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from partdiff import GeometryError, fem, layouts
+from partdiff.fem import (
+    FemFullLaplacian,
+    consistency_residuals,
+    fem_divergence,
+    fem_divgrad,
+    fem_gradient,
+    fem_gradient_matrices,
+    fem_laplacian,
+    fem_mass,
+    fem_poisson,
+    fem_stiffness,
+    max_symmetric_eigenvalue,
+    symmetry_defect,
+)
+from scipy.sparse.linalg import LinearOperator
+
+SEED = 20240611
+
+
+def random_nodes_1d(n, seed):
+    """n random nodes in (0, 1), unsorted, with 0 and 1 inserted; boundary = the ends."""
+    x = np.random.default_rng(seed).random(n)
+    x = np.insert(x, n // 2, 0.0)
+    x = np.append(x, 1.0)
+    return x, (x == 0.0) | (x == 1.0)
+
+
+@pytest.fixture(scope="module")
+def cloud2d():
+    c = layouts.layout("random", 300, 2, seed=SEED)
+    return c, fem._triangulate(c.points)
+
+
+def numpy_assembly(pts, tris):
+    """Independent reference: per-triangle P1 matrices from the inverse Jacobian."""
+    n = len(pts)
+    p = pts[tris]
+    jac = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # columns e1, e2
+    area = 0.5 * np.linalg.det(jac)
+    ref = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
+    grads = np.einsum("tij,kj->tki", np.linalg.inv(jac).transpose(0, 2, 1), ref)  # (t, 3, 2)
+    rows = np.repeat(tris, 3, axis=1).ravel()
+    cols = np.tile(tris, (1, 3)).ravel()
+    k_loc = -area[:, None, None] * np.einsum("tai,tbi->tab", grads, grads)
+    m_loc = area[:, None, None] * (np.ones((3, 3)) + np.eye(3)) / 12.0
+    g_loc = [
+        np.broadcast_to(area[:, None, None] / 3.0 * grads[:, None, :, i], (len(tris), 3, 3))
+        for i in range(2)
+    ]
+    mk = lambda v: sp.csr_array((v.ravel(), (rows, cols)), shape=(n, n))
+    return mk(k_loc), mk(m_loc), [mk(g) for g in g_loc], area
+
+
+# -- matrices -----------------------------------------------------------------------
+
+
+def test_matrices_match_an_independent_numpy_assembly(cloud2d):
+    c, tris = cloud2d
+    k_ref, m_ref, g_ref, area = numpy_assembly(c.points, tris)
+    scale = abs(k_ref).max()
+    np.testing.assert_allclose(
+        fem_stiffness(c.points, tris).toarray(), k_ref.toarray(), rtol=0, atol=1e-12 * scale
+    )
+    np.testing.assert_allclose(fem_mass(c.points, tris).toarray(), m_ref.toarray(), atol=1e-16)
+    np.testing.assert_allclose(fem_mass(c.points, tris, lumped=True), m_ref.sum(axis=1), rtol=1e-13)
+    for g, r in zip(fem_gradient_matrices(c.points, tris), g_ref, strict=True):
+        np.testing.assert_allclose(g.toarray(), r.toarray(), atol=1e-14)
+    # The default triangulation is the one used here.
+    np.testing.assert_array_equal(
+        fem_stiffness(c.points).toarray(), fem_stiffness(c.points, tris).toarray()
+    )
+    assert area.min() > 0
+
+
+def test_stiffness_is_symmetric_negative_semidefinite_with_zero_row_sums(cloud2d):
+    c, tris = cloud2d
+    k = fem_stiffness(c.points, tris)
+    assert symmetry_defect(k) == 0.0
+    scale = abs(k).max()
+    np.testing.assert_allclose(k.sum(axis=1), 0.0, atol=1e-12 * scale)
+    # Delaunay: θ + θ' ≤ π on every interior edge, so its weight ½(cot θ + cot θ') ≥ 0.
+    # Hull edges (between ring nodes) have one triangle and may be negative.
+    off = (k - sp.diags_array(k.diagonal())).tocoo()
+    inner_edge = ~(c.boundary[off.row] & c.boundary[off.col])
+    assert off.data[inner_edge].min() >= -1e-12 * scale
+    eig = np.linalg.eigvalsh(k.toarray())
+    assert eig[-1] < 1e-10 * scale
+    assert np.count_nonzero(np.abs(eig) < 1e-9 * scale) == 1  # kernel = constants
+    assert max_symmetric_eigenvalue(k) < 1e-10 * scale
+
+
+def test_1d_matrices_follow_the_document(cloud2d):
+    x = np.array([0.5, 0.0, 1.0, 0.2])  # any order
+    k = fem_stiffness(x).toarray()
+    m = fem_mass(x).toarray()
+    np.testing.assert_allclose(k[3, [1, 3, 0]], [1 / 0.2, -1 / 0.2 - 1 / 0.3, 1 / 0.3], rtol=1e-14)
+    np.testing.assert_allclose(m[3, [1, 3, 0]], [0.2 / 6, 0.5 / 3, 0.3 / 6], rtol=1e-14)
+    np.testing.assert_allclose(fem_mass(x, lumped=True), [0.4, 0.1, 0.25, 0.25], rtol=1e-14)
+
+
+def test_lumped_mass_sums_to_the_domain_area(cloud2d):
+    c, tris = cloud2d
+    assert fem_mass(c.points, tris, lumped=True).sum() == pytest.approx(1.0, rel=1e-14)
+    x, _ = random_nodes_1d(40, SEED)
+    assert fem_mass(x, lumped=True).sum() == pytest.approx(1.0, rel=1e-14)
+    # xᵀ m x = ∫ x² over the square (the interpolant of x is x).
+    m = fem_mass(c.points, tris)
+    px = c.points[:, 0]
+    assert px @ (m @ px) == pytest.approx(1.0 / 3.0, rel=1e-13)
+
+
+# -- Laplacians ---------------------------------------------------------------------
+
+
+def test_1d_lumped_laplacian_exact_on_quadratics_for_any_node_set():
+    x, b = random_nodes_1d(80, SEED + 1)
+    L = fem_laplacian(x, boundary=b)
+    f = 0.3 - 2.0 * x + 1.75 * x**2
+    g = L @ f
+    np.testing.assert_allclose(g[~b], 3.5, atol=1e-6)
+    assert np.all(g[b] == 0.0)
+    r = consistency_residuals(L, x, rows=~b)
+    assert set(r) == {"1", "x", "x2"} and max(r.values()) < 1e-6
+    # Not exact on a cubic (second order only, on uneven spacing).
+    assert np.abs((L @ x**3 - 6 * x)[~b]).max() > 1e-3
+
+
+def test_1d_full_laplacian_rules():
+    x, b = random_nodes_1d(50, SEED + 2)
+    cubic, g_cubic = x**3 - x, 6 * x
+    L = fem_laplacian(x, variant="full", boundary=b)
+    assert isinstance(L, FemFullLaplacian) and isinstance(L, LinearOperator)
+    # Exclude rule + exact boundary Laplacian: exact on cubics.
+    g = L.apply(cubic, g_boundary=g_cubic[b])
+    np.testing.assert_allclose(g[~b], g_cubic[~b], atol=1e-8)
+    np.testing.assert_array_equal(L.apply(cubic, g_boundary=g_cubic), g)  # full-length form
+    # Lump rule: exact on quadratics without boundary data.
+    Ll = fem_laplacian(x, variant="full", boundary=b, boundary_rule="lump")
+    np.testing.assert_allclose((Ll @ x**2)[~b], 2.0, atol=1e-8)
+    with pytest.raises(ValueError, match="Exclude"):
+        Ll.apply(cubic, g_boundary=g_cubic[b])
+
+
+def test_full_laplacian_matches_scipy_solves(cloud2d):
+    c, tris = cloud2d
+    pts, b = c.points, c.boundary
+    f = np.sin(3 * pts[:, 0]) * np.cos(2 * pts[:, 1])
+    k, m = fem_stiffness(pts, tris), fem_mass(pts, tris)
+    ii = np.flatnonzero(~b)
+    bb = np.flatnonzero(b)
+    gb = pts[bb, 0] - pts[bb, 1]
+    L = fem_laplacian(pts, tris, variant="full", boundary=b)
+    np.testing.assert_array_equal(L.stiffness.toarray(), k.toarray())
+    np.testing.assert_array_equal(L.mass.toarray(), m.toarray())
+    m_ii = m[ii][:, ii].tocsc()
+    m_ib = m[ii][:, bb]
+    want = spla.spsolve(m_ii, (k @ f)[ii] - m_ib @ gb)
+    np.testing.assert_allclose(L.apply(f, g_boundary=gb)[ii], want, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose((L @ f)[ii], spla.spsolve(m_ii, (k @ f)[ii]), rtol=1e-9, atol=1e-9)
+    # Lump rule: m_IB moved to the diagonal.
+    Ll = fem_laplacian(pts, tris, variant="full", boundary=b, boundary_rule="lump")
+    a = (m_ii + sp.diags_array(np.asarray(m_ib.sum(axis=1)).ravel())).tocsc()
+    np.testing.assert_allclose((Ll @ f)[ii], spla.spsolve(a, (k @ f)[ii]), rtol=1e-9, atol=1e-9)
+    # Several right-hand sides at once, and no mask (m g = Λ f everywhere).
+    F = np.column_stack([f, pts[:, 1] ** 2])
+    np.testing.assert_allclose(L @ F, np.column_stack([L @ F[:, 0], L @ F[:, 1]]))
+    L0 = fem_laplacian(pts, tris, variant="full")
+    np.testing.assert_allclose(m @ (L0 @ f), k @ f, rtol=1e-9, atol=1e-9)
+
+
+def test_2d_laplacians_vanish_on_linear_functions(cloud2d):
+    c, tris = cloud2d
+    pts, b = c.points, c.boundary
+    f = 0.4 + 1.5 * pts[:, 0] - 2.5 * pts[:, 1]
+    ops = [
+        fem_laplacian(pts, tris, boundary=b),
+        fem_laplacian(pts, tris, variant="full", boundary=b),
+        fem_laplacian(pts, tris, variant="full", boundary=b, boundary_rule="lump"),
+        fem_divgrad(pts, tris, boundary=b),
+    ]
+    for L in ops:
+        g = L @ f
+        assert np.abs(g).max() < 1e-9
+        r = consistency_residuals(L, pts, rows=~b)
+        assert max(r["1"], r["x"], r["y"]) < 1e-9
+    # Quadratics are not reproduced on a random cloud (the 2D failure of §5.3.2).
+    assert consistency_residuals(ops[0], pts, rows=~b)["x2"] > 0.1
+
+
+def test_regular_grid_with_consistent_diagonals_is_the_five_point_stencil():
+    c = layouts.layout("regular", 49, 2)  # 7x7 interior + ring: a 9x9 grid, h = 1/8
+    side = 9
+    order = np.lexsort((c.points[:, 0], c.points[:, 1])).reshape(side, side)
+    a, b_, cc, d = order[:-1, :-1], order[:-1, 1:], order[1:, 1:], order[1:, :-1]
+    tris = np.vstack(
+        [
+            np.column_stack([a.ravel(), b_.ravel(), cc.ravel()]),
+            np.column_stack([a.ravel(), cc.ravel(), d.ravel()]),
+        ]
+    )
+    L = fem_laplacian(c.points, tris, boundary=c.boundary)
+    r = consistency_residuals(L, c.points, rows=c.interior)
+    assert max(r.values()) < 1e-9  # exact on 1, x, y, x², xy, y²
+    row = L[[order[4, 4]]].toarray().ravel()
+    assert row[order[4, 4]] == pytest.approx(-4 * 64)
+    for j in (order[3, 4], order[5, 4], order[4, 3], order[4, 5]):
+        assert row[j] == pytest.approx(64)
+    assert np.count_nonzero(np.abs(row) > 1e-9) == 5
+
+
+# -- gradient, divergence, div∘grad --------------------------------------------------
+
+
+def test_gradient_exact_on_linear_fields_everywhere(cloud2d):
+    c, tris = cloud2d
+    G = fem_gradient(c.points, tris)
+    assert len(G) == 2
+    f = 2.0 - 0.5 * c.points[:, 0] + 4.0 * c.points[:, 1]
+    np.testing.assert_allclose(G[0] @ f, -0.5, atol=1e-11)
+    np.testing.assert_allclose(G[1] @ f, 4.0, atol=1e-11)
+    r = consistency_residuals(G, c.points, kind="gradient")
+    assert max(r["1"], r["x"], r["y"]) < 1e-11
+    Gb = fem_gradient(c.points, tris, boundary=c.boundary)
+    assert all(np.all((g @ f)[c.boundary] == 0) for g in Gb)
+    (g1,) = fem_gradient(np.array([0.9, 0.0, 0.4, 1.0, 0.15]))
+    np.testing.assert_allclose(g1 @ (3.0 * np.array([0.9, 0.0, 0.4, 1.0, 0.15])), 3.0, rtol=1e-13)
+
+
+def test_divergence_is_adjoint_and_equals_the_direct_form_inside(cloud2d):
+    c, tris = cloud2d
+    pts, b = c.points, c.boundary
+    m0 = fem_mass(pts, tris, lumped=True)
+    G = fem_gradient(pts, tris)
+    D = fem_divergence(pts, tris)
+    Gm = fem_gradient_matrices(pts, tris)
+    p = np.cos(2 * pts[:, 0]) + pts[:, 1] ** 2
+    v = np.column_stack([pts[:, 0] * pts[:, 1], np.sin(pts[:, 0] - pts[:, 1])])
+    divv = D[0] @ v[:, 0] + D[1] @ v[:, 1]
+    lhs = np.sum(m0 * p * divv)
+    rhs = -np.sum(m0 * (v[:, 0] * (G[0] @ p) + v[:, 1] * (G[1] @ p)))
+    assert lhs == pytest.approx(rhs, rel=1e-12)
+    for i in range(2):
+        np.testing.assert_allclose(
+            D[i].toarray()[~b], (-Gm[i].T.toarray() / m0[:, None])[~b], atol=1e-12
+        )
+        np.testing.assert_allclose(
+            D[i].toarray()[~b], (Gm[i].toarray() / m0[:, None])[~b], atol=1e-9
+        )
+    # Linear field: exact divergence at interior nodes.
+    u = np.column_stack([2 * pts[:, 0] - pts[:, 1], 0.5 * pts[:, 0] + 3 * pts[:, 1]])
+    np.testing.assert_allclose((D[0] @ u[:, 0] + D[1] @ u[:, 1])[~b], 5.0, atol=1e-9)
+
+
+def test_divgrad_is_the_product_of_the_matrices(cloud2d):
+    c, tris = cloud2d
+    b = c.boundary
+    G = fem_gradient(c.points, tris)
+    D = fem_divergence(c.points, tris, boundary=b)
+    want = (D[0] @ G[0] + D[1] @ G[1]).toarray()
+    got = fem_divgrad(c.points, tris, boundary=b).toarray()
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * abs(want).max())
+    assert np.all(got[b] == 0)
+    # m₀ · div∘grad is symmetric negative semi-definite.
+    s = fem_mass(c.points, tris, lumped=True)[:, None] * fem_divgrad(c.points, tris).toarray()
+    assert symmetry_defect(s) < 1e-13
+    assert max_symmetric_eigenvalue(s) < 1e-10 * abs(s).max()
+
+
+# -- Poisson ------------------------------------------------------------------------
+
+
+def test_poisson_1d_exactness():
+    x, b = random_nodes_1d(60, SEED + 3)
+    q, gq = 1 - x + 2 * x**2, np.full_like(x, 4.0)
+    c, gc = x**3 + x**2, 6 * x + 2
+    for mass in ("lumped", "full"):
+        np.testing.assert_allclose(fem_poisson(x, gq, b, q[b], mass=mass), q, atol=1e-12)
+    np.testing.assert_allclose(fem_poisson(x, gc, b, c[b], mass="full"), c, atol=1e-12)
+    assert np.abs(fem_poisson(x, gc, b, c[b], mass="lumped") - c).max() > 1e-5
+    # Boundary values: per boundary node, full length, or a scalar.
+    np.testing.assert_array_equal(fem_poisson(x, gq, b, q), fem_poisson(x, gq, b, q[b]))
+    f0 = fem_poisson(x, np.zeros_like(x), np.flatnonzero(b), 2.5)
+    np.testing.assert_allclose(f0, 2.5, atol=1e-13)
+
+
+def test_poisson_matches_a_scipy_solve_and_converges_in_2d(cloud2d):
+    c, tris = cloud2d
+    pts, b = c.points, c.boundary
+    fn = layouts.test_function("sin2d")
+    g = fn.laplacian(pts)
+    k, m = fem_stiffness(pts, tris), fem_mass(pts, tris)
+    ii = np.flatnonzero(~b)
+    want = spla.spsolve(k[ii][:, ii].tocsc(), (m @ g)[ii])
+    np.testing.assert_allclose(fem_poisson(pts, g, b, 0.0, tris, mass="full")[ii], want, atol=1e-12)
+    errs = []
+    for n in (100, 400, 1600):
+        cl = layouts.layout("perturbed", n, 2, seed=SEED)
+        f = fn.value(cl.points)
+        sol = fem_poisson(cl.points, fn.laplacian(cl.points), cl.boundary, f[cl.boundary])
+        e = (sol - f)[cl.interior]
+        errs.append(np.sqrt(np.sum(e**2) / np.sum(f[cl.interior] ** 2)))
+    assert errs[0] / errs[1] > 3 and errs[1] / errs[2] > 3, errs
+
+
+# -- convergence claims of the document (quick sizes; 1D is cheap) ------------------
+
+
+def _slope(ns, errs):
+    return np.polyfit(np.log(ns), np.log(errs), 1)[0]
+
+
+def test_1d_convergence_exponents_of_figure_5_5():
+    fn = layouts.test_function("sin1d")
+    ns = [20 * 2**k for k in range(6)]
+    out = {}
+    for kind in ("regular", "random"):
+        for variant in ("lumped", "full"):
+            errs = []
+            for n in ns:
+                e = []
+                for seed in (0, 1, 2):
+                    cl = layouts.layout(kind, n, 1, seed=seed)
+                    L = fem_laplacian(cl.points, variant=variant, boundary=cl.boundary)
+                    g = fn.laplacian(cl.points)[cl.interior]
+                    d = (L @ fn.value(cl.points))[cl.interior] - g
+                    e.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))
+                errs.append(np.mean(e))
+            out[kind, variant] = _slope(ns, errs)
+    assert out["regular", "lumped"] == pytest.approx(-2, abs=0.2)
+    assert out["regular", "full"] == pytest.approx(-2, abs=0.2)
+    assert out["random", "full"] == pytest.approx(-2, abs=0.25)
+    assert out["random", "lumped"] == pytest.approx(-1, abs=0.2)
+
+
+# -- diagnostics and bad input -------------------------------------------------------
+
+
+def test_diagnostics():
+    a = sp.csr_array(np.array([[1.0, 2.0], [0.0, 1.0]]))
+    assert symmetry_defect(a) == pytest.approx(np.sqrt(8.0) / np.sqrt(6.0))
+    assert max_symmetric_eigenvalue(a) == pytest.approx(2.0)
+    assert max_symmetric_eigenvalue(a, rows=[1]) == pytest.approx(1.0)
+    x, b = random_nodes_1d(30, SEED + 4)
+    L = fem_laplacian(x, variant="full", boundary=b, boundary_rule="lump")
+    assert symmetry_defect(L) > 0  # materialised LinearOperator, not symmetric
+    with pytest.raises(ValueError, match="kind"):
+        consistency_residuals(L, x, kind="hessian")
+
+
+def test_bad_input():
+    x, b = random_nodes_1d(10, SEED + 5)
+    with pytest.raises(ValueError, match="variant"):
+        fem_laplacian(x, variant="dense")
+    with pytest.raises(ValueError, match="boundary_rule"):
+        fem_laplacian(x, variant="full", boundary_rule="ghost")
+    with pytest.raises(ValueError, match="boundary"):
+        fem_laplacian(x, boundary=np.ones(3, dtype=bool))
+    with pytest.raises(ValueError, match="non-finite"):
+        fem_laplacian(np.array([0.0, np.nan, 1.0]))
+    with pytest.raises(GeometryError, match="duplicates"):
+        fem_laplacian(np.array([0.0, 0.5, 0.5, 1.0]))
+    with pytest.raises(ValueError, match="only used in 2D"):
+        fem_laplacian(x, np.array([[0, 1, 2]]))
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [3.0, 3.0]])
+    with pytest.raises(ValueError, match="counter-clockwise"):
+        fem_laplacian(pts, [[0, 2, 1]], boundary=[3, 4])
+    with pytest.raises(ValueError, match=r"shape \(m, 3\)"):
+        fem_laplacian(pts, [[0, 1]])
+    with pytest.raises(ValueError, match="index"):
+        fem_laplacian(pts, [[0, 1, 9]])
+    with pytest.raises(ValueError, match="integer"):
+        fem_laplacian(pts, [[0.0, 1.0, 2.0]])
+    with pytest.raises(ValueError, match="no element"):
+        fem_laplacian(pts, [[0, 1, 3], [0, 3, 2]])  # node 4 is in no triangle
+    assert fem_laplacian(pts, [[0, 1, 3], [0, 3, 2]], boundary=[4]).shape == (5, 5)
+    with pytest.raises(ValueError, match="at least one boundary"):
+        fem_poisson(x, np.zeros_like(x), np.zeros_like(x, dtype=bool), 0.0)
+    with pytest.raises(ValueError, match="f_boundary"):
+        fem_poisson(x, np.zeros_like(x), b, np.zeros(5))
+    with pytest.raises(ValueError, match="not connected"):
+        fem_poisson(pts, np.zeros(5), [0], 0.0, [[0, 1, 3], [0, 3, 2]])
+    with pytest.raises(ValueError, match="mass"):
+        fem_poisson(x, np.zeros_like(x), b, 0.0, mass="consistent")
+    with pytest.raises(ValueError, match="shape"):
+        fem_poisson(x, np.zeros(3), b, 0.0)
+    L = fem_laplacian(x, variant="full", boundary=b)
+    with pytest.raises(ValueError):
+        L @ np.full(x.size, np.nan)
+    with pytest.raises(ValueError, match="g_boundary"):
+        L.apply(x, g_boundary=np.zeros(4))
