@@ -12,6 +12,7 @@
 
 pub mod delaunay;
 pub mod error;
+pub mod fem;
 pub mod sparse;
 
 #[cfg(feature = "python")]

@@ -5,6 +5,7 @@
 
 mod convert;
 mod errors;
+mod fem;
 
 use pyo3::prelude::*;
 
@@ -24,5 +25,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         py.get_type::<errors::ConvergenceError>(),
     )?;
     m.add_function(wrap_pyfunction!(_csr_identity, m)?)?;
+    fem::register(m)?;
     Ok(())
 }
