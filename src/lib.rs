@@ -12,6 +12,8 @@
 
 pub mod error;
 pub mod sparse;
+pub mod voronoi;
+pub mod voronoi_ops;
 
 #[cfg(feature = "python")]
 mod py;

@@ -1,0 +1,290 @@
+//! Periodic closure: ghost images, the margin they need, and the dual of the originals.
+//!
+//! The points lie in the period rectangle `P = [x0, x1) × [y0, y1)`. [`periodic_extension`]
+//! appends every image `r_b + (i Lx, j Ly)` (with `(i, j) ≠ (0, 0)`) that falls in `P`
+//! grown by a margin `m`. The originals keep indices `0..n`, and `origin[j]` names the
+//! original behind index `j`. Within the grown rectangle the extended set coincides with the
+//! infinite periodic tiling. So a triangle of the extended Delaunay triangulation is a
+//! Delaunay triangle of the tiling if its circumdisk lies in the grown rectangle (the disk
+//! is empty of extended points, and every other tiling point lies outside the grown
+//! rectangle). [`PeriodicExtension::margin_needed`] returns the smallest margin for which
+//! this holds for every triangle touching an original. It returns `+∞` if an original lies
+//! on the hull of the extended set. [`Dual::from_periodic`] refuses a triangulation whose
+//! extension margin is smaller than that, so the cells of the originals are exact.
+//! [`Dual::periodic_with`] runs the loop (grow the margin until it suffices) with any
+//! triangulator.
+
+use super::{
+    compute_cells, face_data, validate_triangles, Adjacency, CellFace, Closure, Dual, Rect, NONE,
+};
+use crate::error::{check_finite, Error, Result};
+
+/// The originals followed by their ghost images within `margin` of the period rectangle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeriodicExtension {
+    /// Originals `0..n`, then ghosts.
+    pub points: Vec<[f64; 2]>,
+    /// `origin[j]`: the original that point `j` is an image of (`origin[a] = a` for `a < n`).
+    pub origin: Vec<usize>,
+    /// Number of originals.
+    pub n: usize,
+    /// The period rectangle.
+    pub rect: Rect,
+    /// The margin the ghosts cover.
+    pub margin: f64,
+}
+
+/// Ghost images of `points` (in `[x0, x1) × [y0, y1)`) within `margin > 0` of `rect`.
+///
+/// # Errors
+/// [`Error::InvalidInput`] for a bad rectangle or margin, or a point outside the period;
+/// [`Error::NonFinite`]; [`Error::TooFewPoints`] for an empty set.
+pub fn periodic_extension(
+    points: &[[f64; 2]],
+    rect: Rect,
+    margin: f64,
+) -> Result<PeriodicExtension> {
+    rect.validate()?;
+    if points.is_empty() {
+        return Err(Error::TooFewPoints {
+            what: "periodic Voronoi dual",
+            n: 0,
+            need: 1,
+        });
+    }
+    check_finite(points)?;
+    if !(margin.is_finite() && margin > 0.0) {
+        return Err(Error::InvalidInput(format!(
+            "periodic margin must be finite and positive, got {margin}"
+        )));
+    }
+    if let Some(i) = points
+        .iter()
+        .position(|p| p[0] < rect.x0 || p[0] >= rect.x1 || p[1] < rect.y0 || p[1] >= rect.y1)
+    {
+        return Err(Error::InvalidInput(format!(
+            "point {i} = {:?} lies outside the period [{}, {}) x [{}, {}); wrap the points into it",
+            points[i], rect.x0, rect.x1, rect.y0, rect.y1
+        )));
+    }
+    let (lx, ly) = (rect.width(), rect.height());
+    #[allow(clippy::cast_possible_truncation)]
+    let (kx, ky) = ((margin / lx).ceil() as i64, (margin / ly).ceil() as i64);
+    let (gx0, gx1, gy0, gy1) = (
+        rect.x0 - margin,
+        rect.x1 + margin,
+        rect.y0 - margin,
+        rect.y1 + margin,
+    );
+    let mut ext = points.to_vec();
+    let mut origin: Vec<usize> = (0..points.len()).collect();
+    for i in -kx..=kx {
+        for j in -ky..=ky {
+            if i == 0 && j == 0 {
+                continue;
+            }
+            #[allow(clippy::cast_precision_loss)]
+            let (sx, sy) = (i as f64 * lx, j as f64 * ly);
+            for (b, p) in points.iter().enumerate() {
+                let q = [p[0] + sx, p[1] + sy];
+                if q[0] >= gx0 && q[0] <= gx1 && q[1] >= gy0 && q[1] <= gy1 {
+                    ext.push(q);
+                    origin.push(b);
+                }
+            }
+        }
+    }
+    Ok(PeriodicExtension {
+        points: ext,
+        origin,
+        n: points.len(),
+        rect,
+        margin,
+    })
+}
+
+impl PeriodicExtension {
+    /// Integer image shift of point `j` relative to its original.
+    fn shift(&self, j: usize) -> [i64; 2] {
+        let (p, q) = (self.points[j], self.points[self.origin[j]]);
+        #[allow(clippy::cast_possible_truncation)]
+        [
+            ((p[0] - q[0]) / self.rect.width()).round() as i64,
+            ((p[1] - q[1]) / self.rect.height()).round() as i64,
+        ]
+    }
+
+    /// The smallest margin for which the triangles touching an original are Delaunay
+    /// triangles of the periodic tiling (see the module docs); `+∞` if an original lies on
+    /// the hull of the extended set.
+    ///
+    /// # Errors
+    /// Bad triangle indices or orientation ([`Error::InvalidInput`]).
+    pub fn margin_needed(&self, triangles: &[[usize; 3]]) -> Result<f64> {
+        validate_triangles(&self.points, triangles)?;
+        let adj = Adjacency::build(self.n, triangles)?;
+        if (0..self.n).any(|a| adj.ptr[a] == adj.ptr[a + 1])
+            || adj.left.iter().chain(&adj.right).any(|&v| v == NONE)
+        {
+            return Ok(f64::INFINITY);
+        }
+        let r = self.rect;
+        let mut need = 0.0f64;
+        for t in triangles.iter().filter(|t| t.iter().any(|&v| v < self.n)) {
+            let (c, rad) = circumcircle(self.points[t[0]], self.points[t[1]], self.points[t[2]]);
+            need = need
+                .max(r.x0 - (c[0] - rad))
+                .max(c[0] + rad - r.x1)
+                .max(r.y0 - (c[1] - rad))
+                .max(c[1] + rad - r.y1);
+        }
+        Ok(need)
+    }
+}
+
+/// Circumcentre and circumradius of a non-degenerate triangle (relative to `a`, so large
+/// offsets do not cost precision).
+fn circumcircle(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> ([f64; 2], f64) {
+    let (bx, by) = (b[0] - a[0], b[1] - a[1]);
+    let (cx, cy) = (c[0] - a[0], c[1] - a[1]);
+    let d = 2.0 * (bx * cy - by * cx);
+    let (b2, c2) = (bx * bx + by * by, cx * cx + cy * cy);
+    let ux = (cy * b2 - by * c2) / d;
+    let uy = (bx * c2 - cx * b2) / d;
+    ([a[0] + ux, a[1] + uy], ux.hypot(uy))
+}
+
+impl Dual {
+    /// The periodic dual of the originals of `ext` from the counter-clockwise Delaunay
+    /// triangles of `ext.points` (only triangles touching an original are used).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] if the triangulation is invalid, or if `ext.margin` is smaller
+    /// than [`PeriodicExtension::margin_needed`] (grow the margin and triangulate again).
+    pub fn from_periodic(ext: &PeriodicExtension, triangles: &[[usize; 3]]) -> Result<Dual> {
+        let need = ext.margin_needed(triangles)?;
+        if need > ext.margin {
+            return Err(Error::InvalidInput(format!(
+                "periodic ghost margin {} is too small: the triangulation needs {need}",
+                ext.margin
+            )));
+        }
+        let n = ext.n;
+        let pts = &ext.points;
+        let adj = Adjacency::build(n, triangles)?;
+        let (m, r) = (ext.margin, ext.rect);
+        let start = Rect::new(
+            r.x0 - 2.0 * m,
+            r.y0 - 2.0 * m,
+            r.x1 + 2.0 * m,
+            r.y1 + 2.0 * m,
+        );
+        let cells = compute_cells(pts, &adj, start);
+        if let Some(a) = cells.walls.iter().position(|w| w[0] != 0.0 || w[1] != 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "periodic cell {a} is not closed by its neighbours (triangulation not Delaunay?)"
+            )));
+        }
+        // canonical slot: (a, b, s) with b > a, or b == a and s > 0 lexicographically
+        let canonical = |a: usize, j: usize| {
+            let b = ext.origin[j];
+            b > a || (b == a && ext.shift(j) > [0, 0])
+        };
+        let mut slot_edge = vec![NONE; adj.nbr.len()];
+        let mut dual = Dual {
+            n,
+            closure: Closure::Periodic(r),
+            areas: cells.areas,
+            edges: Vec::new(),
+            face_lengths: Vec::new(),
+            face_midpoints: Vec::new(),
+            unit_vectors: Vec::new(),
+            distances: Vec::new(),
+            c: Vec::new(),
+            wall_vectors: cells.walls,
+            cell_ptr: adj.ptr.clone(),
+            cell_faces: Vec::with_capacity(adj.nbr.len()),
+        };
+        let (lx, ly) = (r.width(), r.height());
+        for a in 0..n {
+            for k in adj.ptr[a]..adj.ptr[a + 1] {
+                let j = adj.nbr[k];
+                if !canonical(a, j) {
+                    continue;
+                }
+                slot_edge[k] = dual.edges.len();
+                dual.edges.push([a, ext.origin[j]]);
+                let (u, dist, mid, c) = face_data(pts[a], pts[j], cells.len[k], cells.mid[k]);
+                dual.face_lengths.push(cells.len[k]);
+                dual.unit_vectors.push(u);
+                dual.distances.push(dist);
+                dual.face_midpoints.push([
+                    r.x0 + (mid[0] - r.x0).rem_euclid(lx),
+                    r.y0 + (mid[1] - r.y0).rem_euclid(ly),
+                ]);
+                dual.c.push(c);
+            }
+        }
+        for a in 0..n {
+            for k in adj.ptr[a]..adj.ptr[a + 1] {
+                let j = adj.nbr[k];
+                if canonical(a, j) {
+                    dual.cell_faces.push(CellFace {
+                        edge: slot_edge[k],
+                        reversed: false,
+                    });
+                    continue;
+                }
+                // the same face seen from b: its neighbour is the image of a at shift −s
+                let (b, s) = (ext.origin[j], ext.shift(j));
+                let kb = (adj.ptr[b]..adj.ptr[b + 1]).find(|&kb| {
+                    let jb = adj.nbr[kb];
+                    ext.origin[jb] == a && ext.shift(jb) == [-s[0], -s[1]]
+                });
+                let Some(kb) = kb.filter(|&kb| slot_edge[kb] != NONE) else {
+                    return Err(Error::InvalidInput(format!(
+                        "periodic triangulation is inconsistent: the face of {a} towards an \
+                         image of {b} has no counterpart in the cell of {b}"
+                    )));
+                };
+                dual.cell_faces.push(CellFace {
+                    edge: slot_edge[kb],
+                    reversed: true,
+                });
+            }
+        }
+        Ok(dual)
+    }
+
+    /// The periodic dual, triangulating with `triangulate` (counter-clockwise triangles of
+    /// the points it is given). The ghost margin starts at 2.5 mean spacings and grows until
+    /// [`PeriodicExtension::margin_needed`] is met.
+    ///
+    /// # Errors
+    /// Those of [`periodic_extension`], of `triangulate`, and [`Error::InvalidInput`] if ten
+    /// rounds of growing the margin do not suffice.
+    pub fn periodic_with<F>(points: &[[f64; 2]], rect: Rect, mut triangulate: F) -> Result<Dual>
+    where
+        F: FnMut(&[[f64; 2]]) -> Result<Vec<[usize; 3]>>,
+    {
+        rect.validate()?;
+        #[allow(clippy::cast_precision_loss)]
+        let mut m = 2.5 * (rect.area() / points.len().max(1) as f64).sqrt();
+        for _ in 0..10 {
+            let ext = periodic_extension(points, rect, m)?;
+            let tri = triangulate(&ext.points)?;
+            let need = ext.margin_needed(&tri)?;
+            if need <= m {
+                return Dual::from_periodic(&ext, &tri);
+            }
+            m = if need.is_finite() {
+                (2.0 * m).max(1.05 * need)
+            } else {
+                2.0 * m
+            };
+        }
+        Err(Error::InvalidInput(format!(
+            "periodic dual: no ghost margin up to {m} gives a closed triangulation"
+        )))
+    }
+}
