@@ -14,6 +14,8 @@ pub mod delaunay;
 pub mod error;
 pub mod fem;
 pub mod sparse;
+pub mod voronoi;
+pub mod voronoi_ops;
 
 #[cfg(feature = "python")]
 mod py;
