@@ -1,0 +1,192 @@
+//! All-queries-at-once versions, parallel over queries (rayon), run in tree order.
+
+use super::query::Heap;
+use super::KdTree;
+use rayon::prelude::*;
+
+/// Queries per parallel work item; one scratch buffer per item.
+pub(crate) const CHUNK: usize = 256;
+/// Leaf size used by `local_h` and the SPH builders.
+pub(crate) const DEFAULT_LEAFSIZE: usize = 16;
+/// Below this many queries the input order is kept (sorting would not pay off).
+const SORT_MIN: usize = 2048;
+
+impl<const D: usize> KdTree<D> {
+    /// A permutation of `0..queries.len()` that visits the queries leaf by leaf
+    /// (counting sort by the leaf containing each query).
+    fn tree_order(&self, queries: &[[f64; D]]) -> Vec<usize> {
+        let m = queries.len();
+        if m < SORT_MIN || self.levels == 0 {
+            return (0..m).collect();
+        }
+        let leaves: Vec<u32> = queries
+            .par_iter()
+            .with_min_len(CHUNK)
+            .map(|q| u32::try_from(self.leaf_of(q)).unwrap_or(u32::MAX))
+            .collect();
+        let nleaf = 1usize << self.levels;
+        let mut start = vec![0usize; nleaf + 1];
+        for &l in &leaves {
+            start[(l as usize).min(nleaf - 1) + 1] += 1;
+        }
+        for i in 0..nleaf {
+            start[i + 1] += start[i];
+        }
+        let mut order = vec![0usize; m];
+        for (qi, &l) in leaves.iter().enumerate() {
+            let s = &mut start[(l as usize).min(nleaf - 1)];
+            order[*s] = qi;
+            *s += 1;
+        }
+        order
+    }
+
+    /// k nearest neighbours of every query, in parallel: row-major `(m * k)` distances
+    /// and indices, nearest first, ties by index; missing neighbours (`k > n`) are
+    /// `(inf, n)`.
+    #[must_use]
+    pub fn knn_batch(&self, queries: &[[f64; D]], k: usize) -> (Vec<f64>, Vec<usize>) {
+        self.knn_batch_bounded(queries, k, f64::INFINITY)
+    }
+
+    /// As [`KdTree::knn_batch`], keeping only neighbours at distance `< max_distance`
+    /// (strictly, as scipy's `distance_upper_bound`); the others are `(inf, n)`.
+    #[must_use]
+    pub fn knn_batch_bounded(
+        &self,
+        queries: &[[f64; D]],
+        k: usize,
+        max_distance: f64,
+    ) -> (Vec<f64>, Vec<usize>) {
+        let m = queries.len();
+        let n = self.len();
+        if k == 0 || m == 0 {
+            return (Vec::new(), Vec::new());
+        }
+        let mut dist = vec![f64::INFINITY; m * k];
+        let mut ind = vec![n; m * k];
+        if max_distance.is_nan() || max_distance <= 0.0 {
+            return (dist, ind);
+        }
+        let bound2 = if max_distance.is_finite() {
+            max_distance * max_distance * (1.0 + 1e-14)
+        } else {
+            f64::INFINITY
+        };
+        let order = self.tree_order(queries);
+        let mut rows = rows_in_order(&order, dist.chunks_mut(k).zip(ind.chunks_mut(k)));
+        rows.par_chunks_mut(CHUNK)
+            .zip(order.par_chunks(CHUNK))
+            .for_each(|(rows, qs)| {
+                let mut heap = Heap::new(k, n);
+                for ((d, i), &qi) in rows.iter_mut().zip(qs) {
+                    heap.reset(bound2);
+                    self.knn_into(&queries[qi], &mut heap);
+                    for (t, nb) in heap.items.iter().enumerate() {
+                        let r = nb.distance.sqrt();
+                        if nb.index < n && r < max_distance {
+                            d[t] = r;
+                            i[t] = nb.index;
+                        }
+                    }
+                }
+            });
+        (dist, ind)
+    }
+
+    /// Neighbour lists of every query in CSR form `(indptr, indices)`: row `a` holds the
+    /// points within distance `radii[a]` of `queries[a]`, sorted by index.
+    ///
+    /// Two passes (count, then fill) so that the output is allocated exactly once.
+    ///
+    /// # Panics
+    /// If `radii.len() != queries.len()` (the Python layer checks this first).
+    #[must_use]
+    pub fn within_batch(&self, queries: &[[f64; D]], radii: &[f64]) -> (Vec<usize>, Vec<usize>) {
+        assert_eq!(
+            radii.len(),
+            queries.len(),
+            "within_batch: one radius per query"
+        );
+        let m = queries.len();
+        let order = self.tree_order(queries);
+        let counts: Vec<usize> = order
+            .par_iter()
+            .with_min_len(CHUNK)
+            .map(|&qi| {
+                let mut c = 0usize;
+                self.within_visit(&queries[qi], radii[qi], &mut |_| c += 1);
+                c
+            })
+            .collect();
+        let mut indptr = vec![0usize; m + 1];
+        for (&qi, &c) in order.iter().zip(&counts) {
+            indptr[qi + 1] = c;
+        }
+        drop(counts);
+        for a in 0..m {
+            indptr[a + 1] += indptr[a];
+        }
+        let mut indices = vec![0usize; indptr[m]];
+        {
+            let mut rows = rows_in_order(
+                &order,
+                CsrRows {
+                    rest: &mut indices,
+                    indptr: &indptr,
+                    a: 0,
+                },
+            );
+            rows.par_chunks_mut(CHUNK)
+                .zip(order.par_chunks(CHUNK))
+                .for_each(|(rows, qs)| {
+                    for (row, &qi) in rows.iter_mut().zip(qs) {
+                        let mut t = 0;
+                        self.within_visit(&queries[qi], radii[qi], &mut |j| {
+                            row[t] = self.idx[j];
+                            t += 1;
+                        });
+                        debug_assert_eq!(t, row.len());
+                        row.sort_unstable();
+                    }
+                });
+        }
+        (indptr, indices)
+    }
+}
+
+/// Reorder the per-query output rows (given in query order) into `order`, so that each
+/// parallel chunk can write the rows of the queries it processes.
+fn rows_in_order<R: Default>(order: &[usize], rows: impl Iterator<Item = R>) -> Vec<R> {
+    let mut pos = vec![0usize; order.len()];
+    for (j, &qi) in order.iter().enumerate() {
+        pos[qi] = j;
+    }
+    let mut out: Vec<R> = Vec::with_capacity(order.len());
+    out.resize_with(order.len(), R::default);
+    for (qi, r) in rows.enumerate() {
+        out[pos[qi]] = r;
+    }
+    out
+}
+
+/// Splits the CSR `indices` buffer into its rows, in row order.
+struct CsrRows<'a> {
+    rest: &'a mut [usize],
+    indptr: &'a [usize],
+    a: usize,
+}
+
+impl<'a> Iterator for CsrRows<'a> {
+    type Item = &'a mut [usize];
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.a + 1 >= self.indptr.len() {
+            return None;
+        }
+        let len = self.indptr[self.a + 1] - self.indptr[self.a];
+        self.a += 1;
+        let (row, rest) = std::mem::take(&mut self.rest).split_at_mut(len);
+        self.rest = rest;
+        Some(row)
+    }
+}

@@ -1,0 +1,263 @@
+//! Single-point queries: k nearest (`nearest_n`) and fixed radius (`within`).
+
+use super::{KdTree, Neighbour};
+
+/// Squared distance, summed in dimension order (the brute-force oracle uses the same sum).
+#[inline]
+pub(crate) fn dist2<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
+    let mut s = 0.0;
+    for d in 0..D {
+        let t = a[d] - b[d];
+        s += t * t;
+    }
+    s
+}
+
+/// Relative slack on `r²` that covers the rounding of `r * r`; candidates inside the
+/// slack band are decided exactly by `sqrt(d²) <= r`.
+const R2_SLACK: f64 = 1e-14;
+
+/// The `k` best candidates so far, sorted by `(d², index)`; `distance` holds `d²` during
+/// the search. Unfilled slots are sentinels `(bound², n)`.
+#[derive(Debug)]
+pub(crate) struct Heap {
+    pub(crate) items: Vec<Neighbour>,
+    sentinel: usize,
+}
+
+impl Heap {
+    /// A heap for `k` neighbours in a tree of `n` points (`k` is capped at `n`).
+    pub(crate) fn new(k: usize, n: usize) -> Self {
+        let k = k.min(n).max(1);
+        Self {
+            items: vec![
+                Neighbour {
+                    index: n,
+                    distance: f64::INFINITY
+                };
+                k
+            ],
+            sentinel: n,
+        }
+    }
+
+    /// Empty the heap; only points with `d² < bound2` (or `=` with a smaller index than the
+    /// sentinel, i.e. any index) will be accepted.
+    #[inline]
+    pub(crate) fn reset(&mut self, bound2: f64) {
+        let s = Neighbour {
+            index: self.sentinel,
+            distance: bound2,
+        };
+        self.items.fill(s);
+    }
+
+    #[inline]
+    fn worst(&self) -> f64 {
+        self.items[self.items.len() - 1].distance
+    }
+
+    /// Offer a candidate; keep it if it beats the current k-th by `(d², index)`.
+    #[inline]
+    fn offer(&mut self, d2: f64, index: usize) {
+        let last = self.items.len() - 1;
+        let w = self.items[last];
+        if d2 < w.distance || (d2 == w.distance && index < w.index) {
+            let mut j = last;
+            while j > 0 {
+                let p = self.items[j - 1];
+                if p.distance < d2 || (p.distance == d2 && p.index < index) {
+                    break;
+                }
+                self.items[j] = p;
+                j -= 1;
+            }
+            self.items[j] = Neighbour {
+                index,
+                distance: d2,
+            };
+        }
+    }
+}
+
+impl<const D: usize> KdTree<D> {
+    /// Offsets from `q` to the root bounding box and their squared sum.
+    #[inline]
+    fn root_offsets(&self, q: &[f64; D]) -> [f64; D] {
+        let mut off = [0.0; D];
+        for d in 0..D {
+            if q[d] < self.lo[d] {
+                off[d] = self.lo[d] - q[d];
+            } else if q[d] > self.hi[d] {
+                off[d] = q[d] - self.hi[d];
+            }
+        }
+        off
+    }
+
+    /// Position of the right child of internal node `p` at `level`.
+    #[inline]
+    fn right_child(&self, p: usize, level: u32) -> usize {
+        p + (1usize << (self.levels - level - 1))
+    }
+
+    /// Index of the leaf whose cell contains `q` (ties to the left), in `0..2^levels`.
+    #[inline]
+    pub(crate) fn leaf_of(&self, q: &[f64; D]) -> usize {
+        let mut p = 0;
+        let mut leaf = 0;
+        for level in 0..self.levels {
+            let nd = self.nodes[p];
+            if q[nd.dim] <= nd.split {
+                leaf *= 2;
+                p += 1;
+            } else {
+                leaf = leaf * 2 + 1;
+                p = self.right_child(p, level);
+            }
+        }
+        leaf
+    }
+
+    /// Fill `heap` (already `reset`) with the nearest points of `q`.
+    pub(crate) fn knn_into(&self, q: &[f64; D], heap: &mut Heap) {
+        let mut off = self.root_offsets(q);
+        if sum_sq(&off) <= heap.worst() {
+            self.knn_rec(0, 0, 0, self.len(), q, &mut off, heap);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn knn_rec(
+        &self,
+        p: usize,
+        level: u32,
+        lo: usize,
+        hi: usize,
+        q: &[f64; D],
+        off: &mut [f64; D],
+        heap: &mut Heap,
+    ) {
+        if level == self.levels {
+            for j in lo..hi {
+                let d2 = dist2(q, &self.pts[j]);
+                heap.offer(d2, self.idx[j]);
+            }
+            return;
+        }
+        let nd = self.nodes[p];
+        let mid = lo + (hi - lo) / 2;
+        let diff = q[nd.dim] - nd.split;
+        let right = self.right_child(p, level);
+        let (near, nlo, nhi, far, flo, fhi) = if diff <= 0.0 {
+            (p + 1, lo, mid, right, mid, hi)
+        } else {
+            (right, mid, hi, p + 1, lo, mid)
+        };
+        self.knn_rec(near, level + 1, nlo, nhi, q, off, heap);
+        let old = off[nd.dim];
+        off[nd.dim] = diff.abs();
+        if sum_sq(off) <= heap.worst() {
+            self.knn_rec(far, level + 1, flo, fhi, q, off, heap);
+        }
+        off[nd.dim] = old;
+    }
+
+    /// Call `f(j)` for every leaf-order position `j` with `sqrt(d²(q, pts[j])) <= r`.
+    #[inline]
+    pub(crate) fn within_visit(&self, q: &[f64; D], r: f64, f: &mut impl FnMut(usize)) {
+        if r.is_nan() || r < 0.0 {
+            return;
+        }
+        let r2 = r * r;
+        let bounds = (r2 * (1.0 - R2_SLACK), r2 * (1.0 + R2_SLACK), r);
+        let mut off = self.root_offsets(q);
+        if sum_sq(&off) <= bounds.1 {
+            self.within_rec(0, 0, 0, self.len(), q, &mut off, bounds, f);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn within_rec(
+        &self,
+        p: usize,
+        level: u32,
+        lo: usize,
+        hi: usize,
+        q: &[f64; D],
+        off: &mut [f64; D],
+        (r2_in, r2_out, r): (f64, f64, f64),
+        f: &mut impl FnMut(usize),
+    ) {
+        if level == self.levels {
+            for j in lo..hi {
+                let d2 = dist2(q, &self.pts[j]);
+                if d2 <= r2_in || (d2 <= r2_out && d2.sqrt() <= r) {
+                    f(j);
+                }
+            }
+            return;
+        }
+        let nd = self.nodes[p];
+        let mid = lo + (hi - lo) / 2;
+        let diff = q[nd.dim] - nd.split;
+        let right = self.right_child(p, level);
+        let (near, nlo, nhi, far, flo, fhi) = if diff <= 0.0 {
+            (p + 1, lo, mid, right, mid, hi)
+        } else {
+            (right, mid, hi, p + 1, lo, mid)
+        };
+        self.within_rec(near, level + 1, nlo, nhi, q, off, (r2_in, r2_out, r), f);
+        let old = off[nd.dim];
+        off[nd.dim] = diff.abs();
+        if sum_sq(off) <= r2_out {
+            self.within_rec(far, level + 1, flo, fhi, q, off, (r2_in, r2_out, r), f);
+        }
+        off[nd.dim] = old;
+    }
+
+    /// The `min(k, n)` nearest points of `q`, nearest first, ties by index, with true
+    /// distances. `out` is cleared first; its capacity is reused.
+    pub fn nearest_n(&self, q: &[f64; D], k: usize, out: &mut Vec<Neighbour>) {
+        out.clear();
+        if k == 0 {
+            return;
+        }
+        let n = self.len();
+        let k = k.min(n);
+        out.resize(
+            k,
+            Neighbour {
+                index: n,
+                distance: f64::INFINITY,
+            },
+        );
+        let mut heap = Heap {
+            items: std::mem::take(out),
+            sentinel: n,
+        };
+        self.knn_into(q, &mut heap);
+        *out = heap.items;
+        for nb in out.iter_mut() {
+            nb.distance = nb.distance.sqrt();
+        }
+    }
+
+    /// Indices of every point with distance `<= r` from `q`, sorted by index. `out` is
+    /// cleared first. A negative or NaN `r` gives no points; `r = 0` gives the points equal
+    /// to `q`.
+    pub fn within(&self, q: &[f64; D], r: f64, out: &mut Vec<usize>) {
+        out.clear();
+        self.within_visit(q, r, &mut |j| out.push(self.idx[j]));
+        out.sort_unstable();
+    }
+}
+
+#[inline]
+fn sum_sq<const D: usize>(off: &[f64; D]) -> f64 {
+    let mut s = 0.0;
+    for d in 0..D {
+        s += off[d] * off[d];
+    }
+    s
+}
