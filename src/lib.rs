@@ -13,6 +13,7 @@
 pub mod delaunay;
 pub mod error;
 pub mod fem;
+pub mod kdtree;
 pub mod sparse;
 pub mod voronoi;
 pub mod voronoi_ops;

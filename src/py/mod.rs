@@ -6,6 +6,7 @@
 mod convert;
 mod errors;
 mod fem;
+mod kdtree;
 
 use pyo3::prelude::*;
 
@@ -26,5 +27,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add_function(wrap_pyfunction!(_csr_identity, m)?)?;
     fem::register(m)?;
+    kdtree::register(m)?;
     Ok(())
 }
