@@ -4,6 +4,7 @@
 //! without copying.
 
 mod convert;
+mod delaunay;
 mod errors;
 
 use pyo3::prelude::*;
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GeometryError", py.get_type::<errors::GeometryError>())?;
     m.add("ConvergenceError", py.get_type::<errors::ConvergenceError>())?;
     m.add_function(wrap_pyfunction!(_csr_identity, m)?)?;
+    delaunay::register(m)?;
     Ok(())
 }
