@@ -137,8 +137,13 @@ fn perturbed_grid_1000x1000() {
 fn time_uniform_1e6() {
     let n = 1_000_000;
     let mut rng = SmallRng::seed_from_u64(42);
-    let pts: Vec<[f64; 2]> = (0..n).map(|_| [rng.random::<f64>(), rng.random::<f64>()]).collect();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pts: Vec<[f64; 2]> = (0..n)
+        .map(|_| [rng.random::<f64>(), rng.random::<f64>()])
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let mut best = f64::INFINITY;
     let mut t = None;
     for _ in 0..3 {
@@ -151,11 +156,18 @@ fn time_uniform_1e6() {
     let order = pool.install(|| _core::delaunay::hilbert::hilbert_order(&pts));
     let t_sort = start.elapsed().as_secs_f64();
     let start = std::time::Instant::now();
-    let mesh = _core::delaunay::bowyer_watson::Mesh::build(&pts, &order).unwrap();
+    let sorted: Vec<[f64; 2]> = order.iter().map(|&i| pts[i as usize]).collect();
+    let mesh = _core::delaunay::bowyer_watson::Mesh::build(&sorted).unwrap();
     let t_build = start.elapsed().as_secs_f64();
-    println!("hilbert order {t_sort:.3} s, insertion {t_build:.3} s ({} slots)", mesh.tri.len());
+    println!(
+        "hilbert order {t_sort:.3} s, insertion {t_build:.3} s ({} slots)",
+        mesh.tri.len()
+    );
     drop(mesh);
-    println!("1e6 uniform points: best of 3 = {best:.3} s, {} triangles", t.num_triangles());
+    println!(
+        "1e6 uniform points: best of 3 = {best:.3} s, {} triangles",
+        t.num_triangles()
+    );
     let start = std::time::Instant::now();
     t.sanity_check().unwrap();
     println!("sanity_check: {:.3} s", start.elapsed().as_secs_f64());

@@ -6,8 +6,8 @@
 //! `b → a` of a real counter-clockwise triangle `(b, a, c)` is matched by a ghost
 //! triangle `(a, b, G)` on its outer side, so every triangle has three neighbours
 //! and the hull needs no special case (Shewchuk, *Triangle*, 1996). Triangles are
-//! stored in flat arrays: `tri[t] = [v0, v1, v2]` counter-clockwise and
-//! `nbr[t][j]` = the triangle across the edge opposite `v_j`, i.e. the edge
+//! stored in one flat array of slots: `tri[t].v = [v0, v1, v2]` counter-clockwise
+//! and `tri[t].n[j]` = the triangle across the edge opposite `v_j`, i.e. the edge
 //! `(v_{j+1}, v_{j+2})`.
 //!
 //! ## Conflict ("circumcircle contains p")
@@ -25,9 +25,10 @@
 //!
 //! ## One insertion
 //!
-//! 1. **Locate**: visibility walk from the last created triangle, crossing any
-//!    edge that has `p` strictly on its outer side (edges tested from a
-//!    pseudo-random start, never back across the edge just crossed). It stops in a
+//! 1. **Locate**: visibility walk from the last created triangle, crossing the
+//!    first edge that has `p` strictly on its outer side (never back across the
+//!    edge just crossed; the walk is acyclic on a Delaunay or regular
+//!    triangulation, Edelsbrunner 1990, and a step bound guards it). It stops in a
 //!    real triangle whose closure contains `p` (that triangle conflicts: `p` is
 //!    inside it or on an edge, hence strictly inside the circumcircle) or in a ghost
 //!    triangle entered across a hull edge that has `p` strictly outside (conflicts).
@@ -41,7 +42,8 @@
 //!    triangles are linked to each other through a per-vertex scratch array that
 //!    records the new triangle starting at each boundary vertex.
 //!
-//! Points are inserted along a Hilbert curve ([`super::hilbert`]). The first
+//! Points are inserted along a Hilbert curve ([`super::hilbert`]); the caller
+//! permutes them into that order, so vertex `k` is the `k`-th inserted point. The first
 //! triangle is the first two points and the first later point not collinear with
 //! them; the skipped collinear points are inserted afterwards like any other.
 
@@ -53,14 +55,23 @@ pub const GHOST: u32 = u32::MAX;
 /// No triangle.
 const NO_TRI: u32 = u32::MAX;
 
+/// One triangle slot: vertices, neighbours and the visit stamp in one cache-line
+/// half, so a conflict test or a walk step touches one line.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct Slot {
+    /// Vertices, counter-clockwise; `GHOST` for the ghost vertex.
+    pub v: [u32; 3],
+    /// `n[j]`: triangle across the edge opposite `v[j]`.
+    pub n: [u32; 3],
+    stamp: u32,
+}
+
 /// The triangulation under construction: real and ghost triangles.
 pub struct Mesh<'a> {
     pts: &'a [[f64; 2]],
-    /// Vertices, counter-clockwise; `GHOST` for the ghost vertex.
-    pub tri: Vec<[u32; 3]>,
-    /// `nbr[t][j]`: triangle across the edge opposite `tri[t][j]`.
-    pub nbr: Vec<[u32; 3]>,
-    stamp: Vec<u32>,
+    /// Triangle slots (every slot is live: dead cavity slots are reused at once).
+    pub tri: Vec<Slot>,
     round: u32,
     stack: Vec<u32>,
     cavity: Vec<u32>,
@@ -70,7 +81,6 @@ pub struct Mesh<'a> {
     start_of: Vec<u32>,
     /// Last created real triangle (start of the next walk).
     last: u32,
-    rng: u32,
 }
 
 #[inline]
@@ -91,9 +101,14 @@ fn prev(j: usize) -> usize {
 }
 
 impl<'a> Mesh<'a> {
-    /// Triangulate `pts[order[..]]` (distinct points; `order` is the insertion order).
-    pub fn build(pts: &'a [[f64; 2]], order: &[u32]) -> Result<Self> {
-        let m = order.len();
+    /// Triangulate the distinct points `pts`, inserted in index order (callers
+    /// sort them along the Hilbert curve first, so that consecutive vertices are
+    /// close in the plane *and* in memory).
+    pub fn build(pts: &'a [[f64; 2]]) -> Result<Self> {
+        let m = pts.len();
+        if m >= GHOST as usize {
+            return Err(Error::InvalidInput(format!("too many points: {m}")));
+        }
         if m < 3 {
             return Err(Error::TooFewPoints {
                 what: "Delaunay triangulation (distinct points)",
@@ -101,29 +116,26 @@ impl<'a> Mesh<'a> {
                 need: 3,
             });
         }
-        let (a, b) = (order[0], order[1]);
-        let Some(k) = (2..m)
-            .find(|&k| orient2d(pts[a as usize], pts[b as usize], pts[order[k] as usize]) != 0.0)
-        else {
+        let Some(k) = (2..m).find(|&k| orient2d(pts[0], pts[1], pts[k]) != 0.0) else {
             return Err(Error::Collinear { n: m });
         };
         let mut mesh = Mesh {
             pts,
             tri: Vec::with_capacity(2 * m + 8),
-            nbr: Vec::with_capacity(2 * m + 8),
-            stamp: Vec::with_capacity(2 * m + 8),
             round: 0,
             stack: Vec::with_capacity(64),
             cavity: Vec::with_capacity(64),
             boundary: Vec::with_capacity(64),
             start_of: vec![NO_TRI; pts.len() + 1],
             last: 0,
-            rng: 0x2545_f491,
         };
-        mesh.first_triangle(a, b, order[k]);
-        for (i, &p) in order.iter().enumerate().skip(2) {
-            if i != k {
-                mesh.insert(p);
+        #[allow(clippy::cast_possible_truncation)]
+        {
+            mesh.first_triangle(0, 1, k as u32);
+            for p in 2..m as u32 {
+                if p != k as u32 {
+                    mesh.insert(p);
+                }
             }
         }
         Ok(mesh)
@@ -140,16 +152,22 @@ impl<'a> Mesh<'a> {
         } else {
             (b, a)
         };
-        self.tri = vec![[a, b, c], [b, a, GHOST], [c, b, GHOST], [a, c, GHOST]];
-        self.nbr = vec![[NO_TRI; 3]; 4];
-        self.stamp = vec![0; 4];
+        let verts = [[a, b, c], [b, a, GHOST], [c, b, GHOST], [a, c, GHOST]];
+        self.tri = verts
+            .iter()
+            .map(|&v| Slot {
+                v,
+                n: [NO_TRI; 3],
+                stamp: 0,
+            })
+            .collect();
         for t in 0..4 {
             for j in 0..3 {
-                let (x, y) = (self.tri[t][next(j)], self.tri[t][prev(j)]);
-                for u in 0..4 {
+                let (x, y) = (verts[t][next(j)], verts[t][prev(j)]);
+                for (u, w) in verts.iter().enumerate() {
                     for k in 0..3 {
-                        if self.tri[u][next(k)] == y && self.tri[u][prev(k)] == x {
-                            self.nbr[t][j] = u as u32;
+                        if w[next(k)] == y && w[prev(k)] == x {
+                            self.tri[t].n[j] = u as u32;
                         }
                     }
                 }
@@ -160,7 +178,7 @@ impl<'a> Mesh<'a> {
 
     #[inline]
     fn conflict(&self, t: u32, p: [f64; 2]) -> bool {
-        let [a, b, c] = self.tri[t as usize];
+        let [a, b, c] = self.tri[t as usize].v;
         let ghost_conflict = |a: u32, b: u32| {
             let (pa, pb) = (self.p(a), self.p(b));
             let o = orient2d(pa, pb, p);
@@ -179,7 +197,7 @@ impl<'a> Mesh<'a> {
 
     #[inline]
     fn is_ghost(&self, t: u32) -> bool {
-        self.tri[t as usize].contains(&GHOST)
+        self.tri[t as usize].v.contains(&GHOST)
     }
 
     /// Visibility walk from `self.last` to a triangle in conflict with `p`.
@@ -197,15 +215,9 @@ impl<'a> Mesh<'a> {
                 // visibility walk is acyclic; kept as a guard against an endless loop.
                 return self.locate_brute(p);
             }
-            // xorshift: cheap pseudo-random start edge (remembering stochastic walk)
-            self.rng ^= self.rng << 13;
-            self.rng ^= self.rng >> 17;
-            self.rng ^= self.rng << 5;
-            let r = (self.rng % 3) as usize;
-            let tv = self.tri[t as usize];
-            for k in 0..3 {
-                let j = (r + k) % 3;
-                let nt = self.nbr[t as usize][j];
+            let Slot { v: tv, n: tn, .. } = self.tri[t as usize];
+            for j in 0..3 {
+                let nt = tn[j];
                 if nt == came {
                     continue;
                 }
@@ -236,24 +248,25 @@ impl<'a> Mesh<'a> {
         self.cavity.clear();
         self.boundary.clear();
         self.stack.clear();
-        self.stamp[t0 as usize] = in_cav;
+        self.tri[t0 as usize].stamp = in_cav;
         self.cavity.push(t0);
         self.stack.push(t0);
         while let Some(t) = self.stack.pop() {
-            let tv = self.tri[t as usize];
+            let Slot { v: tv, n: tn, .. } = self.tri[t as usize];
             for j in 0..3 {
-                let u = self.nbr[t as usize][j];
-                let s = self.stamp[u as usize];
+                let u = tn[j];
+                let s = self.tri[u as usize].stamp;
                 if s == in_cav {
                     continue;
                 }
                 if s != outside && self.conflict(u, p) {
-                    self.stamp[u as usize] = in_cav;
+                    self.tri[u as usize].stamp = in_cav;
                     self.cavity.push(u);
                     self.stack.push(u);
                 } else {
-                    self.stamp[u as usize] = outside;
-                    let k = self.nbr[u as usize]
+                    self.tri[u as usize].stamp = outside;
+                    let k = self.tri[u as usize]
+                        .n
                         .iter()
                         .position(|&w| w == t)
                         .expect("neighbour relation is symmetric");
@@ -268,17 +281,20 @@ impl<'a> Mesh<'a> {
         let mut last_real = NO_TRI;
         for i in 0..nb {
             let (x, y, outer, k) = self.boundary[i];
+            let slot_new = Slot {
+                v: [x, y, v],
+                n: [NO_TRI, NO_TRI, outer],
+                stamp: 0,
+            };
             let t = if i < self.cavity.len() {
-                self.cavity[i]
+                let t = self.cavity[i];
+                self.tri[t as usize] = slot_new;
+                t
             } else {
-                self.tri.push([0; 3]);
-                self.nbr.push([NO_TRI; 3]);
-                self.stamp.push(0);
+                self.tri.push(slot_new);
                 (self.tri.len() - 1) as u32
             };
-            self.tri[t as usize] = [x, y, v];
-            self.nbr[t as usize] = [NO_TRI, NO_TRI, outer];
-            self.nbr[outer as usize][k as usize] = t;
+            self.tri[outer as usize].n[k as usize] = t;
             self.start_of[slot(x)] = t;
             if x != GHOST && y != GHOST {
                 last_real = t;
@@ -290,8 +306,8 @@ impl<'a> Mesh<'a> {
             // (x, y, v): the edge (y, v) is opposite x and shared with (y, z, v),
             // whose edge (v, y) is opposite z.
             let u = self.start_of[slot(y)];
-            self.nbr[t as usize][0] = u;
-            self.nbr[u as usize][1] = t;
+            self.tri[t as usize].n[0] = u;
+            self.tri[u as usize].n[1] = t;
         }
         self.last = last_real;
     }

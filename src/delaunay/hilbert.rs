@@ -20,23 +20,56 @@ const ORDER: u32 = 16;
 /// Index of the cell `(x, y)` (each `< 2^16`) along the Hilbert curve of order 16.
 #[inline]
 pub fn hilbert_index(mut x: u32, mut y: u32) -> u32 {
-    let n: u32 = 1 << ORDER;
+    let mask: u32 = (1 << ORDER) - 1;
     let mut d: u32 = 0;
-    let mut s: u32 = n >> 1;
+    let mut s: u32 = 1 << (ORDER - 1);
     while s > 0 {
         let rx = u32::from(x & s != 0);
         let ry = u32::from(y & s != 0);
         d += s * s * ((3 * rx) ^ ry);
-        if ry == 0 {
-            if rx == 1 {
-                x = (n - 1) - x;
-                y = (n - 1) - y;
-            }
-            core::mem::swap(&mut x, &mut y);
-        }
+        // Rotate the quadrant, branch-free (the branches would be random):
+        // if ry == 0 { if rx == 1 { x, y = mask - x, mask - y }; swap(x, y) }
+        let flip = (rx & !ry & 1).wrapping_neg() & mask;
+        x ^= flip;
+        y ^= flip;
+        let swap = ((ry ^ 1) & 1).wrapping_neg() & (x ^ y);
+        x ^= swap;
+        y ^= swap;
         s >>= 1;
     }
     d
+}
+
+/// Stable sort of `(cell << 32) | index` keys by their cell (the upper 32 bits):
+/// LSD radix sort with 11-bit digits (3 passes) for large inputs. Stability keeps
+/// equal cells in index order, which is exactly the order of the full keys.
+fn sort_by_cell(keys: &mut Vec<u64>) {
+    const BITS: u32 = 11;
+    const BUCKETS: usize = 1 << BITS;
+    if keys.len() < 4 * BUCKETS {
+        keys.sort_unstable();
+        return;
+    }
+    let mut tmp = vec![0u64; keys.len()];
+    for shift in [32, 32 + BITS, 32 + 2 * BITS] {
+        let digit = |k: u64| ((k >> shift) as usize) & (BUCKETS - 1);
+        let mut start = [0usize; BUCKETS];
+        for &k in keys.iter() {
+            start[digit(k)] += 1;
+        }
+        let mut sum = 0;
+        for c in &mut start {
+            let count = *c;
+            *c = sum;
+            sum += count;
+        }
+        for &k in keys.iter() {
+            let d = digit(k);
+            tmp[start[d]] = k;
+            start[d] += 1;
+        }
+        core::mem::swap(keys, &mut tmp);
+    }
 }
 
 /// Indices of `points` sorted along the Hilbert curve of their bounding box; points
@@ -72,7 +105,7 @@ pub fn hilbert_order(points: &[[f64; 2]]) -> Vec<u32> {
             (u64::from(h) << 32) | i as u64
         })
         .collect();
-    keys.par_sort_unstable();
+    sort_by_cell(&mut keys);
     #[allow(clippy::cast_possible_truncation)]
     let mut order: Vec<u32> = keys.iter().map(|&k| k as u32).collect();
     // Runs of equal cells: order by coordinates so that duplicates are adjacent.
@@ -148,5 +181,29 @@ mod tests {
             "the three copies of point 17 are not adjacent"
         );
         assert_eq!(pos(3).abs_diff(pos(501)), 1);
+    }
+}
+
+#[cfg(test)]
+mod radix_tests {
+    use super::sort_by_cell;
+
+    #[test]
+    fn radix_sort_matches_std_sort() {
+        let mut x: u64 = 0x1234_5678_9abc_def1;
+        let mut keys: Vec<u64> = (0..50_000u64)
+            .map(|i| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                // few distinct cells in the low range too, to exercise ties
+                let cell = if i % 3 == 0 { x >> 60 } else { x >> 32 };
+                (cell << 32) | i
+            })
+            .collect();
+        let mut expect = keys.clone();
+        expect.sort_unstable();
+        sort_by_cell(&mut keys);
+        assert_eq!(keys, expect);
     }
 }

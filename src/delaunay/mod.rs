@@ -119,18 +119,26 @@ impl Triangulation {
         check_finite(points)?;
         let order = hilbert::hilbert_order(points);
         let (distinct, merged) = deduplicate(points, order, policy)?;
-        let mesh = Mesh::build(points, &distinct)?;
-        drop(distinct);
-        Ok(Self::from_mesh(points, &mesh, merged))
+        // Vertex k of the mesh is the k-th point along the curve: neighbours in the
+        // mesh are neighbours in memory.
+        let sorted: Vec<[f64; 2]> = distinct.iter().map(|&i| points[i as usize]).collect();
+        let mesh = Mesh::build(&sorted)?;
+        Ok(Self::from_mesh(points, &mesh, &distinct, merged))
     }
 
-    /// Flat output arrays from the ghost-closed mesh.
-    fn from_mesh(points: &[[f64; 2]], mesh: &Mesh<'_>, merged: Vec<usize>) -> Self {
+    /// Flat output arrays from the ghost-closed mesh; mesh vertex `k` is
+    /// `points[original[k]]`.
+    fn from_mesh(
+        points: &[[f64; 2]],
+        mesh: &Mesh<'_>,
+        original: &[u32],
+        merged: Vec<usize>,
+    ) -> Self {
         let nt = mesh.tri.len();
         let mut map = vec![u32::MAX; nt];
         let mut real = 0u32;
-        for (t, v) in mesh.tri.iter().enumerate() {
-            if !v.contains(&GHOST) {
+        for (t, s) in mesh.tri.iter().enumerate() {
+            if !s.v.contains(&GHOST) {
                 map[t] = real;
                 real += 1;
             }
@@ -140,10 +148,11 @@ impl Triangulation {
         let mut neighbors = Vec::with_capacity(real);
         let mut next_on_hull = vec![NONE; points.len()];
         let mut hull_start = NONE;
-        for (t, v) in mesh.tri.iter().enumerate() {
+        for (t, s) in mesh.tri.iter().enumerate() {
+            let v = s.v;
             if map[t] != u32::MAX {
-                triangles.push(v.map(|x| x as usize));
-                neighbors.push(mesh.nbr[t].map(|u| {
+                triangles.push(v.map(|x| original[x as usize] as usize));
+                neighbors.push(s.n.map(|u| {
                     let m = map[u as usize];
                     if m == u32::MAX {
                         NONE
@@ -154,7 +163,8 @@ impl Triangulation {
             } else {
                 // ghost (a, b, G) up to rotation: hull edge b -> a, counter-clockwise
                 let g = v.iter().position(|&x| x == GHOST).unwrap_or(2);
-                let (a, b) = (v[(g + 1) % 3] as usize, v[(g + 2) % 3] as usize);
+                let a = original[v[(g + 1) % 3] as usize] as usize;
+                let b = original[v[(g + 2) % 3] as usize] as usize;
                 next_on_hull[b] = a;
                 if hull_start == NONE || lex_cmp(points[b], points[hull_start]).is_lt() {
                     hull_start = b;

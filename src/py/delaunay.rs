@@ -90,13 +90,15 @@ impl PyTriangulation {
             q.par_chunks(2048)
                 .flat_map_iter(|chunk| {
                     let mut hint = tri.triangles.len() / 2;
-                    chunk.iter().map(move |&p| match tri.find_simplex_from(p, hint) {
-                        Some(t) => {
-                            hint = t;
-                            to_intp(t)
-                        }
-                        None => -1,
-                    })
+                    chunk
+                        .iter()
+                        .map(move |&p| match tri.find_simplex_from(p, hint) {
+                            Some(t) => {
+                                hint = t;
+                                to_intp(t)
+                            }
+                            None => -1,
+                        })
                 })
                 .collect()
         });
