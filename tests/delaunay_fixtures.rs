@@ -172,3 +172,26 @@ fn time_uniform_1e6() {
     t.sanity_check().unwrap();
     println!("sanity_check: {:.3} s", start.elapsed().as_secs_f64());
 }
+
+/// Points rounded onto a circle (nearly cocircular everywhere) and a long
+/// collinear run plus one apex: degenerate but must stay fast and valid.
+#[test]
+fn circle_and_collinear_plus_one_large() {
+    let n = 100_000;
+    let circle: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            [a.cos(), a.sin()]
+        })
+        .collect();
+    let start = std::time::Instant::now();
+    let t = merged_ok(&circle, "circle");
+    eprintln!("circle {n}: {:.3} s", start.elapsed().as_secs_f64());
+    assert_eq!(t.num_triangles() + 2 + t.hull.len(), 2 * n);
+    let mut line: Vec<[f64; 2]> = (0..n).map(|i| [i as f64, 0.5 * i as f64]).collect();
+    line.push([3.0, 1e5]);
+    let start = std::time::Instant::now();
+    let t = merged_ok(&line, "collinear plus one");
+    eprintln!("collinear+1 {n}: {:.3} s", start.elapsed().as_secs_f64());
+    assert_eq!(t.num_triangles(), n - 1);
+}

@@ -31,13 +31,14 @@
 
 pub mod bowyer_watson;
 pub mod hilbert;
+mod locate;
 pub mod predicates;
 mod validate;
 
 use crate::error::check_finite;
 use crate::{Error, Result};
 use bowyer_watson::{Mesh, GHOST};
-use predicates::{lex_cmp, orient2d};
+use predicates::lex_cmp;
 use rayon::prelude::*;
 
 /// "No triangle" in [`Triangulation::neighbors`] (across a hull edge).
@@ -240,64 +241,6 @@ impl Triangulation {
             fill[b] += 1;
         }
         (indptr, indices)
-    }
-
-    /// A triangle whose closure contains `q` (visibility walk), or `None` if `q` is
-    /// outside the convex hull (or not finite).
-    pub fn find_simplex(&self, q: [f64; 2]) -> Option<usize> {
-        self.find_simplex_from(q, self.triangles.len() / 2)
-    }
-
-    /// As [`Triangulation::find_simplex`], walking from triangle `start` (a hint such
-    /// as the answer for a nearby query; out-of-range hints are replaced by 0).
-    pub fn find_simplex_from(&self, q: [f64; 2], start: usize) -> Option<usize> {
-        if !(q[0].is_finite() && q[1].is_finite()) || self.triangles.is_empty() {
-            return None;
-        }
-        let mut t = if start < self.triangles.len() {
-            start
-        } else {
-            0
-        };
-        let mut came = NONE;
-        let mut rng: u32 = 0x9e37_79b9;
-        let mut steps = 0usize;
-        'walk: loop {
-            steps += 1;
-            if steps > self.triangles.len() + 8 {
-                return self.find_simplex_brute(q);
-            }
-            rng ^= rng << 13;
-            rng ^= rng >> 17;
-            rng ^= rng << 5;
-            let r = (rng % 3) as usize;
-            let v = self.triangles[t];
-            for k in 0..3 {
-                let j = (r + k) % 3;
-                let u = self.neighbors[t][j];
-                if u == came && u != NONE {
-                    continue;
-                }
-                let (a, b) = (self.points[v[(j + 1) % 3]], self.points[v[(j + 2) % 3]]);
-                if orient2d(a, b, q) < 0.0 {
-                    if u == NONE {
-                        // strictly outside a hull edge of a convex hull
-                        return None;
-                    }
-                    came = t;
-                    t = u;
-                    continue 'walk;
-                }
-            }
-            return Some(t);
-        }
-    }
-
-    #[cold]
-    fn find_simplex_brute(&self, q: [f64; 2]) -> Option<usize> {
-        self.triangles.iter().position(|v| {
-            (0..3).all(|j| orient2d(self.points[v[j]], self.points[v[(j + 1) % 3]], q) >= 0.0)
-        })
     }
 }
 

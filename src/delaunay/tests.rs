@@ -357,6 +357,22 @@ fn find_simplex_matches_brute_force() {
             _ => panic!("query {q:?}: walk {found:?}, brute force {brute:?}"),
         }
     }
+    // the batch version agrees with single walks (a containing triangle, or none)
+    let qs: Vec<[f64; 2]> = (0..5000)
+        .map(|_| {
+            [
+                rng.random::<f64>() * 1.2 - 0.1,
+                rng.random::<f64>() * 1.2 - 0.1,
+            ]
+        })
+        .collect();
+    let batch = t.find_simplices(&qs);
+    for (q, &k) in qs.iter().zip(&batch) {
+        match t.find_simplex(*q) {
+            None => assert_eq!(k, NONE),
+            Some(_) => assert!(k != NONE && contains(k, *q)),
+        }
+    }
     // vertices and edge midpoints of a grid lie on triangle boundaries
     let g = grid(8, 8, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]);
     let t = check(&g);
@@ -471,4 +487,107 @@ fn flip(t: &mut Triangulation, ta: usize, j: usize) {
     };
     repoint(n_qr, tb, ta);
     repoint(n_sp, ta, tb);
+}
+
+/// Fuzz-style stress: small integer lattices are full of duplicates, collinear
+/// runs and cocircular quadruples. Every case either is all-collinear (checked
+/// independently) or passes the sanity check, the brute-force oracle and gives
+/// the same triangle set after a shuffle of the input.
+#[test]
+fn integer_lattice_fuzz() {
+    let mut rng = SmallRng::seed_from_u64(SEED + 11);
+    let mut triangulated = 0;
+    for case in 0..400 {
+        let side = 2 + case % 6;
+        let n = 3 + rng.random_range(0..40);
+        let pts: Vec<[f64; 2]> = (0..n)
+            .map(|_| {
+                [
+                    f64::from(rng.random_range(0..side)) * 0.5 - 1.0,
+                    f64::from(rng.random_range(0..side)) * 0.25,
+                ]
+            })
+            .collect();
+        let distinct: BTreeSet<[u64; 2]> = pts
+            .iter()
+            .map(|p| [p[0].to_bits(), p[1].to_bits()])
+            .collect();
+        let all_collinear = pts.iter().all(|&c| {
+            pts.iter()
+                .all(|&b| orient2d(pts[0], b, c) == 0.0 && orient2d(pts[0], c, b) == 0.0)
+        });
+        match Triangulation::with_duplicates(&pts, DuplicatePolicy::Merge) {
+            Ok(t) => {
+                t.sanity_check()
+                    .unwrap_or_else(|e| panic!("case {case}: {e}\n{pts:?}"));
+                brute_force_delaunay(&t);
+                let mut perm: Vec<usize> = (0..n).collect();
+                perm.shuffle(&mut rng);
+                let shuffled: Vec<[f64; 2]> = perm.iter().map(|&i| pts[i]).collect();
+                let t2 = Triangulation::with_duplicates(&shuffled, DuplicatePolicy::Merge).unwrap();
+                t2.sanity_check().unwrap();
+                // compare as sets of point coordinates (representatives differ)
+                let key = |tr: &Triangulation| -> BTreeSet<[[u64; 2]; 3]> {
+                    tr.triangles
+                        .iter()
+                        .map(|v| {
+                            let mut c =
+                                v.map(|x| [tr.points[x][0].to_bits(), tr.points[x][1].to_bits()]);
+                            c.sort_unstable();
+                            c
+                        })
+                        .collect()
+                };
+                assert_eq!(key(&t), key(&t2), "case {case}");
+                triangulated += 1;
+            }
+            Err(Error::Collinear { n: m }) => {
+                assert!(all_collinear, "case {case}");
+                assert_eq!(m, distinct.len());
+            }
+            Err(Error::TooFewPoints { n: m, .. }) => {
+                assert!(distinct.len() < 3 && m == distinct.len(), "case {case}");
+            }
+            Err(e) => panic!("case {case}: {e}"),
+        }
+    }
+    assert!(triangulated > 300, "{triangulated}");
+}
+
+/// 500 integer points exactly on the circle x² + y² = 5⁴·13⁴·17⁴: every
+/// in-circle test is an exact zero, so the symbolic perturbation decides the
+/// whole triangulation. It must be valid, unique (independent of input order)
+/// and translation invariant.
+#[test]
+fn exactly_cocircular_points() {
+    let nn: i64 = 625 * 28_561 * 83_521;
+    let r = (nn as f64).sqrt() as i64;
+    let mut pts = Vec::new();
+    for x in -r..=r {
+        let y2 = nn - x * x;
+        let y = (y2 as f64).sqrt().round() as i64;
+        if y * y == y2 {
+            pts.push([x as f64, y as f64]);
+            if y != 0 {
+                pts.push([x as f64, -y as f64]);
+            }
+        }
+    }
+    assert_eq!(pts.len(), 4 * 125);
+    let t = check(&pts);
+    assert_eq!(t.hull.len(), pts.len());
+    assert_eq!(t.num_triangles(), pts.len() - 2);
+    let reference = canonical(&t);
+    let mut rng = SmallRng::seed_from_u64(SEED + 12);
+    let mut perm: Vec<usize> = (0..pts.len()).collect();
+    perm.shuffle(&mut rng);
+    let shuffled: Vec<[f64; 2]> = perm.iter().map(|&i| pts[i]).collect();
+    let t2 = check(&shuffled);
+    let back = Triangulation {
+        triangles: t2.triangles.iter().map(|v| v.map(|x| perm[x])).collect(),
+        ..t2
+    };
+    assert_eq!(canonical(&back), reference);
+    let moved: Vec<[f64; 2]> = pts.iter().map(|p| [p[0] + 1024.0, p[1] - 3.0e6]).collect();
+    assert_eq!(canonical(&check(&moved)), reference);
 }

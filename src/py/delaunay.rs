@@ -6,7 +6,6 @@ use numpy::ndarray::Array2;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
-use rayon::prelude::*;
 
 use super::convert::{as_points, usize_to_numpy};
 use crate::delaunay::{DuplicatePolicy, Triangulation, NONE};
@@ -86,21 +85,8 @@ impl PyTriangulation {
         let q = as_points::<2>(&x)?;
         let tri = &self.inner;
         let out: Vec<isize> = py.detach(|| {
-            // Blocks walk sequentially, each query starting from the previous answer.
-            q.par_chunks(2048)
-                .flat_map_iter(|chunk| {
-                    let mut hint = tri.triangles.len() / 2;
-                    chunk
-                        .iter()
-                        .map(move |&p| match tri.find_simplex_from(p, hint) {
-                            Some(t) => {
-                                hint = t;
-                                to_intp(t)
-                            }
-                            None => -1,
-                        })
-                })
-                .collect()
+            let found = tri.find_simplices(q);
+            found.into_iter().map(to_intp).collect()
         });
         Ok(out.into_pyarray(py))
     }
