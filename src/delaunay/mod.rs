@@ -31,13 +31,14 @@
 
 pub mod bowyer_watson;
 pub mod hilbert;
+mod locate;
 pub mod predicates;
 mod validate;
 
 use crate::error::check_finite;
 use crate::{Error, Result};
 use bowyer_watson::{Mesh, GHOST};
-use predicates::{lex_cmp, orient2d};
+use predicates::lex_cmp;
 use rayon::prelude::*;
 
 /// "No triangle" in [`Triangulation::neighbors`] (across a hull edge).
@@ -119,18 +120,26 @@ impl Triangulation {
         check_finite(points)?;
         let order = hilbert::hilbert_order(points);
         let (distinct, merged) = deduplicate(points, order, policy)?;
-        let mesh = Mesh::build(points, &distinct)?;
-        drop(distinct);
-        Ok(Self::from_mesh(points, &mesh, merged))
+        // Vertex k of the mesh is the k-th point along the curve: neighbours in the
+        // mesh are neighbours in memory.
+        let sorted: Vec<[f64; 2]> = distinct.iter().map(|&i| points[i as usize]).collect();
+        let mesh = Mesh::build(&sorted)?;
+        Ok(Self::from_mesh(points, &mesh, &distinct, merged))
     }
 
-    /// Flat output arrays from the ghost-closed mesh.
-    fn from_mesh(points: &[[f64; 2]], mesh: &Mesh<'_>, merged: Vec<usize>) -> Self {
+    /// Flat output arrays from the ghost-closed mesh; mesh vertex `k` is
+    /// `points[original[k]]`.
+    fn from_mesh(
+        points: &[[f64; 2]],
+        mesh: &Mesh<'_>,
+        original: &[u32],
+        merged: Vec<usize>,
+    ) -> Self {
         let nt = mesh.tri.len();
         let mut map = vec![u32::MAX; nt];
         let mut real = 0u32;
-        for (t, v) in mesh.tri.iter().enumerate() {
-            if !v.contains(&GHOST) {
+        for (t, s) in mesh.tri.iter().enumerate() {
+            if !s.v.contains(&GHOST) {
                 map[t] = real;
                 real += 1;
             }
@@ -140,10 +149,11 @@ impl Triangulation {
         let mut neighbors = Vec::with_capacity(real);
         let mut next_on_hull = vec![NONE; points.len()];
         let mut hull_start = NONE;
-        for (t, v) in mesh.tri.iter().enumerate() {
+        for (t, s) in mesh.tri.iter().enumerate() {
+            let v = s.v;
             if map[t] != u32::MAX {
-                triangles.push(v.map(|x| x as usize));
-                neighbors.push(mesh.nbr[t].map(|u| {
+                triangles.push(v.map(|x| original[x as usize] as usize));
+                neighbors.push(s.n.map(|u| {
                     let m = map[u as usize];
                     if m == u32::MAX {
                         NONE
@@ -154,7 +164,8 @@ impl Triangulation {
             } else {
                 // ghost (a, b, G) up to rotation: hull edge b -> a, counter-clockwise
                 let g = v.iter().position(|&x| x == GHOST).unwrap_or(2);
-                let (a, b) = (v[(g + 1) % 3] as usize, v[(g + 2) % 3] as usize);
+                let a = original[v[(g + 1) % 3] as usize] as usize;
+                let b = original[v[(g + 2) % 3] as usize] as usize;
                 next_on_hull[b] = a;
                 if hull_start == NONE || lex_cmp(points[b], points[hull_start]).is_lt() {
                     hull_start = b;
@@ -230,64 +241,6 @@ impl Triangulation {
             fill[b] += 1;
         }
         (indptr, indices)
-    }
-
-    /// A triangle whose closure contains `q` (visibility walk), or `None` if `q` is
-    /// outside the convex hull (or not finite).
-    pub fn find_simplex(&self, q: [f64; 2]) -> Option<usize> {
-        self.find_simplex_from(q, self.triangles.len() / 2)
-    }
-
-    /// As [`Triangulation::find_simplex`], walking from triangle `start` (a hint such
-    /// as the answer for a nearby query; out-of-range hints are replaced by 0).
-    pub fn find_simplex_from(&self, q: [f64; 2], start: usize) -> Option<usize> {
-        if !(q[0].is_finite() && q[1].is_finite()) || self.triangles.is_empty() {
-            return None;
-        }
-        let mut t = if start < self.triangles.len() {
-            start
-        } else {
-            0
-        };
-        let mut came = NONE;
-        let mut rng: u32 = 0x9e37_79b9;
-        let mut steps = 0usize;
-        'walk: loop {
-            steps += 1;
-            if steps > self.triangles.len() + 8 {
-                return self.find_simplex_brute(q);
-            }
-            rng ^= rng << 13;
-            rng ^= rng >> 17;
-            rng ^= rng << 5;
-            let r = (rng % 3) as usize;
-            let v = self.triangles[t];
-            for k in 0..3 {
-                let j = (r + k) % 3;
-                let u = self.neighbors[t][j];
-                if u == came && u != NONE {
-                    continue;
-                }
-                let (a, b) = (self.points[v[(j + 1) % 3]], self.points[v[(j + 2) % 3]]);
-                if orient2d(a, b, q) < 0.0 {
-                    if u == NONE {
-                        // strictly outside a hull edge of a convex hull
-                        return None;
-                    }
-                    came = t;
-                    t = u;
-                    continue 'walk;
-                }
-            }
-            return Some(t);
-        }
-    }
-
-    #[cold]
-    fn find_simplex_brute(&self, q: [f64; 2]) -> Option<usize> {
-        self.triangles.iter().position(|v| {
-            (0..3).all(|j| orient2d(self.points[v[j]], self.points[v[(j + 1) % 3]], q) >= 0.0)
-        })
     }
 }
 

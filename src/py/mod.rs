@@ -4,6 +4,7 @@
 //! without copying.
 
 mod convert;
+mod delaunay;
 mod errors;
 mod fem;
 mod kdtree;
@@ -28,5 +29,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_csr_identity, m)?)?;
     fem::register(m)?;
     kdtree::register(m)?;
+    delaunay::register(m)?;
     Ok(())
 }
