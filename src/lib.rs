@@ -11,6 +11,7 @@
 //! The Python bindings live in `py` (feature `python`) and nowhere else.
 
 pub mod error;
+pub mod maxent;
 pub mod sparse;
 
 #[cfg(feature = "python")]
