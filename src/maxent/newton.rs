@@ -13,23 +13,28 @@
 //! φ under s, positive definite when the φ_a span R^M affinely).
 //!
 //! Iteration: Newton step `p = −H⁻¹ F` (Cholesky), backtracking (Armijo, halving)
-//! on `log Z`, stop when `‖F‖_∞ ≤ tol`. The exponentials of an accepted trial point
+//! on `log Z`, stop when `‖F‖_∞ ≤ tol` and the step is negligible (test 3). The exponentials of an accepted trial point
 //! are kept and reused as the next iterate, so a plain Newton step costs one pass of
 //! `n` exponentials.
 //!
 //! Infeasibility (no minimiser: `0` is not in the interior of the convex hull of the
-//! `φ_a`) is detected by three tests, each a proof or a symptom:
+//! `φ_a`) is detected by four tests, each a proof or a symptom:
 //!
 //! 1. **Certificate.** At a minimiser `F = 0`, so `log Z* = Σ s_a f_a − Σ s_a log s_a
 //!    = Σ s_a q_a + S ≥ min_a q_a` (`S ≥ 0` is the entropy). Any iterate with
 //!    `log Z < min_a q_a` proves that no minimiser exists (SME: `log Z < 0`).
 //! 2. **Degenerate Hessian.** When the problem is infeasible, Newton drives `θ` to
 //!    infinity along a direction where `s` concentrates on a face of the hull; `H`
-//!    then loses rank exponentially fast. A Cholesky pivot ratio
-//!    `min L_kk² / max L_kk² < 1e-13`, or a pivot `L_kk² < 1e-10` (the spread of `s`
-//!    along some feature direction has fallen below `1e-5` in scaled units; this is
-//!    also how an LME node on a hull vertex, where `s → δ`, is caught), stops the node.
-//! 3. **Bounded work.** `|θ|_∞ > 1e8` or `max_iter` iterations (`NotConverged`).
+//!    then loses rank. A Cholesky pivot ratio `min L_kk² / max L_kk² < 1e-13` stops
+//!    the node.
+//! 3. **Minimiser at infinity.** When `0` lies on the boundary of the hull (e.g. an
+//!    LME node evaluated at a hull vertex, where `s → δ`), `‖F‖` and `H` both decay
+//!    like `e^{−|θ|}` while the Newton step `H⁻¹F` stays of order one. A node is
+//!    converged only when `‖F‖_∞ ≤ tol` **and** the step `‖H⁻¹F‖_∞ ≤ 1e-9
+//!    max(1, ‖θ‖_∞)`; twenty iterations with the first but not the second mean
+//!    infeasible. (A genuine but tiny `H`, as for LME with a large γ, converges
+//!    quadratically and passes.)
+//! 4. **Bounded work.** `|θ|_∞ > 1e8` or `max_iter` iterations (`NotConverged`).
 
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
@@ -269,9 +274,11 @@ fn moments<const M: usize>(
     (f, h)
 }
 
-/// Smallest admissible Cholesky pivot `L_kk²` of `H` (scaled features): below it the
-/// distribution `s` has collapsed onto a face of the feature hull (spread < 1e-5 h).
-const MIN_PIVOT: f64 = 1e-10;
+/// Relative size of a Newton step below which a node with `‖F‖ ≤ tol` is converged.
+const STEP_TOL: f64 = 1e-9;
+/// Iterations with `‖F‖ ≤ tol` but a non-negligible step before a node is declared to
+/// have its infimum at infinity.
+const FLAT_LIMIT: usize = 20;
 
 /// Cholesky of `H` with a rank test on the pivots (test 2 of the module doc).
 #[inline]
@@ -284,7 +291,7 @@ pub(crate) fn factor<const M: usize>(h: SMatrix<f64, M, M>) -> Option<Cholesky<f
         lo = lo.min(d);
         hi = hi.max(d);
     }
-    if lo.is_finite() && lo > 1e-13 * hi && lo > MIN_PIVOT {
+    if lo.is_finite() && lo > 1e-13 * hi {
         Some(chol)
     } else {
         None
@@ -316,6 +323,7 @@ pub(crate) fn solve_node<const D: usize, const M: usize>(
         iterations: 0,
         residual: f64::NAN,
     };
+    let mut flat = 0;
     for it in 0..=max_iter {
         let (f, h) = moments(&sc.phi, &mut sc.e);
         let resid = f.amax();
@@ -325,21 +333,29 @@ pub(crate) fn solve_node<const D: usize, const M: usize>(
             info.status = Status::Infeasible;
             return (info, None);
         };
+        let p = -chol.solve(&f);
         if resid <= tol {
-            info.status = Status::Solved;
-            return (
-                info,
-                Some(NodeSolution {
-                    theta,
-                    chol,
-                    grad: f,
-                }),
-            );
+            // converged only if the Newton step is negligible too (test 3 of the doc)
+            if p.amax() <= STEP_TOL * theta.amax().max(1.0) {
+                info.status = Status::Solved;
+                return (
+                    info,
+                    Some(NodeSolution {
+                        theta,
+                        chol,
+                        grad: f,
+                    }),
+                );
+            }
+            flat += 1;
+            if flat >= FLAT_LIMIT {
+                info.status = Status::Infeasible;
+                return (info, None);
+            }
         }
         if it == max_iter {
             break;
         }
-        let p = -chol.solve(&f);
         let slope = f.dot(&p); // = −Fᵀ H⁻¹ F < 0
         let slack = 1e-14 * logz.abs().max(1.0);
         let mut t = 1.0;

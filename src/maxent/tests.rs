@@ -895,11 +895,17 @@ fn shrinking_an_isotropic_gap_cannot_rescue_a_node_next_to_a_straight_boundary()
     assert!(0.0005 / pr.h[b] < 0.02);
     let nbr = &pr.indices[pr.indptr[b]..pr.indptr[b + 1]];
     for g_star in [0.25, 0.25 / 64.0, 0.25 / 4096.0] {
-        let p = MaxEntParams { g_star, ..MaxEntParams::default() };
+        let p = MaxEntParams {
+            g_star,
+            ..MaxEntParams::default()
+        };
         let sf = eval_at(&pr, pr.points[b], nbr, pr.h[b], &p);
         assert_eq!(sf.report.status[0], Status::Infeasible, "g* = {g_star}");
     }
-    let p = MaxEntParams { gap_mode: GapMode::Adaptive, ..MaxEntParams::default() };
+    let p = MaxEntParams {
+        gap_mode: GapMode::Adaptive,
+        ..MaxEntParams::default()
+    };
     let sf = eval_at(&pr, pr.points[b], nbr, pr.h[b], &p);
     assert_eq!(sf.report.status[0], Status::Solved);
     // the rescued gap is strongly anisotropic: small normal to the boundary
