@@ -8,6 +8,7 @@ mod delaunay;
 mod errors;
 mod fem;
 mod kdtree;
+mod maxent;
 
 use pyo3::prelude::*;
 
@@ -30,5 +31,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     fem::register(m)?;
     kdtree::register(m)?;
     delaunay::register(m)?;
+    maxent::register(m)?;
     Ok(())
 }
