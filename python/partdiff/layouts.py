@@ -18,7 +18,7 @@ the grid lines and the whole cloud is one ``(L+2) × (L+2)`` grid. Interior part
 come first, the ring after them.
 
 The "deep interior" is the set of interior particles at distance ≥ 0.1 from the
-domain boundary. Periodic clouds (:func:`periodic_layout`) fill the periodic unit
+domain boundary (up to 1e-12, so that grid points at exactly 0.1 count on both sides). Periodic clouds (:func:`periodic_layout`) fill the periodic unit
 square with no ring.
 
 Test functions (:func:`test_function`) carry exact values, gradients and Laplacians:
@@ -181,7 +181,9 @@ def layout(kind: str, n: int, dim: int, seed: int = 0, ring: bool = True) -> Clo
     boundary[ni:] = True
     interior = ~boundary
     dist = np.minimum(pts, 1.0 - pts).min(axis=1)
-    deep = interior & (dist >= DEEP)
+    # A tolerance of 1e-12 keeps grid points at exactly 0.1 from either side (1 − 0.9 < 0.1
+    # in floating point).
+    deep = interior & (dist >= DEEP - 1e-12)
     return Cloud(pts, boundary, interior, deep, dim, kind, ni, False, spacing)
 
 
