@@ -61,6 +61,25 @@ def numpy_assembly(pts, tris):
     return mk(k_loc), mk(m_loc), [mk(g) for g in g_loc], area
 
 
+def extrapolation_matrix(pts, m, b):
+    """W (boundary × interior): linear least-squares fit over the interior nodes within
+    two mesh edges of each boundary node, evaluated there."""
+    adj = (abs(m) > 0).astype(float)
+    two = (adj @ adj).tocsr()
+    ii = np.flatnonzero(~b)
+    comp = -np.ones(len(pts), dtype=int)
+    comp[ii] = np.arange(ii.size)
+    rows, cols, vals = [], [], []
+    for k, node in enumerate(np.flatnonzero(b)):
+        near = two[[node]].indices
+        near = near[~b[near]]
+        x = np.column_stack([np.ones(near.size), pts[near] - pts[node]])
+        rows += [k] * near.size
+        cols += list(comp[near])
+        vals += list(np.linalg.pinv(x)[0])
+    return sp.csr_array((vals, (rows, cols)), shape=(int(b.sum()), ii.size))
+
+
 # -- matrices -----------------------------------------------------------------------
 
 
@@ -138,15 +157,20 @@ def test_1d_lumped_laplacian_exact_on_quadratics_for_any_node_set():
 def test_1d_full_laplacian_rules():
     x, b = random_nodes_1d(50, SEED + 2)
     cubic, g_cubic = x**3 - x, 6 * x
-    L = fem_laplacian(x, variant="full", boundary=b)
+    L = fem_laplacian(x, variant="full", boundary=b, boundary_rule="exclude")
     assert isinstance(L, FemFullLaplacian) and isinstance(L, LinearOperator)
     # Exclude rule + exact boundary Laplacian: exact on cubics.
     g = L.apply(cubic, g_boundary=g_cubic[b])
     np.testing.assert_allclose(g[~b], g_cubic[~b], atol=1e-8)
     np.testing.assert_array_equal(L.apply(cubic, g_boundary=g_cubic), g)  # full-length form
-    # Lump rule: exact on quadratics without boundary data.
+    # Lump rule: exact on quadratics without boundary data, not on cubics.
     Ll = fem_laplacian(x, variant="full", boundary=b, boundary_rule="lump")
     np.testing.assert_allclose((Ll @ x**2)[~b], 2.0, atol=1e-8)
+    assert np.abs((Ll @ cubic - g_cubic)[~b]).max() > 1e-3
+    # Extrapolate rule (the default): exact on cubics without boundary data.
+    Le = fem_laplacian(x, variant="full", boundary=b)
+    assert Le.boundary_rule == "extrapolate"
+    np.testing.assert_allclose((Le @ cubic)[~b], g_cubic[~b], atol=1e-8)
     with pytest.raises(ValueError, match="Exclude"):
         Ll.apply(cubic, g_boundary=g_cubic[b])
 
@@ -159,7 +183,8 @@ def test_full_laplacian_matches_scipy_solves(cloud2d):
     ii = np.flatnonzero(~b)
     bb = np.flatnonzero(b)
     gb = pts[bb, 0] - pts[bb, 1]
-    L = fem_laplacian(pts, tris, variant="full", boundary=b)
+    L = fem_laplacian(pts, tris, variant="full", boundary=b, boundary_rule="exclude")
+    assert L.boundary_rule == "exclude"
     np.testing.assert_array_equal(L.stiffness.toarray(), k.toarray())
     np.testing.assert_array_equal(L.mass.toarray(), m.toarray())
     m_ii = m[ii][:, ii].tocsc()
@@ -171,6 +196,11 @@ def test_full_laplacian_matches_scipy_solves(cloud2d):
     Ll = fem_laplacian(pts, tris, variant="full", boundary=b, boundary_rule="lump")
     a = (m_ii + sp.diags_array(np.asarray(m_ib.sum(axis=1)).ravel())).tocsc()
     np.testing.assert_allclose((Ll @ f)[ii], spla.spsolve(a, (k @ f)[ii]), rtol=1e-9, atol=1e-9)
+    # Extrapolate rule vs an independent NumPy construction of W (pseudo-inverse fits).
+    Le = fem_laplacian(pts, tris, variant="full", boundary=b)
+    w = extrapolation_matrix(pts, m, b)
+    a = (m_ii + m_ib @ w).tocsc()
+    np.testing.assert_allclose((Le @ f)[ii], spla.spsolve(a, (k @ f)[ii]), rtol=1e-9, atol=1e-9)
     # Several right-hand sides at once, and no mask (m g = Λ f everywhere).
     F = np.column_stack([f, pts[:, 1] ** 2])
     np.testing.assert_allclose(L @ F, np.column_stack([L @ F[:, 0], L @ F[:, 1]]))
@@ -342,6 +372,33 @@ def test_1d_convergence_exponents_of_figure_5_5():
     assert out["random", "lumped"] == pytest.approx(-1, abs=0.2)
 
 
+def test_boundary_rules_on_functions_with_and_without_a_boundary_laplacian():
+    # sin 2πx has ∇²f = 0 at x = 0, 1, cos 2πx has ∇²f = −1 there (and ∇³f = 0).
+    # "extrapolate" converges at second order on both; "lump" loses half an order on sin
+    # (its error next to the boundary is h·∇³f); "exclude" (g_B = 0) fails on cos.
+    ns = [20 * 2**k for k in range(7)]
+    slopes = {}
+    for name in ("cos1d", "sin1d"):
+        fn = layouts.test_function(name)
+        for rule in ("extrapolate", "lump", "exclude"):
+            errs = []
+            for n in ns:
+                e = []
+                for seed in (0, 1, 2):
+                    cl = layouts.layout("random", n, 1, seed=seed)
+                    L = fem_laplacian(
+                        cl.points, variant="full", boundary=cl.boundary, boundary_rule=rule
+                    )
+                    g = fn.laplacian(cl.points)[cl.interior]
+                    d = (L @ fn.value(cl.points))[cl.interior] - g
+                    e.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))
+                errs.append(np.mean(e))
+            slopes[name, rule] = _slope(ns, errs)
+    assert slopes["cos1d", "extrapolate"] < -1.7 and slopes["sin1d", "extrapolate"] < -1.7
+    assert slopes["cos1d", "lump"] < -1.7 and slopes["sin1d", "lump"] > -1.7
+    assert slopes["cos1d", "exclude"] > -0.7 and slopes["sin1d", "exclude"] < -1.7
+
+
 # -- diagnostics and bad input -------------------------------------------------------
 
 
@@ -393,7 +450,7 @@ def test_bad_input():
         fem_poisson(x, np.zeros_like(x), b, 0.0, mass="consistent")
     with pytest.raises(ValueError, match="shape"):
         fem_poisson(x, np.zeros(3), b, 0.0)
-    L = fem_laplacian(x, variant="full", boundary=b)
+    L = fem_laplacian(x, variant="full", boundary=b, boundary_rule="exclude")
     with pytest.raises(ValueError):
         L @ np.full(x.size, np.nan)
     with pytest.raises(ValueError, match="g_boundary"):

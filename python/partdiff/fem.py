@@ -188,13 +188,24 @@ class FemFullLaplacian(LinearOperator):
 
     Boundary rows: the Galerkin rows of interior nodes ``I`` couple to the unknown
     Laplacian ``g_B`` on the Dirichlet nodes ``B``, whose own rows of ``Λ`` are not a
-    Laplacian. ``boundary_rule="exclude"`` (default; document §4.2.2, boundary nodes
-    "do not appear in the matrices") solves ``m_II g_I = (Λ f)_I − m_IB g_B`` with
-    ``g_B = 0`` in ``L @ f`` — the document's test functions have ``∇²f = 0`` on the
-    boundary — or a given ``g_B`` in :meth:`apply`. ``"lump"`` moves ``m_IB`` onto the
-    diagonal (``g_B`` taken equal to its interior neighbour's ``g``): exact whenever
-    ``∇²f`` is constant, first order next to the boundary. The output is 0 at boundary
-    nodes. Without a mask, ``m g = Λ f`` is solved over all nodes.
+    Laplacian (the document computes nothing on boundary particles, §5.3). Rules
+    (``boundary_rule``):
+
+    * ``"extrapolate"`` (default): ``g_B`` is the linear least-squares extrapolation of
+      ``g`` from the interior nodes within two mesh edges of ``B``; solves
+      ``(m_II + m_IB W) g_I = (Λ f)_I`` by sparse LU. Exact whenever ``∇²f`` is linear
+      (every cubic in 1D, any node set); ``N⁻²`` in 1D for ``sin 2πx`` and ``cos 2πx``.
+    * ``"lump"``: ``m_IB`` moved onto the diagonal — the document's mass lumping
+      (§4.2.1) applied to the boundary columns only (``g_B`` = its interior
+      neighbour's ``g``). Exact when ``∇²f`` is constant; first order next to the
+      boundary (``N⁻¹·⁵`` in 1D on ``sin 2πx``).
+    * ``"exclude"``: boundary nodes "do not appear in the matrices" (§4.2.2):
+      ``m_II g_I = (Λ f)_I − m_IB g_B`` with ``g_B = 0`` in ``L @ f`` (right for the
+      document's ``sin`` test functions, an ``O(1)`` error next to the boundary
+      otherwise) or a given ``g_B`` in :meth:`apply`.
+
+    The output is 0 at boundary nodes. Without a mask, ``m g = Λ f`` is solved over
+    all nodes.
 
     Attributes
     ----------
@@ -282,7 +293,7 @@ def fem_laplacian(
     *,
     variant: str = "lumped",
     boundary=None,
-    boundary_rule: str = "exclude",
+    boundary_rule: str = "extrapolate",
 ):
     """FEM Laplacian of linear elements, lumped or full mass (document §5.3).
 
@@ -297,7 +308,7 @@ def fem_laplacian(
         ``m⁻¹ Λ`` with the consistent mass, a :class:`FemFullLaplacian` (``fem-full``).
     boundary : (n,) bool or index array, optional
         Dirichlet nodes: their rows are zero (nothing is evaluated on them).
-    boundary_rule : {"exclude", "lump"}
+    boundary_rule : {"extrapolate", "lump", "exclude"}
         How the full variant treats the mass coupling to boundary nodes; see
         :class:`FemFullLaplacian`. Ignored by ``"lumped"``.
 
@@ -322,8 +333,10 @@ def fem_laplacian(
     """
     if variant not in ("lumped", "full"):
         raise ValueError(f"variant must be 'lumped' or 'full', got {variant!r}")
-    if boundary_rule not in ("exclude", "lump"):
-        raise ValueError(f"boundary_rule must be 'exclude' or 'lump', got {boundary_rule!r}")
+    if boundary_rule not in ("extrapolate", "lump", "exclude"):
+        raise ValueError(
+            f"boundary_rule must be 'extrapolate', 'lump' or 'exclude', got {boundary_rule!r}"
+        )
     mesh, pts = _mesh(points, simplices)
     b = _mask(boundary, len(pts))
     if variant == "lumped":

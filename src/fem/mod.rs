@@ -89,6 +89,8 @@ pub use solve::{FullLaplacian, MassBoundaryRule, MassKind};
 pub struct Mesh {
     n: usize,
     dim: usize,
+    /// Node coordinates (1D: `[x, 0]`).
+    coords: Vec<[f64; 2]>,
     /// Vertex indices; 1D elements use the first two slots.
     elements: Vec<[usize; 3]>,
     /// Length (1D) or area (2D).
@@ -138,7 +140,10 @@ impl Mesh {
             grads.push([[-1.0 / h, 0.0], [1.0 / h, 0.0], [0.0, 0.0]]);
         }
         let cot = Vec::new();
-        Ok(Self::with_vertex_map(n, 1, elements, measure, grads, cot))
+        let coords = x.iter().map(|&v| [v, 0.0]).collect();
+        Ok(Self::with_vertex_map(
+            n, 1, coords, elements, measure, grads, cot,
+        ))
     }
 
     /// A 2D mesh from `points` and counter-clockwise `triangles`.
@@ -200,6 +205,7 @@ impl Mesh {
         Ok(Self::with_vertex_map(
             n,
             2,
+            points.to_vec(),
             triangles.to_vec(),
             measure,
             grads,
@@ -210,6 +216,7 @@ impl Mesh {
     fn with_vertex_map(
         n: usize,
         dim: usize,
+        coords: Vec<[f64; 2]>,
         elements: Vec<[usize; 3]>,
         measure: Vec<f64>,
         grads: Vec<[[f64; 2]; 3]>,
@@ -236,6 +243,7 @@ impl Mesh {
         Self {
             n,
             dim,
+            coords,
             elements,
             measure,
             grads,
@@ -255,6 +263,12 @@ impl Mesh {
     #[must_use]
     pub fn dim(&self) -> usize {
         self.dim
+    }
+
+    /// Coordinates of node `a` (`d` components).
+    #[must_use]
+    pub fn node(&self, a: usize) -> &[f64] {
+        &self.coords[a][..self.dim]
     }
 
     /// Number of elements.

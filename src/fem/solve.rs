@@ -5,7 +5,7 @@
 //! Cholesky (`m_II`, resp. `−Λ_II`, over the non-boundary nodes `I`).
 
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
+use faer::sparse::linalg::solvers::{Llt, Lu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::Side;
 
@@ -18,26 +18,43 @@ use crate::sparse::Csr;
 ///
 /// The Galerkin equations are `Σ_b m_ab g_b = (Λ f)_a` for interior `a`; they involve
 /// the unknown Laplacian `g_B` on the boundary, whose own rows of `Λ` are not a
-/// Laplacian (they miss the boundary term). Document §4.2.2 introduces boundary nodes
-/// "that then do not appear in the matrices", and in §5.3.1–5.3.2 the boundary
-/// particles are neighbours but "the Laplacian is not computed on them". Two rules
-/// follow:
+/// Laplacian (they miss the boundary term of Gauss' theorem). In the document
+/// (§5.3.1–5.3.2) the boundary particles carry `f`, are neighbours, and "the Laplacian is
+/// not computed on them"; §4.2.2 introduces boundary nodes "that then do not appear in
+/// the matrices". Two rules follow:
+///
+/// Measured with the SPEC §4 layouts (relative L2 over the interior, random 1D nodes,
+/// 3 seeds): `Extrapolate` converges as `N⁻¹·⁹` for both `sin 2πx` (where `g_B = 0`) and
+/// `cos 2πx` (where `g_B = −1`); `Lump` as `N⁻¹·⁵` on `sin 2πx` (its `O(h)` error next to
+/// the boundary is `h g'(0)`); `Exclude` with `g_B = 0` as `N⁻¹·⁹` on `sin 2πx` but only
+/// `N⁻⁰·⁵` on `cos 2πx` (an `O(1)` error next to the boundary). Hence the default
+/// `Extrapolate`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum MassBoundaryRule {
-    /// Boundary nodes do not appear in the mass matrix (the document's rule):
+    /// `g_B` is extrapolated linearly from the interior: `g_B = Σ_i W_Bi g_i`, with `W`
+    /// the least-squares linear fit `g(x) ≈ c₀ + c·(x − x_B)` over the interior nodes
+    /// within two mesh edges of `B`, evaluated at `x_B` (`W_B = e₀ᵀ (XᵀX)⁻¹ Xᵀ`). Then
+    /// `(m_II + m_IB W) g_I = (Λ f)_I`, solved by sparse LU (the matrix is not
+    /// symmetric). Needs no boundary data, is exact whenever `g` is linear — so on every
+    /// cubic in 1D, for any node set — and second order next to the boundary. Where the
+    /// fit is singular (fewer than `d + 1` affinely independent interior nodes around
+    /// `B`), `W_B` falls back to the mean of those nodes.
+    #[default]
+    Extrapolate,
+    /// Boundary couplings are lumped onto the diagonal (the document's lumping of
+    /// §4.2.1, "sum the elements of each row onto the diagonal", applied to the columns
+    /// of the boundary nodes only): `(m_II + diag(m_IB 1)) g_I = (Λ f)_I`, i.e. `g_B` is
+    /// taken equal to `g` at the interior node it couples to. Needs no boundary data for
+    /// `g`, is exact whenever `g` is constant (so on every quadratic in 1D, for any node
+    /// set), and is first-order accurate in the rows next to the boundary.
+    Lump,
+    /// Boundary nodes do not appear in the mass matrix:
     /// `m_II g_I = (Λ f)_I − m_IB g_B` with `g_B` given ([`FullLaplacian::apply_with_boundary`])
     /// or zero ([`FullLaplacian::apply`]) — exact Dirichlet data for `g`, or the
-    /// homogeneous data that the document's test functions satisfy
+    /// homogeneous data that the document's FEM test functions satisfy
     /// (`g = −sin 2πx`, `−2 sin 2πx sin 2πy` vanish on the boundary). With exact `g_B`
     /// this rule is exact on cubics in 1D for any node set (see the tests).
-    #[default]
     Exclude,
-    /// Boundary couplings are lumped onto the diagonal:
-    /// `(m_II + diag(m_IB 1)) g_I = (Λ f)_I`, i.e. `g_B` is taken equal to `g` at the
-    /// interior node it couples to. Needs no boundary data for `g`, is exact whenever `g`
-    /// is constant (so on every quadratic in 1D, for any node set), and is first-order
-    /// accurate in the rows next to the boundary.
-    Lump,
 }
 
 /// Mass matrix used on the right-hand side of the Poisson problem.
@@ -102,6 +119,109 @@ fn solve_in_place(llt: &Llt<usize, f64>, rhs: &mut [f64]) {
     llt.solve_in_place(faer::ColMut::from_slice_mut(rhs));
 }
 
+/// A factorised square system: Cholesky when symmetric, LU otherwise.
+#[derive(Debug, Clone)]
+enum Factor {
+    Llt(Llt<usize, f64>),
+    /// LU of `Aᵀ` (the CSR arrays of `A` read as CSC); solves use the transpose.
+    LuOfTranspose(Box<Lu<usize, f64>>),
+}
+
+impl Factor {
+    fn lu(a: &Csr, what: &str) -> Result<Self> {
+        let sym =
+            SymbolicSparseColMatRef::new_checked(a.nrows, a.ncols, &a.indptr, None, &a.indices);
+        SparseColMatRef::new(sym, &a.data)
+            .sp_lu()
+            .map(|lu| Factor::LuOfTranspose(Box::new(lu)))
+            .map_err(|e| Error::Singular(format!("{what} is singular ({e:?})")))
+    }
+
+    fn solve_in_place(&self, rhs: &mut [f64]) {
+        match self {
+            Factor::Llt(l) => solve_in_place(l, rhs),
+            Factor::LuOfTranspose(lu) => {
+                lu.solve_transpose_in_place(faer::ColMut::from_slice_mut(rhs));
+            }
+        }
+    }
+}
+
+/// The extrapolation weights of [`MassBoundaryRule::Extrapolate`]: for boundary node `B`
+/// (the `k`-th, in index order) `(i, W_Bi)` pairs with compact interior indices `i`,
+/// in `ptr[k]..ptr[k+1]` of `entries`.
+fn extrapolation_weights(mesh: &Mesh, mass: &Csr, split: &Split, boundary: &[bool]) -> Csr {
+    let d = mesh.dim();
+    let bnodes: Vec<usize> = (0..mesh.num_nodes()).filter(|&a| boundary[a]).collect();
+    Csr::from_row_fn(bnodes.len(), split.interior.len(), |k, row| {
+        let b = bnodes[k];
+        let xb = mesh.node(b);
+        // Interior nodes within two mesh edges of b (the mass pattern is the adjacency).
+        let mut near: Vec<usize> = Vec::new();
+        for &j in mass.row(b).0 {
+            for &c in mass.row(j).0 {
+                if !boundary[c] {
+                    near.push(c);
+                }
+            }
+        }
+        near.sort_unstable();
+        near.dedup();
+        if near.is_empty() {
+            return;
+        }
+        // Least squares in coordinates scaled by the farthest node: w = X (XᵀX)⁻¹ e₀.
+        let scale = near
+            .iter()
+            .map(|&c| {
+                let xc = mesh.node(c);
+                (0..d).map(|i| (xc[i] - xb[i]).powi(2)).sum::<f64>().sqrt()
+            })
+            .fold(0.0, f64::max);
+        let feat = |c: usize| {
+            let xc = mesh.node(c);
+            let mut v = [1.0, 0.0, 0.0];
+            for i in 0..d {
+                v[i + 1] = (xc[i] - xb[i]) / scale;
+            }
+            v
+        };
+        let mut normal = nalgebra::Matrix3::<f64>::zeros();
+        for &c in &near {
+            let v = feat(c);
+            for r in 0..=d {
+                for s in 0..=d {
+                    normal[(r, s)] += v[r] * v[s];
+                }
+            }
+        }
+        for r in d + 1..3 {
+            normal[(r, r)] = 1.0;
+        }
+        let coef = normal
+            .cholesky()
+            .filter(|ch| {
+                // Reject nearly singular fits (e.g. collinear neighbours in 2D).
+                let l = ch.l();
+                let (lo, hi) = (0..3).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+                    (lo.min(l[(i, i)]), hi.max(l[(i, i)]))
+                });
+                lo > 1e-6 * hi
+            })
+            .map(|ch| ch.solve(&nalgebra::Vector3::new(1.0, 0.0, 0.0)));
+        for &c in &near {
+            let w = match &coef {
+                Some(cf) => {
+                    let v = feat(c);
+                    (0..=d).map(|r| v[r] * cf[r]).sum()
+                }
+                None => 1.0 / near.len() as f64,
+            };
+            row.push(split.compact[c], w);
+        }
+    })
+}
+
 fn check_values(v: &[f64], n: usize, what: &str) -> Result<()> {
     if v.len() != n {
         return Err(Error::InvalidInput(format!(
@@ -142,7 +262,7 @@ pub struct FullLaplacian {
     boundary: Vec<bool>,
     rule: MassBoundaryRule,
     split: Split,
-    llt: Llt<usize, f64>,
+    factor: Factor,
 }
 
 impl Mesh {
@@ -166,9 +286,9 @@ impl Mesh {
                  mark it as a boundary node"
             )));
         }
-        let extra: Option<Vec<f64>> = match (rule, boundary) {
-            (MassBoundaryRule::Lump, Some(b)) => Some(
-                split
+        let factor = match (rule, boundary) {
+            (MassBoundaryRule::Lump, Some(b)) => {
+                let extra: Vec<f64> = split
                     .interior
                     .iter()
                     .map(|&a| {
@@ -179,12 +299,47 @@ impl Mesh {
                             .map(|(_, &v)| v)
                             .sum()
                     })
-                    .collect(),
-            ),
-            _ => None,
+                    .collect();
+                let m = split.submatrix(&mass, 1.0, Some(&extra));
+                Factor::Llt(cholesky(&m, "the interior mass matrix")?)
+            }
+            (MassBoundaryRule::Extrapolate, Some(b)) if b.iter().any(|&x| x) => {
+                let w = extrapolation_weights(self, &mass, &split, b);
+                let bcompact: Vec<usize> = {
+                    let mut k = 0;
+                    (0..self.n)
+                        .map(|a| {
+                            if b[a] {
+                                k += 1;
+                                k - 1
+                            } else {
+                                usize::MAX
+                            }
+                        })
+                        .collect()
+                };
+                // (m_II + m_IB W) in compact indices.
+                let ni = split.interior.len();
+                let m = Csr::from_row_fn(ni, ni, |r, row| {
+                    let (cols, vals) = mass.row(split.interior[r]);
+                    for (&j, &v) in cols.iter().zip(vals) {
+                        if b[j] {
+                            let (wc, wv) = w.row(bcompact[j]);
+                            for (&i, &wi) in wc.iter().zip(wv) {
+                                row.push(i, v * wi);
+                            }
+                        } else {
+                            row.push(split.compact[j], v);
+                        }
+                    }
+                });
+                Factor::lu(&m, "the extrapolated interior mass matrix")?
+            }
+            _ => {
+                let m = split.submatrix(&mass, 1.0, None);
+                Factor::Llt(cholesky(&m, "the interior mass matrix")?)
+            }
         };
-        let m_ii = split.submatrix(&mass, 1.0, extra.as_deref());
-        let llt = cholesky(&m_ii, "the interior mass matrix")?;
         Ok(FullLaplacian {
             n: self.n,
             stiffness,
@@ -192,7 +347,7 @@ impl Mesh {
             boundary: boundary.map_or_else(|| vec![false; self.n], <[bool]>::to_vec),
             rule,
             split,
-            llt,
+            factor,
         })
     }
 
@@ -317,8 +472,8 @@ impl FullLaplacian {
         self.rule
     }
 
-    /// `g = m⁻¹ Λ f` on the interior nodes, with `g_B = 0` under
-    /// [`MassBoundaryRule::Exclude`]; 0 at boundary nodes.
+    /// `g = m⁻¹ Λ f` on the interior nodes, closed by the boundary rule (with `g_B = 0`
+    /// under [`MassBoundaryRule::Exclude`]); 0 at boundary nodes.
     pub fn apply(&self, f: &[f64]) -> Result<Vec<f64>> {
         self.solve(f, None)
     }
@@ -367,7 +522,7 @@ impl FullLaplacian {
                 r
             })
             .collect();
-        solve_in_place(&self.llt, &mut rhs);
+        self.factor.solve_in_place(&mut rhs);
         let mut g = vec![0.0; self.n];
         for (k, &a) in self.split.interior.iter().enumerate() {
             g[a] = rhs[k];

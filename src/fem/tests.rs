@@ -187,9 +187,11 @@ fn full_laplacian_matches_a_dense_solve() {
     let lf = mesh.stiffness().matvec(&f);
     for rule in [MassBoundaryRule::Exclude, MassBoundaryRule::Lump] {
         let op = mesh.full_laplacian(Some(&boundary), rule).unwrap();
-        let g = match rule {
-            MassBoundaryRule::Exclude => op.apply_with_boundary(&f, &gb).unwrap(),
-            MassBoundaryRule::Lump => op.apply(&f).unwrap(),
+        let exclude = rule == MassBoundaryRule::Exclude;
+        let g = if exclude {
+            op.apply_with_boundary(&f, &gb).unwrap()
+        } else {
+            op.apply(&f).unwrap()
         };
         let ni = inner.len();
         let mut a = DMatrix::zeros(ni, ni);
@@ -200,9 +202,10 @@ fn full_laplacian_matches_a_dense_solve() {
                 a[(r, c)] = m[(i, j)];
             }
             for j in (0..pts.len()).filter(|&j| boundary[j]) {
-                match rule {
-                    MassBoundaryRule::Exclude => rhs[r] -= m[(i, j)] * gb[j],
-                    MassBoundaryRule::Lump => a[(r, r)] += m[(i, j)],
+                if exclude {
+                    rhs[r] -= m[(i, j)] * gb[j];
+                } else {
+                    a[(r, r)] += m[(i, j)];
                 }
             }
         }
@@ -225,6 +228,59 @@ fn full_laplacian_matches_a_dense_solve() {
         .iter()
         .zip(&lf)
         .all(|(a, b)| (a - b).abs() < 1e-10 * (1.0 + b.abs())));
+}
+
+#[test]
+fn extrapolate_rule_is_exact_whenever_the_laplacian_is_linear() {
+    // Build f with Λ_I f = (m g)_I exactly for a linear g (a full-mass Poisson solve with
+    // arbitrary boundary values): the extrapolated rule must return g_I to round-off,
+    // in 1D (then for any node set it is exact on cubics) and on a perturbed 2D mesh.
+    let (x, b1) = random_nodes_1d(40, SEED + 20);
+    let mesh1 = Mesh::from_nodes_1d(&x).unwrap();
+    let f: Vec<f64> = x.iter().map(|x| x * x * x - x * x + 0.25).collect();
+    let g1 = mesh1
+        .full_laplacian(Some(&b1), MassBoundaryRule::Extrapolate)
+        .unwrap()
+        .apply(&f)
+        .unwrap();
+    let err = max_abs(
+        (0..x.len())
+            .filter(|&a| !b1[a])
+            .map(|a| g1[a] - (6.0 * x[a] - 2.0)),
+    );
+    assert!(err < 1e-8, "1D cubic: {err}");
+    assert_eq!(MassBoundaryRule::default(), MassBoundaryRule::Extrapolate);
+
+    let (pts, tris, boundary) = grid(9, 0.7, SEED + 21);
+    let mesh = Mesh::from_triangles(&pts, &tris).unwrap();
+    let g: Vec<f64> = pts.iter().map(|p| 1.5 - 2.0 * p[0] + 0.75 * p[1]).collect();
+    let fb: Vec<f64> = pts.iter().map(|p| (3.0 * p[0]).sin() + p[1]).collect();
+    let f = mesh.poisson(&g, &boundary, &fb, MassKind::Full).unwrap();
+    let op = mesh
+        .full_laplacian(Some(&boundary), MassBoundaryRule::Extrapolate)
+        .unwrap();
+    let got = op.apply(&f).unwrap();
+    let inner = (0..pts.len()).filter(|&a| !boundary[a]);
+    assert!(max_abs(inner.clone().map(|a| got[a] - g[a])) < 1e-9);
+    // The other closures are not exact here (Lump: only for constant g; Exclude: g_B = 0).
+    for rule in [MassBoundaryRule::Lump, MassBoundaryRule::Exclude] {
+        let o = mesh
+            .full_laplacian(Some(&boundary), rule)
+            .unwrap()
+            .apply(&f)
+            .unwrap();
+        assert!(
+            max_abs(inner.clone().map(|a| o[a] - g[a])) > 1e-3,
+            "{rule:?}"
+        );
+    }
+    // Exclude with the exact g_B is exact too.
+    let o = mesh
+        .full_laplacian(Some(&boundary), MassBoundaryRule::Exclude)
+        .unwrap()
+        .apply_with_boundary(&f, &g)
+        .unwrap();
+    assert!(max_abs(inner.map(|a| o[a] - g[a])) < 1e-9);
 }
 
 // ---------------------------------------------------------------- matrices, 2D

@@ -29,10 +29,11 @@ fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option<&'a
 
 fn rule_from(s: &str) -> PyResult<MassBoundaryRule> {
     match s {
+        "extrapolate" => Ok(MassBoundaryRule::Extrapolate),
         "exclude" => Ok(MassBoundaryRule::Exclude),
         "lump" => Ok(MassBoundaryRule::Lump),
         _ => Err(PyValueError::new_err(format!(
-            "boundary_rule must be 'exclude' or 'lump', got {s:?}"
+            "boundary_rule must be 'extrapolate', 'lump' or 'exclude', got {s:?}"
         ))),
     }
 }
@@ -174,7 +175,7 @@ impl PyFemMesh {
     }
 
     /// Factorise the full-mass Laplacian.
-    #[pyo3(signature = (boundary = None, rule = "exclude"))]
+    #[pyo3(signature = (boundary = None, rule = "extrapolate"))]
     fn full_laplacian(
         &self,
         py: Python<'_>,
@@ -217,10 +218,11 @@ impl PyFemFullLaplacian {
         self.0.num_nodes()
     }
 
-    /// `"exclude"` or `"lump"`.
+    /// `"extrapolate"`, `"lump"` or `"exclude"`.
     #[getter]
     fn rule(&self) -> &'static str {
         match self.0.rule() {
+            MassBoundaryRule::Extrapolate => "extrapolate",
             MassBoundaryRule::Exclude => "exclude",
             MassBoundaryRule::Lump => "lump",
         }
