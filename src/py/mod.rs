@@ -5,6 +5,7 @@
 
 mod convert;
 mod errors;
+mod voronoi;
 
 use pyo3::prelude::*;
 
@@ -19,7 +20,11 @@ fn _csr_identity(py: Python<'_>, n: usize) -> convert::CsrParts<'_> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("GeometryError", py.get_type::<errors::GeometryError>())?;
-    m.add("ConvergenceError", py.get_type::<errors::ConvergenceError>())?;
+    m.add(
+        "ConvergenceError",
+        py.get_type::<errors::ConvergenceError>(),
+    )?;
     m.add_function(wrap_pyfunction!(_csr_identity, m)?)?;
+    voronoi::register(m)?;
     Ok(())
 }

@@ -11,6 +11,16 @@
 //! this holds for every triangle touching an original. It returns `+∞` if an original lies
 //! on the hull of the extended set. [`Dual::from_periodic`] refuses a triangulation whose
 //! extension margin is smaller than that, so the cells of the originals are exact.
+//!
+//! Each face between an original `a` and an image of `b` is one edge, taken from the
+//! canonical side (`a < b`, or `a = b` with a positive image shift) and looked up from the
+//! other side by the opposite shift. A triangulator breaks cocircular ties (regular grids)
+//! by position, and rounding in the ghost coordinates breaks exact cocircularity. So the
+//! ghost copy of a cocircular quad can be cut along the other diagonal. Its zero-length face
+//! is then seen from one side only. Such a face is dropped if its length is exactly zero,
+//! and kept as a one-sided edge if it is at most [`ORPHAN_FACE_TOL`] `· r_ab`. Anything
+//! longer is an error (the triangulation is not Delaunay).
+//!
 //! [`Dual::periodic_with`] runs the loop (grow the margin until it suffices) with any
 //! triangulator.
 
@@ -18,6 +28,19 @@ use super::{
     compute_cells, face_data, validate_triangles, Adjacency, CellFace, Closure, Dual, Rect, NONE,
 };
 use crate::error::{check_finite, Error, Result};
+
+/// A face seen from one cell only (its other side's triangulation cut a cocircular quad
+/// the other way, because ghost coordinates are rounded) is kept as a one-sided edge if it is
+/// no longer than this fraction of `r_ab`; a longer one means an invalid triangulation.
+pub const ORPHAN_FACE_TOL: f64 = 1e-9;
+
+/// The face of `a` towards an image of `b` has no counterpart.
+fn inconsistent(a: usize, b: usize) -> Error {
+    Error::InvalidInput(format!(
+        "periodic triangulation is inconsistent: the face of {a} towards an image of {b} \
+         has no counterpart in the cell of {b} (not a Delaunay triangulation?)"
+    ))
+}
 
 /// The originals followed by their ghost images within `margin` of the period rectangle.
 #[derive(Debug, Clone, PartialEq)]
@@ -202,29 +225,42 @@ impl Dual {
             distances: Vec::new(),
             c: Vec::new(),
             wall_vectors: cells.walls,
-            cell_ptr: adj.ptr.clone(),
+            cell_ptr: Vec::new(),
             cell_faces: Vec::with_capacity(adj.nbr.len()),
         };
-        let (lx, ly) = (r.width(), r.height());
+        let wrap = |m: [f64; 2]| {
+            [
+                r.x0 + (m[0] - r.x0).rem_euclid(r.width()),
+                r.y0 + (m[1] - r.y0).rem_euclid(r.height()),
+            ]
+        };
+        let push_face = |dual: &mut Dual, a: usize, j: usize, k: usize, flip: bool| {
+            let (u, dist, mid, c) = face_data(pts[a], pts[j], cells.len[k], cells.mid[k]);
+            let b = ext.origin[j];
+            dual.edges.push(if flip { [b, a] } else { [a, b] });
+            dual.face_lengths.push(cells.len[k]);
+            dual.unit_vectors
+                .push(if flip { [-u[0], -u[1]] } else { u });
+            dual.distances.push(dist);
+            dual.face_midpoints.push(wrap(mid));
+            dual.c.push(c);
+            dual.edges.len() - 1
+        };
         for a in 0..n {
             for k in adj.ptr[a]..adj.ptr[a + 1] {
-                let j = adj.nbr[k];
-                if !canonical(a, j) {
-                    continue;
+                if canonical(a, adj.nbr[k]) {
+                    slot_edge[k] = push_face(&mut dual, a, adj.nbr[k], k, false);
                 }
-                slot_edge[k] = dual.edges.len();
-                dual.edges.push([a, ext.origin[j]]);
-                let (u, dist, mid, c) = face_data(pts[a], pts[j], cells.len[k], cells.mid[k]);
-                dual.face_lengths.push(cells.len[k]);
-                dual.unit_vectors.push(u);
-                dual.distances.push(dist);
-                dual.face_midpoints.push([
-                    r.x0 + (mid[0] - r.x0).rem_euclid(lx),
-                    r.y0 + (mid[1] - r.y0).rem_euclid(ly),
-                ]);
-                dual.c.push(c);
             }
         }
+        let ncanonical = dual.edges.len();
+        let mut seen = vec![false; ncanonical];
+        let tiny = |k: usize, j: usize, a: usize| {
+            let d = [pts[j][0] - pts[a][0], pts[j][1] - pts[a][1]];
+            cells.len[k] <= ORPHAN_FACE_TOL * d[0].hypot(d[1])
+        };
+        let mut cell_ptr = Vec::with_capacity(n + 1);
+        cell_ptr.push(0);
         for a in 0..n {
             for k in adj.ptr[a]..adj.ptr[a + 1] {
                 let j = adj.nbr[k];
@@ -241,18 +277,36 @@ impl Dual {
                     let jb = adj.nbr[kb];
                     ext.origin[jb] == a && ext.shift(jb) == [-s[0], -s[1]]
                 });
-                let Some(kb) = kb.filter(|&kb| slot_edge[kb] != NONE) else {
-                    return Err(Error::InvalidInput(format!(
-                        "periodic triangulation is inconsistent: the face of {a} towards an \
-                         image of {b} has no counterpart in the cell of {b}"
-                    )));
-                };
-                dual.cell_faces.push(CellFace {
-                    edge: slot_edge[kb],
-                    reversed: true,
-                });
+                if let Some(kb) = kb.filter(|&kb| slot_edge[kb] != NONE) {
+                    seen[slot_edge[kb]] = true;
+                    dual.cell_faces.push(CellFace {
+                        edge: slot_edge[kb],
+                        reversed: true,
+                    });
+                } else if cells.len[k] == 0.0 {
+                    // a cocircular diagonal that the other side's triangulation cut the
+                    // other way: no face on either side
+                } else if tiny(k, j, a) {
+                    let e = push_face(&mut dual, a, j, k, true);
+                    dual.cell_faces.push(CellFace {
+                        edge: e,
+                        reversed: true,
+                    });
+                } else {
+                    return Err(inconsistent(a, b));
+                }
+            }
+            cell_ptr.push(dual.cell_faces.len());
+        }
+        for a in 0..n {
+            for k in adj.ptr[a]..adj.ptr[a + 1] {
+                let e = slot_edge[k];
+                if e != NONE && !seen[e] && !tiny(k, adj.nbr[k], a) {
+                    return Err(inconsistent(a, ext.origin[adj.nbr[k]]));
+                }
             }
         }
+        dual.cell_ptr = cell_ptr;
         Ok(dual)
     }
 

@@ -1,0 +1,217 @@
+//! Bindings of the Voronoi dual (`crate::voronoi`) and the Voronoi-particle operators
+//! (`crate::voronoi_ops`). The triangulation is an input: the Python layer triangulates.
+
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use super::convert::{as_points, csr_to_py, CsrParts};
+use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, Rect};
+use crate::voronoi_ops;
+
+/// Copy an `(m, 3)` intp array of triangle indices (negative entries rejected).
+fn as_triangles(a: &PyReadonlyArray2<'_, isize>) -> PyResult<Vec<[usize; 3]>> {
+    if a.shape()[1] != 3 {
+        return Err(PyValueError::new_err(format!(
+            "triangles must have shape (m, 3), got {:?}",
+            a.shape()
+        )));
+    }
+    let flat = a
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("triangles must be a C-contiguous intp array"))?;
+    flat.as_chunks::<3>()
+        .0
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let mut out = [0usize; 3];
+            for k in 0..3 {
+                out[k] = usize::try_from(t[k]).map_err(|_| {
+                    PyValueError::new_err(format!("triangle {i} has a negative vertex index"))
+                })?;
+            }
+            Ok(out)
+        })
+        .collect()
+}
+
+fn rect(b: (f64, f64, f64, f64)) -> Rect {
+    Rect::new(b.0, b.1, b.2, b.3)
+}
+
+fn vec2_to_py<'py>(py: Python<'py>, v: &[[f64; 2]]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    PyArray1::from_slice(py, v.as_flattened()).reshape([v.len(), 2])
+}
+
+/// Ghost images of points in a periodic rectangle (see `crate::voronoi::periodic`).
+#[pyclass(name = "PeriodicExtension", module = "partdiff._core", frozen)]
+pub struct PyPeriodicExtension(PeriodicExtension);
+
+#[pymethods]
+impl PyPeriodicExtension {
+    #[new]
+    #[pyo3(signature = (points, period, margin))]
+    fn new(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        period: (f64, f64, f64, f64),
+        margin: f64,
+    ) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        Ok(Self(py.detach(|| {
+            periodic_extension(pts, rect(period), margin)
+        })?))
+    }
+
+    /// Originals then ghosts, `(M, 2)`.
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        vec2_to_py(py, &self.0.points)
+    }
+
+    /// Index of the original behind every point, `(M,)`.
+    #[getter]
+    fn origin<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<isize>> {
+        super::convert::usize_to_numpy(py, self.0.origin.clone())
+    }
+
+    /// The margin covered by the ghosts.
+    #[getter]
+    fn margin(&self) -> f64 {
+        self.0.margin
+    }
+
+    /// Smallest margin for which `triangles` gives exact periodic cells (`inf` if an
+    /// original lies on the hull of the extended set).
+    fn margin_needed(
+        &self,
+        py: Python<'_>,
+        triangles: PyReadonlyArray2<'_, isize>,
+    ) -> PyResult<f64> {
+        let tri = as_triangles(&triangles)?;
+        Ok(py.detach(|| self.0.margin_needed(&tri))?)
+    }
+}
+
+/// The Voronoi dual and its operators (`crate::voronoi::Dual`).
+#[pyclass(name = "VoronoiDual", module = "partdiff._core", frozen)]
+pub struct PyDual(Dual);
+
+#[pymethods]
+impl PyDual {
+    /// Dual with cells clipped to `box = (x0, y0, x1, y1)`.
+    #[staticmethod]
+    fn from_box(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        triangles: PyReadonlyArray2<'_, isize>,
+        r#box: (f64, f64, f64, f64),
+    ) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        let tri = as_triangles(&triangles)?;
+        Ok(Self(py.detach(|| Dual::from_box(pts, &tri, rect(r#box)))?))
+    }
+
+    /// Periodic dual of the originals of `ext` from the triangles of `ext.points`.
+    #[staticmethod]
+    fn from_periodic(
+        py: Python<'_>,
+        ext: &PyPeriodicExtension,
+        triangles: PyReadonlyArray2<'_, isize>,
+    ) -> PyResult<Self> {
+        let tri = as_triangles(&triangles)?;
+        Ok(Self(py.detach(|| Dual::from_periodic(&ext.0, &tri))?))
+    }
+
+    /// Number of cells.
+    #[getter]
+    fn n(&self) -> usize {
+        self.0.n
+    }
+
+    /// Cell areas `(N,)`.
+    #[getter]
+    fn areas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.0.areas)
+    }
+
+    /// Edges `(E, 2)`.
+    #[getter]
+    fn edges<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<isize>>> {
+        let flat: Vec<usize> = self.0.edges.as_flattened().to_vec();
+        super::convert::usize_to_numpy(py, flat).reshape([self.0.edges.len(), 2])
+    }
+
+    /// Face lengths `(E,)`.
+    #[getter]
+    fn face_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.0.face_lengths)
+    }
+
+    /// Face midpoints `(E, 2)`.
+    #[getter]
+    fn face_midpoints<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        vec2_to_py(py, &self.0.face_midpoints)
+    }
+
+    /// Unit vectors `(E, 2)`.
+    #[getter]
+    fn unit_vectors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        vec2_to_py(py, &self.0.unit_vectors)
+    }
+
+    /// Distances `(E,)`.
+    #[getter]
+    fn distances<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.0.distances)
+    }
+
+    /// `c_ab` `(E, 2)`.
+    #[getter]
+    fn c<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        vec2_to_py(py, &self.0.c)
+    }
+
+    /// Per cell Σ length × outward normal of its box-wall pieces `(N, 2)`.
+    #[getter]
+    fn wall_vectors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        vec2_to_py(py, &self.0.wall_vectors)
+    }
+
+    /// `(dV/dr_x, dV/dr_y)` as CSR parts.
+    fn volume_gradient<'py>(&self, py: Python<'py>) -> (CsrParts<'py>, CsrParts<'py>) {
+        let [x, y] = py.detach(|| self.0.volume_gradient());
+        (csr_to_py(py, x), csr_to_py(py, y))
+    }
+
+    /// Gradient `(Gx, Gy)`, eq. 5.2 (difference form).
+    fn gradient<'py>(&self, py: Python<'py>) -> (CsrParts<'py>, CsrParts<'py>) {
+        let [x, y] = py.detach(|| voronoi_ops::gradient(&self.0));
+        (csr_to_py(py, x), csr_to_py(py, y))
+    }
+
+    /// Divergence `(Dx, Dy)`, eq. 5.1.
+    fn divergence<'py>(&self, py: Python<'py>) -> (CsrParts<'py>, CsrParts<'py>) {
+        let [x, y] = py.detach(|| voronoi_ops::divergence(&self.0));
+        (csr_to_py(py, x), csr_to_py(py, y))
+    }
+
+    /// `Dx Gx + Dy Gy`.
+    fn divgrad<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
+        csr_to_py(py, py.detach(|| voronoi_ops::divgrad(&self.0)))
+    }
+
+    /// Covolume Laplacian.
+    fn covolume_laplacian<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
+        csr_to_py(py, py.detach(|| voronoi_ops::covolume_laplacian(&self.0)))
+    }
+}
+
+/// Register the classes.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyDual>()?;
+    m.add_class::<PyPeriodicExtension>()?;
+    Ok(())
+}
