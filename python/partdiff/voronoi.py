@@ -64,9 +64,9 @@ def _triangulate(points: np.ndarray) -> np.ndarray:
         raise _core.GeometryError(f"cannot triangulate the points: {exc}") from None
     s = np.ascontiguousarray(tri.simplices, dtype=np.intp)
     p = points[s]
-    orient = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (
-        p[:, 1, 1] - p[:, 0, 1]
-    ) * (p[:, 2, 0] - p[:, 0, 0])
+    orient = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
+        p[:, 2, 0] - p[:, 0, 0]
+    )
     cw = orient < 0
     s[cw, 1], s[cw, 2] = s[cw, 2].copy(), s[cw, 1].copy()
     return np.ascontiguousarray(s[orient != 0])
@@ -78,20 +78,21 @@ def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be (x0, y0, x1, y1), got {box!r}") from None
     if len(b) != 4 or not all(math.isfinite(v) for v in b) or b[2] <= b[0] or b[3] <= b[1]:
-        raise ValueError(f"{name} must be finite (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {box!r}")
+        raise ValueError(
+            f"{name} must be finite (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {box!r}"
+        )
     return b
 
 
 def _periodic_dual(points: np.ndarray, period) -> _core.VoronoiDual:
     """Periodic dual: grow the ghost margin until the triangulation closes every cell."""
     x0, y0, x1, y1 = period
-    margin = 2.5 * math.sqrt((x1 - x0) * (y1 - y0) / len(points))
+    margin = 4.0 * math.sqrt((x1 - x0) * (y1 - y0) / len(points))
     for _ in range(10):
         ext = _core.PeriodicExtension(points, period, margin)
-        tri = _triangulate(ext.points)
-        need = ext.margin_needed(tri)
-        if need <= margin:
-            return _core.VoronoiDual.from_periodic(ext, tri)
+        dual, need = _core.VoronoiDual.try_periodic(ext, _triangulate(ext.points))
+        if dual is not None:
+            return dual
         margin = max(2.0 * margin, 1.05 * need) if math.isfinite(need) else 2.0 * margin
     raise ValueError(f"periodic Voronoi: no ghost margin up to {margin} closes every cell")
 

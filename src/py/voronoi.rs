@@ -7,7 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{as_points, csr_to_py, CsrParts};
-use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, Rect};
+use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect};
 use crate::voronoi_ops;
 
 /// Copy an `(m, 3)` intp array of triangle indices (negative entries rejected).
@@ -123,6 +123,21 @@ impl PyDual {
     ) -> PyResult<Self> {
         let tri = as_triangles(&triangles)?;
         Ok(Self(py.detach(|| Dual::from_periodic(&ext.0, &tri))?))
+    }
+
+    /// `(dual, needed)`: the periodic dual, or `None` with the margin needed when the ghost
+    /// margin of `ext` is too small for `triangles`.
+    #[staticmethod]
+    fn try_periodic(
+        py: Python<'_>,
+        ext: &PyPeriodicExtension,
+        triangles: PyReadonlyArray2<'_, isize>,
+    ) -> PyResult<(Option<Self>, f64)> {
+        let tri = as_triangles(&triangles)?;
+        Ok(match py.detach(|| Dual::try_from_periodic(&ext.0, &tri))? {
+            PeriodicOutcome::Dual(d) => (Some(Self(*d)), ext.0.margin),
+            PeriodicOutcome::MarginTooSmall { needed } => (None, needed),
+        })
     }
 
     /// Number of cells.

@@ -68,7 +68,7 @@ use crate::error::{check_finite, Error, Result};
 use crate::sparse::Csr;
 use clip::{Polygon, WALL};
 
-pub use periodic::{periodic_extension, PeriodicExtension};
+pub use periodic::{periodic_extension, PeriodicExtension, PeriodicOutcome};
 
 /// An axis-aligned rectangle `[x0, x1] × [y0, y1]`.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -24,10 +24,28 @@
 //! [`Dual::periodic_with`] runs the loop (grow the margin until it suffices) with any
 //! triangulator.
 
+use rayon::prelude::*;
+
 use super::{
     compute_cells, face_data, validate_triangles, Adjacency, CellFace, Closure, Dual, Rect, NONE,
 };
 use crate::error::{check_finite, Error, Result};
+
+/// Initial ghost margin of [`Dual::periodic_with`] in mean spacings `sqrt(area / n)`.
+/// Random clouds of 1e4–1e6 points need about 3: four avoids a second triangulation.
+pub const INITIAL_MARGIN: f64 = 4.0;
+
+/// Result of [`Dual::try_from_periodic`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum PeriodicOutcome {
+    /// The dual.
+    Dual(Box<Dual>),
+    /// The ghost margin is smaller than the triangulation needs.
+    MarginTooSmall {
+        /// The margin needed ([`PeriodicExtension::margin_needed`]).
+        needed: f64,
+    },
+}
 
 /// A face seen from one cell only (its other side's triangulation cut a cocircular quad
 /// the other way, because ghost coordinates are rounded) is kept as a one-sided edge if it is
@@ -146,22 +164,28 @@ impl PeriodicExtension {
     pub fn margin_needed(&self, triangles: &[[usize; 3]]) -> Result<f64> {
         validate_triangles(&self.points, triangles)?;
         let adj = Adjacency::build(self.n, triangles)?;
+        Ok(self.needed_with(&adj, triangles))
+    }
+
+    fn needed_with(&self, adj: &Adjacency, triangles: &[[usize; 3]]) -> f64 {
         if (0..self.n).any(|a| adj.ptr[a] == adj.ptr[a + 1])
-            || adj.left.iter().chain(&adj.right).any(|&v| v == NONE)
+            || adj.left.par_iter().chain(&adj.right).any(|&v| v == NONE)
         {
-            return Ok(f64::INFINITY);
+            return f64::INFINITY;
         }
         let r = self.rect;
-        let mut need = 0.0f64;
-        for t in triangles.iter().filter(|t| t.iter().any(|&v| v < self.n)) {
-            let (c, rad) = circumcircle(self.points[t[0]], self.points[t[1]], self.points[t[2]]);
-            need = need
-                .max(r.x0 - (c[0] - rad))
-                .max(c[0] + rad - r.x1)
-                .max(r.y0 - (c[1] - rad))
-                .max(c[1] + rad - r.y1);
-        }
-        Ok(need)
+        triangles
+            .par_iter()
+            .filter(|t| t.iter().any(|&v| v < self.n))
+            .map(|t| {
+                let (c, rad) =
+                    circumcircle(self.points[t[0]], self.points[t[1]], self.points[t[2]]);
+                (r.x0 - (c[0] - rad))
+                    .max(c[0] + rad - r.x1)
+                    .max(r.y0 - (c[1] - rad))
+                    .max(c[1] + rad - r.y1)
+            })
+            .reduce(|| 0.0, f64::max)
     }
 }
 
@@ -185,16 +209,32 @@ impl Dual {
     /// [`Error::InvalidInput`] if the triangulation is invalid, or if `ext.margin` is smaller
     /// than [`PeriodicExtension::margin_needed`] (grow the margin and triangulate again).
     pub fn from_periodic(ext: &PeriodicExtension, triangles: &[[usize; 3]]) -> Result<Dual> {
-        let need = ext.margin_needed(triangles)?;
-        if need > ext.margin {
-            return Err(Error::InvalidInput(format!(
-                "periodic ghost margin {} is too small: the triangulation needs {need}",
+        match Dual::try_from_periodic(ext, triangles)? {
+            PeriodicOutcome::Dual(d) => Ok(*d),
+            PeriodicOutcome::MarginTooSmall { needed } => Err(Error::InvalidInput(format!(
+                "periodic ghost margin {} is too small: the triangulation needs {needed}",
                 ext.margin
-            )));
+            ))),
         }
+    }
+
+    /// As [`Dual::from_periodic`], but a margin that is too small is an outcome, not an
+    /// error (the margin is checked once, without building the adjacency twice).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] if the triangulation is invalid.
+    pub fn try_from_periodic(
+        ext: &PeriodicExtension,
+        triangles: &[[usize; 3]],
+    ) -> Result<PeriodicOutcome> {
+        validate_triangles(&ext.points, triangles)?;
         let n = ext.n;
         let pts = &ext.points;
         let adj = Adjacency::build(n, triangles)?;
+        let needed = ext.needed_with(&adj, triangles);
+        if needed > ext.margin {
+            return Ok(PeriodicOutcome::MarginTooSmall { needed });
+        }
         let (m, r) = (ext.margin, ext.rect);
         let start = Rect::new(
             r.x0 - 2.0 * m,
@@ -307,11 +347,11 @@ impl Dual {
             }
         }
         dual.cell_ptr = cell_ptr;
-        Ok(dual)
+        Ok(PeriodicOutcome::Dual(Box::new(dual)))
     }
 
     /// The periodic dual, triangulating with `triangulate` (counter-clockwise triangles of
-    /// the points it is given). The ghost margin starts at 2.5 mean spacings and grows until
+    /// the points it is given). The ghost margin starts at [`INITIAL_MARGIN`] mean spacings and grows until
     /// [`PeriodicExtension::margin_needed`] is met.
     ///
     /// # Errors
@@ -323,19 +363,20 @@ impl Dual {
     {
         rect.validate()?;
         #[allow(clippy::cast_precision_loss)]
-        let mut m = 2.5 * (rect.area() / points.len().max(1) as f64).sqrt();
+        let mut m = INITIAL_MARGIN * (rect.area() / points.len().max(1) as f64).sqrt();
         for _ in 0..10 {
             let ext = periodic_extension(points, rect, m)?;
             let tri = triangulate(&ext.points)?;
-            let need = ext.margin_needed(&tri)?;
-            if need <= m {
-                return Dual::from_periodic(&ext, &tri);
+            match Dual::try_from_periodic(&ext, &tri)? {
+                PeriodicOutcome::Dual(d) => return Ok(*d),
+                PeriodicOutcome::MarginTooSmall { needed } => {
+                    m = if needed.is_finite() {
+                        (2.0 * m).max(1.05 * needed)
+                    } else {
+                        2.0 * m
+                    };
+                }
             }
-            m = if need.is_finite() {
-                (2.0 * m).max(1.05 * need)
-            } else {
-                2.0 * m
-            };
         }
         Err(Error::InvalidInput(format!(
             "periodic dual: no ghost margin up to {m} gives a closed triangulation"
