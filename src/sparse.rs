@@ -62,13 +62,7 @@ impl Csr {
     /// The empty `nrows × ncols` matrix.
     #[must_use]
     pub fn zeros(nrows: usize, ncols: usize) -> Self {
-        Self {
-            nrows,
-            ncols,
-            indptr: vec![0; nrows + 1],
-            indices: Vec::new(),
-            data: Vec::new(),
-        }
+        Self { nrows, ncols, indptr: vec![0; nrows + 1], indices: Vec::new(), data: Vec::new() }
     }
 
     /// The `n × n` diagonal matrix with `diag` on its diagonal.
@@ -119,13 +113,7 @@ impl Csr {
             indices.extend_from_slice(&idx);
             data.extend_from_slice(&dat);
         }
-        let m = Self {
-            nrows,
-            ncols,
-            indptr,
-            indices,
-            data,
-        };
+        let m = Self { nrows, ncols, indptr, indices, data };
         debug_assert!(m.indices.iter().all(|&c| c < ncols));
         m
     }
@@ -204,13 +192,7 @@ impl Csr {
                 next[j] += 1;
             }
         }
-        Self {
-            nrows: self.ncols,
-            ncols: self.nrows,
-            indptr: counts,
-            indices,
-            data,
-        }
+        Self { nrows: self.ncols, ncols: self.nrows, indptr: counts, indices, data }
     }
 
     /// Multiply row `i` by `s[i]` in place (`diag(s) A`).
@@ -241,11 +223,7 @@ impl Csr {
     /// `alpha A + beta B` for matrices of the same shape.
     #[must_use]
     pub fn add(&self, alpha: f64, other: &Csr, beta: f64) -> Csr {
-        assert_eq!(
-            (self.nrows, self.ncols),
-            (other.nrows, other.ncols),
-            "add: shapes differ"
-        );
+        assert_eq!((self.nrows, self.ncols), (other.nrows, other.ncols), "add: shapes differ");
         Csr::from_row_fn(self.nrows, self.ncols, |i, b| {
             let (c, v) = self.row(i);
             for (&j, &a) in c.iter().zip(v) {
@@ -291,17 +269,7 @@ mod tests {
 
     fn example() -> Csr {
         // [[1, 0, 2], [0, 0, 0], [3, 4, 0]]
-        Csr::from_triplets(
-            3,
-            3,
-            &[
-                (0, 2, 2.0),
-                (2, 1, 4.0),
-                (0, 0, 1.0),
-                (2, 0, 1.0),
-                (2, 0, 2.0),
-            ],
-        )
+        Csr::from_triplets(3, 3, &[(0, 2, 2.0), (2, 1, 4.0), (0, 0, 1.0), (2, 0, 1.0), (2, 0, 2.0)])
     }
 
     #[test]
@@ -335,15 +303,10 @@ mod tests {
                 assert_eq!(p[i * 3 + j], e);
             }
         }
-        let s = a
-            .add(2.0, &Csr::diagonal(&[1.0, 1.0, 1.0]), -1.0)
-            .to_dense();
+        let s = a.add(2.0, &Csr::diagonal(&[1.0, 1.0, 1.0]), -1.0).to_dense();
         for i in 0..3 {
             for j in 0..3 {
-                assert_eq!(
-                    s[i * 3 + j],
-                    2.0 * d[i * 3 + j] - f64::from(u8::from(i == j))
-                );
+                assert_eq!(s[i * 3 + j], 2.0 * d[i * 3 + j] - f64::from(u8::from(i == j)));
             }
         }
     }

@@ -9,7 +9,9 @@ use pyo3::prelude::*;
 use crate::sparse::Csr;
 
 /// Borrow an `(n, D)` C-contiguous float64 array as `&[[f64; D]]` without copying.
-pub fn as_points<'a, const D: usize>(a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<&'a [[f64; D]]> {
+pub fn as_points<'a, const D: usize>(
+    a: &'a PyReadonlyArray2<'_, f64>,
+) -> PyResult<&'a [[f64; D]]> {
     if a.shape()[1] != D {
         return Err(PyValueError::new_err(format!(
             "expected points of shape (n, {D}), got {:?}",

@@ -26,7 +26,9 @@ impl From<Error> for PyErr {
                 PyValueError::new_err(msg)
             }
             Error::Collinear { .. } | Error::Duplicate { .. } => GeometryError::new_err(msg),
-            Error::Infeasible { .. } | Error::NotConverged { .. } => ConvergenceError::new_err(msg),
+            Error::Infeasible { .. } | Error::NotConverged { .. } => {
+                ConvergenceError::new_err(msg)
+            }
             Error::Singular(_) => PyRuntimeError::new_err(msg),
         }
     }
