@@ -105,8 +105,8 @@ class Voronoi:
     points : (N, 2) array_like
         Particle positions. For ``closure="box"`` they must lie in the box, for
         ``closure="periodic"`` in ``[x0, x1) x [y0, y1)``.
-    closure : {"box", "periodic"}, optional
-        ``"box"`` clips the cells to ``box`` (walls are not faces; a face the box
+    closure : {"box", "periodic", None}, optional
+        ``"box"`` (or ``None``) clips the cells to ``box`` (walls are not faces; a face the box
         clips away keeps its edge with length 0). ``"periodic"`` makes ``box`` the
         period and closes the cells with ghost images. Default ``"box"``.
     box : (4,) tuple of float, optional
@@ -145,7 +145,8 @@ class Voronoi:
     True
     """
 
-    def __init__(self, points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
+    def __init__(self, points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
+        closure = "box" if closure is None else closure
         if closure not in _CLOSURES:
             raise ValueError(f"closure must be one of {_CLOSURES}, got {closure!r}")
         b = _as_box(box)
@@ -217,15 +218,15 @@ class Voronoi:
         return f"Voronoi(n={self.n}, closure={self.closure!r}, box={self.box})"
 
 
-def voronoi_gradient(points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def voronoi_gradient(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
     """Voronoi-particle gradient (document eq. 5.2, difference form).
 
     Parameters
     ----------
     points : (N, 2) array_like
         Particle positions.
-    closure : {"box", "periodic"}, optional
-        Cell closure, see :class:`Voronoi`.
+    closure : {"box", "periodic", None}, optional
+        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
 
@@ -238,15 +239,15 @@ def voronoi_gradient(points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
     return Voronoi(points, closure=closure, box=box).gradient()
 
 
-def voronoi_divergence(points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def voronoi_divergence(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
     """Voronoi-particle divergence (document eq. 5.1).
 
     Parameters
     ----------
     points : (N, 2) array_like
         Particle positions.
-    closure : {"box", "periodic"}, optional
-        Cell closure, see :class:`Voronoi`.
+    closure : {"box", "periodic", None}, optional
+        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
 
@@ -258,15 +259,15 @@ def voronoi_divergence(points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
     return Voronoi(points, closure=closure, box=box).divergence()
 
 
-def voronoi_divgrad(points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def voronoi_divgrad(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
     """Laplacian as divergence of gradient, ``Dx @ Gx + Dy @ Gy`` (``voronoi-divgrad``).
 
     Parameters
     ----------
     points : (N, 2) array_like
         Particle positions.
-    closure : {"box", "periodic"}, optional
-        Cell closure, see :class:`Voronoi`.
+    closure : {"box", "periodic", None}, optional
+        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
 
@@ -277,15 +278,15 @@ def voronoi_divgrad(points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
     return Voronoi(points, closure=closure, box=box).divgrad()
 
 
-def covolume_laplacian(points, closure: str = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def covolume_laplacian(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
     """Covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)`` (SPEC §3 item 2, §9).
 
     Parameters
     ----------
     points : (N, 2) array_like
         Particle positions.
-    closure : {"box", "periodic"}, optional
-        Cell closure, see :class:`Voronoi`.
+    closure : {"box", "periodic", None}, optional
+        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
 

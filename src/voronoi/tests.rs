@@ -498,3 +498,82 @@ fn bad_input_is_reported() {
         .contains("period"));
     assert!(periodic_extension(&[[0.5, 0.5]], rect, 0.0).is_err());
 }
+
+/// Triangular lattice (`m × m`, interior points jittered by ±10 % of the spacing) and its
+/// closed-form Delaunay triangulation, as in `benches/voronoi.rs`. The boundary points stay
+/// on the lattice, and the zigzag of the left and right sides gets its thin triangles.
+fn jittered_lattice(m: usize, seed: u64) -> (Vec<[f64; 2]>, Vec<[usize; 3]>, Rect) {
+    let dy = 3f64.sqrt() / 2.0;
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let mut pts = Vec::with_capacity(m * m);
+    for j in 0..m {
+        for i in 0..m {
+            #[allow(clippy::cast_precision_loss)]
+            let (x, y) = (i as f64 + 0.5 * (j % 2) as f64, j as f64 * dy);
+            let s = if i == 0 || j == 0 || i == m - 1 || j == m - 1 {
+                0.0
+            } else {
+                0.1
+            };
+            pts.push([
+                x + s * (2.0 * rng.random::<f64>() - 1.0),
+                y + s * (2.0 * rng.random::<f64>() - 1.0),
+            ]);
+        }
+    }
+    let id = |i: usize, j: usize| i + m * j;
+    let mut tri = Vec::new();
+    for j in 0..m - 1 {
+        for i in 0..m - 1 {
+            if j % 2 == 0 {
+                tri.push([id(i, j), id(i + 1, j), id(i, j + 1)]);
+                tri.push([id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            } else {
+                tri.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                tri.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+    }
+    for j in 0..m.saturating_sub(2) {
+        if j % 2 == 0 {
+            tri.push([id(0, j), id(0, j + 1), id(0, j + 2)]);
+        } else {
+            tri.push([id(m - 1, j), id(m - 1, j + 2), id(m - 1, j + 1)]);
+        }
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let rect = Rect::new(-1.0, -1.0, m as f64 + 1.0, m as f64 * dy + 1.0);
+    (pts, tri, rect)
+}
+
+#[test]
+fn jittered_lattice_is_delaunay_and_large_duals_close() {
+    // the closed-form triangulation is the Delaunay one (brute force on a small lattice)
+    for m in [7, 8] {
+        let (pts, tri, _) = jittered_lattice(m, SEED + 7);
+        let mut a: Vec<[usize; 3]> = tri
+            .iter()
+            .map(|t| {
+                let mut s = *t;
+                s.sort_unstable();
+                s
+            })
+            .collect();
+        let mut b: Vec<[usize; 3]> = brute_delaunay(&pts, None)
+            .iter()
+            .map(|t| {
+                let mut s = *t;
+                s.sort_unstable();
+                s
+            })
+            .collect();
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a, b);
+    }
+    // 40 000 particles: areas sum to the box, every cell closes
+    let (pts, tri, rect) = jittered_lattice(200, SEED + 8);
+    let d = Dual::from_box(&pts, &tri, rect).unwrap();
+    assert_rel(d.areas.iter().sum(), rect.area(), 1e-12, "Σ V_a");
+    check_invariants(&d);
+}
