@@ -9,6 +9,7 @@ mod errors;
 mod fem;
 mod kdtree;
 mod maxent;
+mod voronoi;
 
 use pyo3::prelude::*;
 
@@ -32,5 +33,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     kdtree::register(m)?;
     delaunay::register(m)?;
     maxent::register(m)?;
+    voronoi::register(m)?;
     Ok(())
 }

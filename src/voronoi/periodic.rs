@@ -11,13 +11,54 @@
 //! this holds for every triangle touching an original. It returns `+∞` if an original lies
 //! on the hull of the extended set. [`Dual::from_periodic`] refuses a triangulation whose
 //! extension margin is smaller than that, so the cells of the originals are exact.
+//!
+//! Each face between an original `a` and an image of `b` is one edge, taken from the
+//! canonical side (`a < b`, or `a = b` with a positive image shift) and looked up from the
+//! other side by the opposite shift. A triangulator breaks cocircular ties (regular grids)
+//! by position, and rounding in the ghost coordinates breaks exact cocircularity. So the
+//! ghost copy of a cocircular quad can be cut along the other diagonal. Its zero-length face
+//! is then seen from one side only. Such a face is dropped if its length is exactly zero,
+//! and kept as a one-sided edge if it is at most [`ORPHAN_FACE_TOL`] `· r_ab`. Anything
+//! longer is an error (the triangulation is not Delaunay).
+//!
 //! [`Dual::periodic_with`] runs the loop (grow the margin until it suffices) with any
 //! triangulator.
+
+use rayon::prelude::*;
 
 use super::{
     compute_cells, face_data, validate_triangles, Adjacency, CellFace, Closure, Dual, Rect, NONE,
 };
 use crate::error::{check_finite, Error, Result};
+
+/// Initial ghost margin of [`Dual::periodic_with`] in mean spacings `sqrt(area / n)`.
+/// Random clouds of 1e4–1e6 points need about 3: four avoids a second triangulation.
+pub const INITIAL_MARGIN: f64 = 4.0;
+
+/// Result of [`Dual::try_from_periodic`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum PeriodicOutcome {
+    /// The dual.
+    Dual(Box<Dual>),
+    /// The ghost margin is smaller than the triangulation needs.
+    MarginTooSmall {
+        /// The margin needed ([`PeriodicExtension::margin_needed`]).
+        needed: f64,
+    },
+}
+
+/// A face seen from one cell only (its other side's triangulation cut a cocircular quad
+/// the other way, because ghost coordinates are rounded) is kept as a one-sided edge if it is
+/// no longer than this fraction of `r_ab`; a longer one means an invalid triangulation.
+pub const ORPHAN_FACE_TOL: f64 = 1e-9;
+
+/// The face of `a` towards an image of `b` has no counterpart.
+fn inconsistent(a: usize, b: usize) -> Error {
+    Error::InvalidInput(format!(
+        "periodic triangulation is inconsistent: the face of {a} towards an image of {b} \
+         has no counterpart in the cell of {b} (not a Delaunay triangulation?)"
+    ))
+}
 
 /// The originals followed by their ghost images within `margin` of the period rectangle.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,22 +164,28 @@ impl PeriodicExtension {
     pub fn margin_needed(&self, triangles: &[[usize; 3]]) -> Result<f64> {
         validate_triangles(&self.points, triangles)?;
         let adj = Adjacency::build(self.n, triangles)?;
+        Ok(self.needed_with(&adj, triangles))
+    }
+
+    fn needed_with(&self, adj: &Adjacency, triangles: &[[usize; 3]]) -> f64 {
         if (0..self.n).any(|a| adj.ptr[a] == adj.ptr[a + 1])
-            || adj.left.iter().chain(&adj.right).any(|&v| v == NONE)
+            || adj.left.par_iter().chain(&adj.right).any(|&v| v == NONE)
         {
-            return Ok(f64::INFINITY);
+            return f64::INFINITY;
         }
         let r = self.rect;
-        let mut need = 0.0f64;
-        for t in triangles.iter().filter(|t| t.iter().any(|&v| v < self.n)) {
-            let (c, rad) = circumcircle(self.points[t[0]], self.points[t[1]], self.points[t[2]]);
-            need = need
-                .max(r.x0 - (c[0] - rad))
-                .max(c[0] + rad - r.x1)
-                .max(r.y0 - (c[1] - rad))
-                .max(c[1] + rad - r.y1);
-        }
-        Ok(need)
+        triangles
+            .par_iter()
+            .filter(|t| t.iter().any(|&v| v < self.n))
+            .map(|t| {
+                let (c, rad) =
+                    circumcircle(self.points[t[0]], self.points[t[1]], self.points[t[2]]);
+                (r.x0 - (c[0] - rad))
+                    .max(c[0] + rad - r.x1)
+                    .max(r.y0 - (c[1] - rad))
+                    .max(c[1] + rad - r.y1)
+            })
+            .reduce(|| 0.0, f64::max)
     }
 }
 
@@ -162,16 +209,32 @@ impl Dual {
     /// [`Error::InvalidInput`] if the triangulation is invalid, or if `ext.margin` is smaller
     /// than [`PeriodicExtension::margin_needed`] (grow the margin and triangulate again).
     pub fn from_periodic(ext: &PeriodicExtension, triangles: &[[usize; 3]]) -> Result<Dual> {
-        let need = ext.margin_needed(triangles)?;
-        if need > ext.margin {
-            return Err(Error::InvalidInput(format!(
-                "periodic ghost margin {} is too small: the triangulation needs {need}",
+        match Dual::try_from_periodic(ext, triangles)? {
+            PeriodicOutcome::Dual(d) => Ok(*d),
+            PeriodicOutcome::MarginTooSmall { needed } => Err(Error::InvalidInput(format!(
+                "periodic ghost margin {} is too small: the triangulation needs {needed}",
                 ext.margin
-            )));
+            ))),
         }
+    }
+
+    /// As [`Dual::from_periodic`], but a margin that is too small is an outcome, not an
+    /// error (the margin is checked once, without building the adjacency twice).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] if the triangulation is invalid.
+    pub fn try_from_periodic(
+        ext: &PeriodicExtension,
+        triangles: &[[usize; 3]],
+    ) -> Result<PeriodicOutcome> {
+        validate_triangles(&ext.points, triangles)?;
         let n = ext.n;
         let pts = &ext.points;
         let adj = Adjacency::build(n, triangles)?;
+        let needed = ext.needed_with(&adj, triangles);
+        if needed > ext.margin {
+            return Ok(PeriodicOutcome::MarginTooSmall { needed });
+        }
         let (m, r) = (ext.margin, ext.rect);
         let start = Rect::new(
             r.x0 - 2.0 * m,
@@ -202,29 +265,42 @@ impl Dual {
             distances: Vec::new(),
             c: Vec::new(),
             wall_vectors: cells.walls,
-            cell_ptr: adj.ptr.clone(),
+            cell_ptr: Vec::new(),
             cell_faces: Vec::with_capacity(adj.nbr.len()),
         };
-        let (lx, ly) = (r.width(), r.height());
+        let wrap = |m: [f64; 2]| {
+            [
+                r.x0 + (m[0] - r.x0).rem_euclid(r.width()),
+                r.y0 + (m[1] - r.y0).rem_euclid(r.height()),
+            ]
+        };
+        let push_face = |dual: &mut Dual, a: usize, j: usize, k: usize, flip: bool| {
+            let (u, dist, mid, c) = face_data(pts[a], pts[j], cells.len[k], cells.mid[k]);
+            let b = ext.origin[j];
+            dual.edges.push(if flip { [b, a] } else { [a, b] });
+            dual.face_lengths.push(cells.len[k]);
+            dual.unit_vectors
+                .push(if flip { [-u[0], -u[1]] } else { u });
+            dual.distances.push(dist);
+            dual.face_midpoints.push(wrap(mid));
+            dual.c.push(c);
+            dual.edges.len() - 1
+        };
         for a in 0..n {
             for k in adj.ptr[a]..adj.ptr[a + 1] {
-                let j = adj.nbr[k];
-                if !canonical(a, j) {
-                    continue;
+                if canonical(a, adj.nbr[k]) {
+                    slot_edge[k] = push_face(&mut dual, a, adj.nbr[k], k, false);
                 }
-                slot_edge[k] = dual.edges.len();
-                dual.edges.push([a, ext.origin[j]]);
-                let (u, dist, mid, c) = face_data(pts[a], pts[j], cells.len[k], cells.mid[k]);
-                dual.face_lengths.push(cells.len[k]);
-                dual.unit_vectors.push(u);
-                dual.distances.push(dist);
-                dual.face_midpoints.push([
-                    r.x0 + (mid[0] - r.x0).rem_euclid(lx),
-                    r.y0 + (mid[1] - r.y0).rem_euclid(ly),
-                ]);
-                dual.c.push(c);
             }
         }
+        let ncanonical = dual.edges.len();
+        let mut seen = vec![false; ncanonical];
+        let tiny = |k: usize, j: usize, a: usize| {
+            let d = [pts[j][0] - pts[a][0], pts[j][1] - pts[a][1]];
+            cells.len[k] <= ORPHAN_FACE_TOL * d[0].hypot(d[1])
+        };
+        let mut cell_ptr = Vec::with_capacity(n + 1);
+        cell_ptr.push(0);
         for a in 0..n {
             for k in adj.ptr[a]..adj.ptr[a + 1] {
                 let j = adj.nbr[k];
@@ -241,23 +317,41 @@ impl Dual {
                     let jb = adj.nbr[kb];
                     ext.origin[jb] == a && ext.shift(jb) == [-s[0], -s[1]]
                 });
-                let Some(kb) = kb.filter(|&kb| slot_edge[kb] != NONE) else {
-                    return Err(Error::InvalidInput(format!(
-                        "periodic triangulation is inconsistent: the face of {a} towards an \
-                         image of {b} has no counterpart in the cell of {b}"
-                    )));
-                };
-                dual.cell_faces.push(CellFace {
-                    edge: slot_edge[kb],
-                    reversed: true,
-                });
+                if let Some(kb) = kb.filter(|&kb| slot_edge[kb] != NONE) {
+                    seen[slot_edge[kb]] = true;
+                    dual.cell_faces.push(CellFace {
+                        edge: slot_edge[kb],
+                        reversed: true,
+                    });
+                } else if cells.len[k] == 0.0 {
+                    // a cocircular diagonal that the other side's triangulation cut the
+                    // other way: no face on either side
+                } else if tiny(k, j, a) {
+                    let e = push_face(&mut dual, a, j, k, true);
+                    dual.cell_faces.push(CellFace {
+                        edge: e,
+                        reversed: true,
+                    });
+                } else {
+                    return Err(inconsistent(a, b));
+                }
+            }
+            cell_ptr.push(dual.cell_faces.len());
+        }
+        for a in 0..n {
+            for k in adj.ptr[a]..adj.ptr[a + 1] {
+                let e = slot_edge[k];
+                if e != NONE && !seen[e] && !tiny(k, adj.nbr[k], a) {
+                    return Err(inconsistent(a, ext.origin[adj.nbr[k]]));
+                }
             }
         }
-        Ok(dual)
+        dual.cell_ptr = cell_ptr;
+        Ok(PeriodicOutcome::Dual(Box::new(dual)))
     }
 
     /// The periodic dual, triangulating with `triangulate` (counter-clockwise triangles of
-    /// the points it is given). The ghost margin starts at 2.5 mean spacings and grows until
+    /// the points it is given). The ghost margin starts at [`INITIAL_MARGIN`] mean spacings and grows until
     /// [`PeriodicExtension::margin_needed`] is met.
     ///
     /// # Errors
@@ -269,19 +363,20 @@ impl Dual {
     {
         rect.validate()?;
         #[allow(clippy::cast_precision_loss)]
-        let mut m = 2.5 * (rect.area() / points.len().max(1) as f64).sqrt();
+        let mut m = INITIAL_MARGIN * (rect.area() / points.len().max(1) as f64).sqrt();
         for _ in 0..10 {
             let ext = periodic_extension(points, rect, m)?;
             let tri = triangulate(&ext.points)?;
-            let need = ext.margin_needed(&tri)?;
-            if need <= m {
-                return Dual::from_periodic(&ext, &tri);
+            match Dual::try_from_periodic(&ext, &tri)? {
+                PeriodicOutcome::Dual(d) => return Ok(*d),
+                PeriodicOutcome::MarginTooSmall { needed } => {
+                    m = if needed.is_finite() {
+                        (2.0 * m).max(1.05 * needed)
+                    } else {
+                        2.0 * m
+                    };
+                }
             }
-            m = if need.is_finite() {
-                (2.0 * m).max(1.05 * need)
-            } else {
-                2.0 * m
-            };
         }
         Err(Error::InvalidInput(format!(
             "periodic dual: no ghost margin up to {m} gives a closed triangulation"
