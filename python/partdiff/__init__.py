@@ -3,7 +3,14 @@
 Gradient, divergence and Laplacian by finite elements on the Delaunay
 triangulation, Voronoi particles, SPH, and maximum-entropy shape functions (LME
 and SME), with the geometry they stand on (kd-tree, Bowyer–Watson Delaunay,
-Voronoi dual), convergence studies and a particle hydrodynamics driver.
+Voronoi dual) and convergence studies that reproduce the source document's
+figures.
+
+>>> import numpy as np, partdiff as pdf
+>>> pts = np.random.default_rng(0).random((500, 2))
+>>> L = pdf.laplacian(pts, method="fem-lumped")     # scipy.sparse.csr_array
+>>> L.shape
+(500, 500)
 """
 
 from __future__ import annotations
@@ -11,6 +18,14 @@ from __future__ import annotations
 from importlib.metadata import PackageNotFoundError, version
 
 from ._core import ConvergenceError, GeometryError
+from .convergence import ConvergenceResult, convergence
+from .delaunay import Delaunay
+from .diagnostics import consistency_residuals, max_symmetric_eigenvalue, symmetry_defect
+from .kdtree import KDTree, local_h
+from .layouts import layout, periodic_layout, test_function
+from .maxent import shape_functions
+from .operators import divergence, gradient, laplacian
+from .voronoi import Voronoi
 
 try:
     __version__ = version("partdiff")
@@ -19,6 +34,22 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "ConvergenceError",
+    "ConvergenceResult",
+    "Delaunay",
     "GeometryError",
+    "KDTree",
+    "Voronoi",
     "__version__",
+    "consistency_residuals",
+    "convergence",
+    "divergence",
+    "gradient",
+    "laplacian",
+    "layout",
+    "local_h",
+    "max_symmetric_eigenvalue",
+    "periodic_layout",
+    "shape_functions",
+    "symmetry_defect",
+    "test_function",
 ]

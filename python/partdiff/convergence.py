@@ -414,10 +414,6 @@ def _atomic_write(path, write) -> None:
 # -- one task ------------------------------------------------------------------------
 
 
-def _interior_values(op, f):
-    return op @ f
-
-
 def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[dict]:
     """Run one (method, layout, N, seed) case of ``study``; returns table rows."""
     from . import layouts
@@ -427,7 +423,13 @@ def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[
     rows = []
     t0 = time.perf_counter()
     if study.quantity == "graddiv":
-        cloud = layouts.layout(layout, n, study.dim, seed=seed)
+        if method == "voronoi":
+            # Fig. 5.2 is measured on the periodic unit square (SPEC §4)
+            cloud = layouts.periodic_layout(layout, n, seed=seed)
+            opts = {"closure": "periodic", "box": (0.0, 0.0, 1.0, 1.0), **opts}
+        else:
+            # the mesh methods use the ring layout; errors over the interior
+            cloud = layouts.layout(layout, n, study.dim, seed=seed)
         pts = cloud.points
         P = layouts.test_function("P")
         v = layouts.test_function("v")
