@@ -28,7 +28,9 @@
 //!   In 1D row `a` is `2/(h₋+h₊) [f₊/h₊ + f₋/h₋ − (1/h₋ + 1/h₊) f_a]`, which is exact on
 //!   every quadratic for any node set (`Λ x² = h₋ + h₊ = 2 m_a`).
 //! * **Full Laplacian** (`fem-full`): `g = m⁻¹ Λ f`, see [`FullLaplacian`] for the
-//!   factorised mass matrix and the treatment of boundary rows.
+//!   factorised mass matrix and [`MassBoundaryRule`] for the treatment of boundary rows
+//!   (default: the unknown `g` on Dirichlet nodes is extrapolated linearly from the
+//!   interior, which keeps the 1D operator exact on cubics for any node set).
 //! * **Gradient**: `(∇f)_a = (1/m_a) Σ_b G_ab f_b = (1/m_a) ∫ s_a ∇(Σ_b s_b f_b)`. It is
 //!   exact for linear `f` at every node, because then `∇f` is constant and `∫ s_a = m_a`.
 //! * **Divergence**, from the generic formulation of §4.3.1: there the divergence
@@ -74,6 +76,9 @@ mod tests;
 
 pub use solve::{FullLaplacian, MassBoundaryRule, MassKind};
 
+/// Distinct columns merged on the stack per assembled row (a Delaunay vertex has ~6).
+const ROW_BUF: usize = 32;
+
 /// A mesh of linear simplices (segments in 1D, triangles in 2D) with the per-element
 /// data every FEM matrix needs: measure, constant basis gradients and (2D) the
 /// cotangents of the angles.
@@ -103,6 +108,52 @@ pub struct Mesh {
     /// holds `3 e + local`.
     vert_ptr: Vec<usize>,
     vert_slots: Vec<usize>,
+}
+
+/// Index range, distinct vertices and positive orientation (exact predicate).
+fn check_triangle(points: &[[f64; 2]], t: usize, tri: &[usize; 3]) -> Result<()> {
+    let n = points.len();
+    if let Some(&v) = tri.iter().find(|&&v| v >= n) {
+        return Err(Error::InvalidInput(format!(
+            "triangle {t} refers to vertex {v}, but there are only {n} points"
+        )));
+    }
+    if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
+        return Err(Error::InvalidInput(format!(
+            "triangle {t} repeats a vertex: {tri:?}"
+        )));
+    }
+    let c = |k: usize| robust::Coord {
+        x: points[tri[k]][0],
+        y: points[tri[k]][1],
+    };
+    if robust::orient2d(c(0), c(1), c(2)) <= 0.0 {
+        return Err(Error::InvalidInput(format!(
+            "triangle {t} {tri:?} is degenerate or clockwise; triangles must be \
+             counter-clockwise with positive area"
+        )));
+    }
+    Ok(())
+}
+
+/// Area, basis gradients and angle cotangents of a (valid, CCW) triangle.
+fn triangle_data(points: &[[f64; 2]], tri: &[usize; 3]) -> (f64, [[f64; 2]; 3], [f64; 3]) {
+    let p = [points[tri[0]], points[tri[1]], points[tri[2]]];
+    let e = |i: usize, j: usize| [p[j][0] - p[i][0], p[j][1] - p[i][1]];
+    let (e01, e02) = (e(0, 1), e(0, 2));
+    let twice_area = e01[0] * e02[1] - e01[1] * e02[0];
+    let mut g = [[0.0; 2]; 3];
+    let mut ct = [0.0; 3];
+    for k in 0..3 {
+        let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+        // ∇s_k = perp(p_j − p_i) / (2A), perp(d) = (−d_y, d_x) (inward normal).
+        let d = e(i, j);
+        g[k] = [-d[1] / twice_area, d[0] / twice_area];
+        // Angle at k between the edges to i and j: cot = (u·v) / |u × v|.
+        let (u, v) = (e(k, i), e(k, j));
+        ct[k] = (u[0] * v[0] + u[1] * v[1]) / twice_area;
+    }
+    (0.5 * twice_area, g, ct)
 }
 
 impl Mesh {
@@ -162,45 +213,26 @@ impl Mesh {
                 "a 2D FEM mesh needs at least one triangle".into(),
             ));
         }
-        let mut measure = Vec::with_capacity(triangles.len());
-        let mut grads = Vec::with_capacity(triangles.len());
-        let mut cot = Vec::with_capacity(triangles.len());
-        for (t, tri) in triangles.iter().enumerate() {
-            if let Some(&v) = tri.iter().find(|&&v| v >= n) {
-                return Err(Error::InvalidInput(format!(
-                    "triangle {t} refers to vertex {v}, but there are only {n} points"
-                )));
-            }
-            if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
-                return Err(Error::InvalidInput(format!(
-                    "triangle {t} repeats a vertex: {tri:?}"
-                )));
-            }
-            let p = [points[tri[0]], points[tri[1]], points[tri[2]]];
-            let c = |q: [f64; 2]| robust::Coord { x: q[0], y: q[1] };
-            if robust::orient2d(c(p[0]), c(p[1]), c(p[2])) <= 0.0 {
-                return Err(Error::InvalidInput(format!(
-                    "triangle {t} {tri:?} is degenerate or clockwise; triangles must be \
-                     counter-clockwise with positive area"
-                )));
-            }
-            let e = |i: usize, j: usize| [p[j][0] - p[i][0], p[j][1] - p[i][1]];
-            let (e01, e02) = (e(0, 1), e(0, 2));
-            let twice_area = e01[0] * e02[1] - e01[1] * e02[0];
-            let mut g = [[0.0; 2]; 3];
-            let mut ct = [0.0; 3];
-            for k in 0..3 {
-                let (i, j) = ((k + 1) % 3, (k + 2) % 3);
-                // ∇s_k = perp(p_j − p_i) / (2A), perp(d) = (−d_y, d_x) (inward normal).
-                let d = e(i, j);
-                g[k] = [-d[1] / twice_area, d[0] / twice_area];
-                // Angle at k between the edges to i and j: cot = (u·v) / |u × v|.
-                let (u, v) = (e(k, i), e(k, j));
-                ct[k] = (u[0] * v[0] + u[1] * v[1]) / twice_area;
-            }
-            measure.push(0.5 * twice_area);
+        // Validate in parallel, reporting the first bad triangle; then compute the
+        // per-triangle data in parallel.
+        if let Some(err) = triangles
+            .par_iter()
+            .enumerate()
+            .find_map_first(|(t, tri)| check_triangle(points, t, tri).err())
+        {
+            return Err(err);
+        }
+        let data: Vec<(f64, [[f64; 2]; 3], [f64; 3])> = triangles
+            .par_iter()
+            .map(|tri| triangle_data(points, tri))
+            .collect();
+        let mut measure = Vec::with_capacity(data.len());
+        let mut grads = Vec::with_capacity(data.len());
+        let mut cot = Vec::with_capacity(data.len());
+        for (m, g, c) in data {
+            measure.push(m);
             grads.push(g);
-            cot.push(ct);
+            cot.push(c);
         }
         Ok(Self::with_vertex_map(
             n,
@@ -308,11 +340,26 @@ impl Mesh {
             if skip.is_some_and(|s| s[a]) {
                 return;
             }
+            // Merge duplicate columns in a small stack buffer (a node has few neighbours)
+            // so the row builder receives each column once; overflow goes straight through.
+            let mut buf = [(0usize, 0.0f64); ROW_BUF];
+            let mut len = 0;
             for &slot in &self.vert_slots[self.vert_ptr[a]..self.vert_ptr[a + 1]] {
                 let (e, la) = (slot / 3, slot % 3);
                 for lb in 0..k {
-                    row.push(self.elements[e][lb], value(e, la, lb));
+                    let (col, v) = (self.elements[e][lb], value(e, la, lb));
+                    if let Some(entry) = buf[..len].iter_mut().find(|x| x.0 == col) {
+                        entry.1 += v;
+                    } else if len < ROW_BUF {
+                        buf[len] = (col, v);
+                        len += 1;
+                    } else {
+                        row.push(col, v);
+                    }
                 }
+            }
+            for &(col, v) in &buf[..len] {
+                row.push(col, v);
             }
         })
     }
