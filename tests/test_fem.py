@@ -229,15 +229,9 @@ def test_2d_laplacians_vanish_on_linear_functions(cloud2d):
 
 def test_regular_grid_with_consistent_diagonals_is_the_five_point_stencil():
     c = layouts.layout("regular", 49, 2)  # 7x7 interior + ring: a 9x9 grid, h = 1/8
-    side = 9
-    order = np.lexsort((c.points[:, 0], c.points[:, 1])).reshape(side, side)
-    a, b_, cc, d = order[:-1, :-1], order[:-1, 1:], order[1:, 1:], order[1:, :-1]
-    tris = np.vstack(
-        [
-            np.column_stack([a.ravel(), b_.ravel(), cc.ravel()]),
-            np.column_stack([a.ravel(), cc.ravel(), d.ravel()]),
-        ]
-    )
+    k = np.round(c.points * 8).astype(int)
+    order = np.lexsort((k[:, 0], k[:, 1])).reshape(9, 9)
+    tris = grid_simplices(c.points)
     L = fem_laplacian(c.points, tris, boundary=c.boundary)
     r = consistency_residuals(L, c.points, rows=c.interior)
     assert max(r.values()) < 1e-9  # exact on 1, x, y, x², xy, y²
@@ -370,6 +364,41 @@ def test_1d_convergence_exponents_of_figure_5_5():
     assert out["regular", "full"] == pytest.approx(-2, abs=0.2)
     assert out["random", "full"] == pytest.approx(-2, abs=0.25)
     assert out["random", "lumped"] == pytest.approx(-1, abs=0.2)
+
+
+def grid_simplices(points):
+    """Triangles of a full square lattice (regular layout with its ring), every cell cut
+    along the same diagonal."""
+    side = round(np.sqrt(len(points)))
+    k = np.round(points * (side - 1)).astype(int)  # lattice indices (coordinates differ by ulps)
+    order = np.lexsort((k[:, 0], k[:, 1])).reshape(side, side)
+    a, b, c, d = order[:-1, :-1], order[:-1, 1:], order[1:, 1:], order[1:, :-1]
+    return np.vstack(
+        [
+            np.column_stack([a.ravel(), b.ravel(), c.ravel()]),
+            np.column_stack([a.ravel(), c.ravel(), d.ravel()]),
+        ]
+    )
+
+
+def test_2d_convergence_claims_of_figure_5_9():
+    # Regular grid (one diagonal direction): lumped ≈ N⁻¹; random: no convergence.
+    fn = layouts.test_function("sin2d")
+    ns = [100, 400, 1600, 6400]
+    reg, rnd = [], []
+    for n in ns:
+        cl = layouts.layout("regular", n, 2)
+        L = fem_laplacian(cl.points, grid_simplices(cl.points), boundary=cl.boundary)
+        g = fn.laplacian(cl.points)[cl.interior]
+        d = (L @ fn.value(cl.points))[cl.interior] - g
+        reg.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))
+        cl = layouts.layout("random", n, 2, seed=SEED)
+        L = fem_laplacian(cl.points, boundary=cl.boundary)
+        g = fn.laplacian(cl.points)[cl.interior]
+        d = (L @ fn.value(cl.points))[cl.interior] - g
+        rnd.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))
+    assert _slope(ns, reg) == pytest.approx(-1.0, abs=0.1)
+    assert abs(_slope(ns, rnd)) < 0.2 and min(rnd) > 0.3
 
 
 def test_boundary_rules_on_functions_with_and_without_a_boundary_laplacian():

@@ -79,6 +79,9 @@ pub use solve::{FullLaplacian, MassBoundaryRule, MassKind};
 /// Distinct columns merged on the stack per assembled row (a Delaunay vertex has ~6).
 const ROW_BUF: usize = 32;
 
+/// Distinct columns merged on the stack per row of div∘grad (a two-ring has ~19).
+const PRODUCT_BUF: usize = 64;
+
 /// A mesh of linear simplices (segments in 1D, triangles in 2D) with the per-element
 /// data every FEM matrix needs: measure, constant basis gradients and (2D) the
 /// cotangents of the angles.
@@ -509,10 +512,31 @@ impl Mesh {
             })
             .collect();
         let div = self.divergence(boundary)?;
-        let mut out = div[0].matmul(&grad[0]);
-        for i in 1..self.dim {
-            out = out.add(1.0, &div[i].matmul(&grad[i]), 1.0);
-        }
-        Ok(out)
+        // Σ_i D_i G_i row by row (Gustavson), merging the few distinct columns of a row
+        // (the two-ring of the node) on the stack; equal to `Csr::matmul` + `Csr::add`.
+        Ok(Csr::from_row_fn(self.n, self.n, |a, row| {
+            let mut buf = [(0usize, 0.0f64); PRODUCT_BUF];
+            let mut len = 0;
+            for (d, g) in div.iter().zip(&grad) {
+                let (dc, dv) = d.row(a);
+                for (&c, &dac) in dc.iter().zip(dv) {
+                    let (gc, gv) = g.row(c);
+                    for (&b, &gcb) in gc.iter().zip(gv) {
+                        let v = dac * gcb;
+                        if let Some(entry) = buf[..len].iter_mut().find(|x| x.0 == b) {
+                            entry.1 += v;
+                        } else if len < PRODUCT_BUF {
+                            buf[len] = (b, v);
+                            len += 1;
+                        } else {
+                            row.push(b, v);
+                        }
+                    }
+                }
+            }
+            for &(b, v) in &buf[..len] {
+                row.push(b, v);
+            }
+        }))
     }
 }
