@@ -412,6 +412,11 @@ impl Mesh {
         let a_ii = split.submatrix(&stiffness, -1.0, None);
         let llt = cholesky(&a_ii, "minus the interior stiffness matrix")?;
         solve_in_place(&llt, &mut rhs);
+        if rhs.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Singular(
+                "the Poisson system produced non-finite values (singular factor)".into(),
+            ));
+        }
         for (k, &a) in split.interior.iter().enumerate() {
             f[a] = rhs[k];
         }
@@ -523,6 +528,11 @@ impl FullLaplacian {
             })
             .collect();
         self.factor.solve_in_place(&mut rhs);
+        if rhs.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Singular(
+                "the interior mass system produced non-finite values (singular factor)".into(),
+            ));
+        }
         let mut g = vec![0.0; self.n];
         for (k, &a) in self.split.interior.iter().enumerate() {
             g[a] = rhs[k];
