@@ -235,6 +235,10 @@ def test_regular_grid_with_consistent_diagonals_is_the_five_point_stencil():
     L = fem_laplacian(c.points, tris, boundary=c.boundary)
     r = consistency_residuals(L, c.points, rows=c.interior)
     assert max(r.values()) < 1e-9  # exact on 1, x, y, x², xy, y²
+    # The default triangulation breaks the cocircular ties the same way in every cell.
+    Ld = fem_laplacian(c.points, boundary=c.boundary)
+    assert max(consistency_residuals(Ld, c.points, rows=c.interior).values()) < 1e-9
+    assert fem._triangulate(c.points).shape == (2 * 8 * 8, 3)
     row = L[[order[4, 4]]].toarray().ravel()
     assert row[order[4, 4]] == pytest.approx(-4 * 64)
     for j in (order[3, 4], order[5, 4], order[4, 3], order[4, 5]):
@@ -383,12 +387,13 @@ def grid_simplices(points):
 
 def test_2d_convergence_claims_of_figure_5_9():
     # Regular grid (one diagonal direction): lumped ≈ N⁻¹; random: no convergence.
+    # (With Qhull's arbitrary mix of diagonals the regular layout does not converge.)
     fn = layouts.test_function("sin2d")
     ns = [100, 400, 1600, 6400]
     reg, rnd = [], []
     for n in ns:
         cl = layouts.layout("regular", n, 2)
-        L = fem_laplacian(cl.points, grid_simplices(cl.points), boundary=cl.boundary)
+        L = fem_laplacian(cl.points, boundary=cl.boundary)  # default: consistent diagonals
         g = fn.laplacian(cl.points)[cl.interior]
         d = (L @ fn.value(cl.points))[cl.interior] - g
         reg.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))

@@ -54,16 +54,38 @@ __all__ = [
 # -- meshes --------------------------------------------------------------------------
 
 
+#: Relative shear applied to the coordinates given to the triangulator (not to the FEM
+#: geometry); see :func:`_triangulate`.
+_TIE_BREAK_SHEAR = 1e-7
+
+
 def _triangulate(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise Delaunay triangles ``(m, 3)`` intp of ``(n, 2)`` points.
 
     The one place that chooses the triangulator (scipy's Qhull for now; the
-    coordinator swaps in ``partdiff.Delaunay``). Zero-area simplices, which Qhull's
-    triangulated output can contain for degenerate input, are dropped.
+    coordinator swaps in ``partdiff.Delaunay``).
+
+    Ties: on a regular grid every cell is cocircular and either diagonal is Delaunay.
+    An arbitrary mix of diagonals makes the lumped mass ``m_a = (#triangles at a)·h²/6``
+    fluctuate by up to ±33 %, and the 2D FEM Laplacian then does not converge even on
+    the regular layout. The points are therefore triangulated after a tiny shear
+    ``x += 1e-7 (y − y_min)`` (an affine map, so a periodic set stays periodic), which
+    turns every grid cell into a parallelogram with a unique, shorter diagonal: all
+    cells are cut the same way and the regular layout gives the five-point stencil.
+    Configurations that are not within ~1e-7 of a tie are unaffected. Zero-area
+    simplices (Qhull's triangulated output can contain them for degenerate input) are
+    dropped.
     """
     from scipy.spatial import Delaunay
 
-    s = np.array(Delaunay(points).simplices, dtype=np.intp, order="C")
+    q = np.array(points, dtype=np.float64)
+    q[:, 0] += _TIE_BREAK_SHEAR * (points[:, 1] - points[:, 1].min())
+    s = np.array(Delaunay(q).simplices, dtype=np.intp, order="C")
+    return _orient_ccw(points, s)
+
+
+def _orient_ccw(points: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Make ``(m, 3)`` simplices counter-clockwise; drop zero-area ones."""
     p = points[s]
     cross = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
         p[:, 2, 0] - p[:, 0, 0]
