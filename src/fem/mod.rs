@@ -113,9 +113,9 @@ pub struct Mesh {
     vert_slots: Vec<usize>,
 }
 
-/// Index range, distinct vertices and positive orientation (exact predicate).
-fn check_triangle(points: &[[f64; 2]], t: usize, tri: &[usize; 3]) -> Result<()> {
-    let n = points.len();
+/// Index range, distinct vertices and positive orientation (exact predicate) of triangle
+/// `t` with vertex positions `p`.
+fn check_triangle(n: usize, t: usize, tri: &[usize; 3], p: [[f64; 2]; 3]) -> Result<()> {
     if let Some(&v) = tri.iter().find(|&&v| v >= n) {
         return Err(Error::InvalidInput(format!(
             "triangle {t} refers to vertex {v}, but there are only {n} points"
@@ -123,12 +123,13 @@ fn check_triangle(points: &[[f64; 2]], t: usize, tri: &[usize; 3]) -> Result<()>
     }
     if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
         return Err(Error::InvalidInput(format!(
-            "triangle {t} repeats a vertex: {tri:?}"
+            "triangle {t} repeats a vertex: {tri:?} (in a periodic mesh: the period is too \
+             small for the triangle)"
         )));
     }
     let c = |k: usize| robust::Coord {
-        x: points[tri[k]][0],
-        y: points[tri[k]][1],
+        x: p[k][0],
+        y: p[k][1],
     };
     if robust::orient2d(c(0), c(1), c(2)) <= 0.0 {
         return Err(Error::InvalidInput(format!(
@@ -140,8 +141,7 @@ fn check_triangle(points: &[[f64; 2]], t: usize, tri: &[usize; 3]) -> Result<()>
 }
 
 /// Area, basis gradients and angle cotangents of a (valid, CCW) triangle.
-fn triangle_data(points: &[[f64; 2]], tri: &[usize; 3]) -> (f64, [[f64; 2]; 3], [f64; 3]) {
-    let p = [points[tri[0]], points[tri[1]], points[tri[2]]];
+fn triangle_data(p: [[f64; 2]; 3]) -> (f64, [[f64; 2]; 3], [f64; 3]) {
     let e = |i: usize, j: usize| [p[j][0] - p[i][0], p[j][1] - p[i][1]];
     let (e01, e02) = (e(0, 1), e(0, 2));
     let twice_area = e01[0] * e02[1] - e01[1] * e02[0];
@@ -159,11 +159,31 @@ fn triangle_data(points: &[[f64; 2]], tri: &[usize; 3]) -> (f64, [[f64; 2]; 3], 
     (0.5 * twice_area, g, ct)
 }
 
+/// Periodic images of the vertices: `offsets[t][k]` times the period is added to the
+/// position of vertex `k` of triangle `t`.
+type Images<'a> = Option<(&'a [[[i32; 2]; 3]], [f64; 2])>;
+
 impl Mesh {
     /// A 1D mesh on the nodes `x` (any order): the elements join consecutive nodes in
     /// sorted order. Needs at least two distinct nodes; identical coordinates are
     /// rejected with [`Error::Duplicate`].
     pub fn from_nodes_1d(x: &[f64]) -> Result<Self> {
+        Self::nodes_1d(x, None)
+    }
+
+    /// A periodic 1D mesh: as [`Mesh::from_nodes_1d`] plus the element that closes the
+    /// loop from the last node to the first, of length `period − (x_max − x_min)`. The
+    /// nodes must span less than one period.
+    pub fn from_nodes_1d_periodic(x: &[f64], period: f64) -> Result<Self> {
+        if !(period.is_finite() && period > 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "the period must be finite and positive, got {period}"
+            )));
+        }
+        Self::nodes_1d(x, Some(period))
+    }
+
+    fn nodes_1d(x: &[f64], period: Option<f64>) -> Result<Self> {
         let n = x.len();
         if n < 2 {
             return Err(Error::TooFewPoints {
@@ -177,9 +197,14 @@ impl Mesh {
         }
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| x[a].total_cmp(&x[b]).then(a.cmp(&b)));
-        let mut elements = Vec::with_capacity(n - 1);
-        let mut measure = Vec::with_capacity(n - 1);
-        let mut grads = Vec::with_capacity(n - 1);
+        let mut elements = Vec::with_capacity(n);
+        let mut measure = Vec::with_capacity(n);
+        let mut grads = Vec::with_capacity(n);
+        let mut push = |a: usize, b: usize, h: f64| {
+            elements.push([a, b, usize::MAX]);
+            measure.push(h);
+            grads.push([[-1.0 / h, 0.0], [1.0 / h, 0.0], [0.0, 0.0]]);
+        };
         for w in order.windows(2) {
             let (a, b) = (w[0], w[1]);
             let h = x[b] - x[a];
@@ -189,19 +214,68 @@ impl Mesh {
                     second: a.max(b),
                 });
             }
-            elements.push([a, b, usize::MAX]);
-            measure.push(h);
-            grads.push([[-1.0 / h, 0.0], [1.0 / h, 0.0], [0.0, 0.0]]);
+            push(a, b, h);
         }
-        let cot = Vec::new();
+        if let Some(period) = period {
+            let (first, last) = (order[0], order[n - 1]);
+            let h = period - (x[last] - x[first]);
+            if h <= 0.0 {
+                return Err(Error::InvalidInput(format!(
+                    "the nodes span {} but the period is {period}; they must lie within one \
+                     period",
+                    x[last] - x[first]
+                )));
+            }
+            push(last, first, h);
+        }
         let coords = x.iter().map(|&v| [v, 0.0]).collect();
         Ok(Self::with_vertex_map(
-            n, 1, coords, elements, measure, grads, cot,
+            n,
+            1,
+            coords,
+            elements,
+            measure,
+            grads,
+            Vec::new(),
         ))
     }
 
     /// A 2D mesh from `points` and counter-clockwise `triangles`.
     pub fn from_triangles(points: &[[f64; 2]], triangles: &[[usize; 3]]) -> Result<Self> {
+        Self::triangles_2d(points, triangles, None)
+    }
+
+    /// A periodic 2D mesh on the torus of size `period`: vertex `k` of triangle `t` sits
+    /// at `points[triangles[t][k]] + offsets[t][k] · period` (componentwise), the image of
+    /// the node in the neighbouring cell (the representation of periodic triangulations
+    /// with integer offsets). Geometry uses the image positions; the nodes, and so the
+    /// matrix rows and columns, are the `points`.
+    pub fn from_periodic_triangles(
+        points: &[[f64; 2]],
+        triangles: &[[usize; 3]],
+        offsets: &[[[i32; 2]; 3]],
+        period: [f64; 2],
+    ) -> Result<Self> {
+        if offsets.len() != triangles.len() {
+            return Err(Error::InvalidInput(format!(
+                "offsets has {} entries for {} triangles",
+                offsets.len(),
+                triangles.len()
+            )));
+        }
+        if !period.iter().all(|p| p.is_finite() && *p > 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "the period must be finite and positive, got {period:?}"
+            )));
+        }
+        Self::triangles_2d(points, triangles, Some((offsets, period)))
+    }
+
+    fn triangles_2d(
+        points: &[[f64; 2]],
+        triangles: &[[usize; 3]],
+        images: Images<'_>,
+    ) -> Result<Self> {
         let n = points.len();
         if n < 3 {
             return Err(Error::TooFewPoints {
@@ -216,18 +290,34 @@ impl Mesh {
                 "a 2D FEM mesh needs at least one triangle".into(),
             ));
         }
+        let position = |t: usize, tri: &[usize; 3]| -> [[f64; 2]; 3] {
+            let mut p = [[0.0; 2]; 3];
+            for k in 0..3 {
+                // Out-of-range indices are reported by `check_triangle`; use a dummy here.
+                let q = points.get(tri[k]).copied().unwrap_or([0.0, 0.0]);
+                p[k] = match images {
+                    Some((off, per)) => [
+                        q[0] + f64::from(off[t][k][0]) * per[0],
+                        q[1] + f64::from(off[t][k][1]) * per[1],
+                    ],
+                    None => q,
+                };
+            }
+            p
+        };
         // Validate in parallel, reporting the first bad triangle; then compute the
         // per-triangle data in parallel.
         if let Some(err) = triangles
             .par_iter()
             .enumerate()
-            .find_map_first(|(t, tri)| check_triangle(points, t, tri).err())
+            .find_map_first(|(t, tri)| check_triangle(n, t, tri, position(t, tri)).err())
         {
             return Err(err);
         }
         let data: Vec<(f64, [[f64; 2]; 3], [f64; 3])> = triangles
             .par_iter()
-            .map(|tri| triangle_data(points, tri))
+            .enumerate()
+            .map(|(t, tri)| triangle_data(position(t, tri)))
             .collect();
         let mut measure = Vec::with_capacity(data.len());
         let mut grads = Vec::with_capacity(data.len());

@@ -644,3 +644,188 @@ fn bad_input_is_reported() {
         .poisson(&[f64::NAN; 5], &b, &f0, MassKind::Lumped)
         .is_err());
 }
+
+// ---------------------------------------------------------------- periodic meshes
+
+/// A perturbed `m × m` periodic grid on the unit torus (nodes at `(i, j)/m` plus a
+/// per-node displacement), as (points, triangles, offsets), and the same triangles
+/// unfolded on the `(m+1) × (m+1)` grid of images with the owner of every image node.
+#[allow(clippy::type_complexity)]
+fn periodic_grid(
+    m: usize,
+    amp: f64,
+    seed: u64,
+) -> (
+    Vec<[f64; 2]>,
+    Vec<[usize; 3]>,
+    Vec<[[i32; 2]; 3]>,
+    Vec<[f64; 2]>,
+    Vec<[usize; 3]>,
+    Vec<usize>,
+) {
+    let mut rng = SmallRng::seed_from_u64(seed);
+    let h = 1.0 / m as f64;
+    let disp: Vec<[f64; 2]> = (0..m * m)
+        .map(|_| {
+            [
+                amp * h * (rng.random::<f64>() - 0.5),
+                amp * h * (rng.random::<f64>() - 0.5),
+            ]
+        })
+        .collect();
+    let pts: Vec<[f64; 2]> = (0..m * m)
+        .map(|a| {
+            [
+                (a % m) as f64 * h + disp[a][0],
+                (a / m) as f64 * h + disp[a][1],
+            ]
+        })
+        .collect();
+    let own = |i: usize, j: usize| (j % m) * m + (i % m);
+    let ext_id = |i: usize, j: usize| j * (m + 1) + i;
+    let mut ext = Vec::new();
+    let mut owner = Vec::new();
+    for j in 0..=m {
+        for i in 0..=m {
+            let o = own(i, j);
+            ext.push([i as f64 * h + disp[o][0], j as f64 * h + disp[o][1]]);
+            owner.push(o);
+        }
+    }
+    let (mut tris, mut offs, mut ext_tris) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..m {
+        for i in 0..m {
+            for cell in [[(0, 0), (1, 0), (1, 1)], [(0, 0), (1, 1), (0, 1)]] {
+                let mut t = [0usize; 3];
+                let mut o = [[0i32; 2]; 3];
+                let mut e = [0usize; 3];
+                for (k, &(di, dj)) in cell.iter().enumerate() {
+                    let (ii, jj) = (i + di, j + dj);
+                    t[k] = own(ii, jj);
+                    o[k] = [i32::from(ii == m), i32::from(jj == m)];
+                    e[k] = ext_id(ii, jj);
+                }
+                tris.push(t);
+                offs.push(o);
+                ext_tris.push(e);
+            }
+        }
+    }
+    (pts, tris, offs, ext, ext_tris, owner)
+}
+
+/// Sum the rows and columns of image nodes into their owners.
+fn fold(a: &Csr, owner: &[usize], n: usize) -> DMatrix<f64> {
+    let mut out = DMatrix::zeros(n, n);
+    for i in 0..a.nrows {
+        let (c, v) = a.row(i);
+        for (&j, &x) in c.iter().zip(v) {
+            out[(owner[i], owner[j])] += x;
+        }
+    }
+    out
+}
+
+#[test]
+fn periodic_2d_matrices_are_the_folded_matrices_of_the_unfolded_mesh() {
+    let m = 7;
+    let (pts, tris, offs, ext, ext_tris, owner) = periodic_grid(m, 0.6, SEED + 30);
+    let per = Mesh::from_periodic_triangles(&pts, &tris, &offs, [1.0, 1.0]).unwrap();
+    let unf = Mesh::from_triangles(&ext, &ext_tris).unwrap();
+    let n = pts.len();
+    let close = |a: &DMatrix<f64>, b: &DMatrix<f64>| (a - b).amax() <= 1e-12 * b.amax();
+    assert!(close(
+        &dense(&per.stiffness()),
+        &fold(&unf.stiffness(), &owner, n)
+    ));
+    assert!(close(&dense(&per.mass()), &fold(&unf.mass(), &owner, n)));
+    for (g, u) in per.gradient_matrices().iter().zip(unf.gradient_matrices()) {
+        assert!(close(&dense(g), &fold(&u, &owner, n)));
+    }
+    let m0 = per.lumped_mass();
+    assert!((m0.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+    // No boundary on the torus: Λ has zero row sums and the divergence is the direct
+    // form on every row (G + Gᵀ = ∫ ∇(s_a s_b) = 0 everywhere).
+    let k = dense(&per.stiffness());
+    assert!((0..n).all(|a| k.row(a).sum().abs() < 1e-12 * k.amax()));
+    for (d, g) in per
+        .divergence(None)
+        .unwrap()
+        .iter()
+        .zip(per.gradient_matrices())
+    {
+        let (d, g) = (dense(d), dense(&g));
+        for a in 0..n {
+            for b in 0..n {
+                assert!((d[(a, b)] - g[(a, b)] / m0[a]).abs() < 1e-10);
+            }
+        }
+    }
+}
+
+#[test]
+fn periodic_regular_grid_reproduces_the_discrete_eigenvalue() {
+    // cos 2πx on the unperturbed m × m torus: the five-point stencil gives
+    // (2 cos 2πh − 2)/h² · f exactly (lumped), and the gradient of sin 2πx is the
+    // centred difference sin(2πh)/h · cos 2πx.
+    let m = 12;
+    let (pts, tris, offs, ..) = periodic_grid(m, 0.0, 0);
+    let mesh = Mesh::from_periodic_triangles(&pts, &tris, &offs, [1.0, 1.0]).unwrap();
+    let h = 1.0 / m as f64;
+    let tau = std::f64::consts::TAU;
+    let f: Vec<f64> = pts.iter().map(|p| (tau * p[0]).cos()).collect();
+    let lam = (2.0 * (tau * h).cos() - 2.0) / (h * h);
+    let g = mesh.laplacian_lumped(None).unwrap().matvec(&f);
+    assert!(g.iter().zip(&f).all(|(g, f)| (g - lam * f).abs() < 1e-9));
+    let s: Vec<f64> = pts.iter().map(|p| (tau * p[0]).sin()).collect();
+    let gx = mesh.gradient(None).unwrap()[0].matvec(&s);
+    let mu = (tau * h).sin() / h;
+    assert!(gx.iter().zip(&f).all(|(g, c)| (g - mu * c).abs() < 1e-10));
+}
+
+#[test]
+fn periodic_1d_mesh_closes_the_loop() {
+    let (x0, _) = random_nodes_1d(20, SEED + 31);
+    let x: Vec<f64> = x0.into_iter().filter(|&v| v < 1.0).collect(); // [0, 1)
+    let mesh = Mesh::from_nodes_1d_periodic(&x, 1.0).unwrap();
+    assert_eq!(mesh.num_elements(), x.len());
+    assert!((mesh.lumped_mass().iter().sum::<f64>() - 1.0).abs() < 1e-14);
+    // Folding oracle: the open mesh on x ∪ {x_min + 1}, with the image folded onto x_min.
+    let imin = (0..x.len()).min_by(|&a, &b| x[a].total_cmp(&x[b])).unwrap();
+    let mut ext = x.clone();
+    ext.push(x[imin] + 1.0);
+    let mut owner: Vec<usize> = (0..x.len()).collect();
+    owner.push(imin);
+    let unf = Mesh::from_nodes_1d(&ext).unwrap();
+    let n = x.len();
+    for (a, b) in [
+        (mesh.stiffness(), unf.stiffness()),
+        (mesh.mass(), unf.mass()),
+    ] {
+        let (a, b) = (dense(&a), fold(&b, &owner, n));
+        assert!((&a - &b).amax() < 1e-12 * b.amax());
+    }
+    // With one Dirichlet node the loop is the interval [x_min, x_min + 1] with both ends
+    // fixed: f = (x − x_min)(x − x_min − 1), ∇²f = 2 is reproduced nodally by both masses.
+    let b: Vec<bool> = (0..n).map(|a| a == imin).collect();
+    let fe: Vec<f64> = x
+        .iter()
+        .map(|&v| (v - x[imin]) * (v - x[imin] - 1.0))
+        .collect();
+    for kind in [MassKind::Lumped, MassKind::Full] {
+        let f = mesh.poisson(&vec![2.0; n], &b, &fe, kind).unwrap();
+        assert!(
+            max_abs(f.iter().zip(&fe).map(|(a, b)| a - b)) < 1e-12,
+            "{kind:?}"
+        );
+    }
+    // Bad input.
+    assert!(Mesh::from_nodes_1d_periodic(&[0.0, 0.5, 1.0], 1.0).is_err());
+    assert!(Mesh::from_nodes_1d_periodic(&[0.0, 0.5], 0.0).is_err());
+    let (pts, tris, offs, ..) = periodic_grid(4, 0.0, 0);
+    assert!(Mesh::from_periodic_triangles(&pts, &tris, &offs[1..], [1.0, 1.0]).is_err());
+    assert!(Mesh::from_periodic_triangles(&pts, &tris, &offs, [-1.0, 1.0]).is_err());
+    let zero = vec![[[0i32; 2]; 3]; tris.len()];
+    assert!(Mesh::from_periodic_triangles(&pts, &tris, &zero, [1.0, 1.0]).is_err());
+    // folded
+}
