@@ -489,3 +489,115 @@ def test_bad_input():
         L @ np.full(x.size, np.nan)
     with pytest.raises(ValueError, match="g_boundary"):
         L.apply(x, g_boundary=np.zeros(4))
+
+
+# -- periodic closure -----------------------------------------------------------------
+
+
+def test_periodic_triangulation_tiles_the_torus():
+    c = layouts.periodic_layout("random", 500, seed=SEED)
+    cell = fem._periodic_box((0, 0, 2, 1), 2)
+    pts = c.points * [2.0, 1.0]  # a 2 × 1 cell
+    tris, offs = fem._triangulate_periodic(pts, cell)
+    assert tris.shape == (2 * len(pts), 3) and offs.shape == (len(tris), 3, 2)  # Euler: T = 2V
+    assert np.array_equal(np.unique(tris), np.arange(len(pts)))
+    m0 = fem_mass(pts, lumped=True, closure="periodic", box=(0, 0, 2, 1))
+    assert m0.sum() == pytest.approx(2.0, rel=1e-13)
+    assert np.all(m0 > 0)
+    k = fem_stiffness(pts, closure="periodic", box=(0, 0, 2, 1))
+    assert symmetry_defect(k) == 0.0
+    scale = abs(k).max()
+    np.testing.assert_allclose(k.sum(axis=1), 0.0, atol=1e-12 * scale)
+    eig = np.linalg.eigvalsh(k.toarray())
+    assert eig[-1] < 1e-10 * scale and np.count_nonzero(np.abs(eig) < 1e-9 * scale) == 1
+    # Passing the triangulation explicitly gives the same operator.
+    k2 = fem_stiffness(pts, (tris, offs), closure="periodic", box=(0, 0, 2, 1))
+    np.testing.assert_array_equal(k.toarray(), k2.toarray())
+
+
+def test_periodic_regular_grid_gives_the_discrete_eigenvalues():
+    m = 16
+    c = layouts.periodic_layout("regular", m * m)
+    x = c.points
+    h = 1.0 / m
+    f = np.cos(2 * np.pi * x[:, 0]) * np.cos(2 * np.pi * x[:, 1])
+    lam = 2 * (2 * np.cos(2 * np.pi * h) - 2) / h**2  # five-point stencil eigenvalue
+    L = fem_laplacian(x, closure="periodic")
+    np.testing.assert_allclose(L @ f, lam * f, atol=1e-9)
+    gx, gy = fem_gradient(x, closure="periodic")
+    s = np.sin(2 * np.pi * x[:, 0])
+    np.testing.assert_allclose(
+        gx @ s, np.sin(2 * np.pi * h) / h * np.cos(2 * np.pi * x[:, 0]), atol=1e-10
+    )
+    np.testing.assert_allclose(gy @ s, 0.0, atol=1e-10)
+    # On the torus the divergence equals the direct form on every row.
+    m0 = fem_mass(x, lumped=True, closure="periodic")
+    for d, g in zip(
+        fem_divergence(x, closure="periodic"),
+        fem_gradient_matrices(x, closure="periodic"),
+        strict=True,
+    ):
+        np.testing.assert_allclose(d.toarray(), g.toarray() / m0[:, None], atol=1e-9)
+
+
+def test_periodic_1d_is_the_folded_open_mesh():
+    x = np.random.default_rng(SEED).random(30)
+    i0 = np.argmin(x)
+    ext = np.append(x, x[i0] + 1.0)
+    owner = np.append(np.arange(30), i0)
+    fold = sp.csr_array((np.ones(31), (owner, np.arange(31))), shape=(30, 31))
+    for per, opn in [
+        (fem_stiffness(x, closure="periodic"), fem_stiffness(ext)),
+        (fem_mass(x, closure="periodic"), fem_mass(ext)),
+    ]:
+        np.testing.assert_allclose(per.toarray(), (fold @ opn @ fold.T).toarray(), atol=1e-12)
+    L = fem_laplacian(np.linspace(0, 1, 20, endpoint=False), closure="periodic")
+    t = np.linspace(0, 1, 20, endpoint=False)
+    np.testing.assert_allclose(
+        L @ np.cos(2 * np.pi * t),
+        (2 * np.cos(2 * np.pi / 20) - 2) * 400 * np.cos(2 * np.pi * t),
+        rtol=0,
+        atol=1e-11,
+    )
+
+
+def test_periodic_gradient_and_divergence_converge_on_random_points():
+    # The study of document §5.3.3 / SPEC §4 (L1 error on the periodic unit square).
+    P, v = layouts.test_function("P"), layouts.test_function("v")
+    ns = [200, 800, 3200]
+    eg, ed = [], []
+    for n in ns:
+        a, b = [], []
+        for seed in (0, 1, 2):
+            x = layouts.periodic_layout("random", n, seed=seed).points
+            G = fem_gradient(x, closure="periodic")
+            D = fem_divergence(x, closure="periodic")
+            gp = np.column_stack([g @ P.value(x) for g in G])
+            vv = v.value(x)
+            a.append(np.mean(np.abs(gp - P.gradient(x))))
+            b.append(np.mean(np.abs(D[0] @ vv[:, 0] + D[1] @ vv[:, 1] - v.divergence(x))))
+        eg.append(np.mean(a))
+        ed.append(np.mean(b))
+    assert _slope(ns, eg) == pytest.approx(-0.5, abs=0.15)
+    assert _slope(ns, ed) == pytest.approx(-0.5, abs=0.15)
+
+
+def test_periodic_bad_input():
+    x = layouts.periodic_layout("random", 50, seed=1).points
+    with pytest.raises(ValueError, match="closure='box'"):
+        fem_laplacian(x, closure="box")
+    with pytest.raises(ValueError, match="closure must be"):
+        fem_laplacian(x, closure="torus")
+    with pytest.raises(ValueError, match=r"\[x0, x1\)"):
+        fem_laplacian(x + 0.5, closure="periodic")
+    with pytest.raises(ValueError, match="pair"):
+        fem_laplacian(x, fem._triangulate(x), closure="periodic")
+    with pytest.raises(ValueError, match="box must be"):
+        fem_laplacian(x, closure="periodic", box=(0, 1))
+    with pytest.raises(ValueError, match="only used with"):
+        fem_laplacian(x, box=(0, 0, 1, 1))
+    tris, offs = fem._triangulate_periodic(x, fem._periodic_box(None, 2))
+    with pytest.raises(ValueError, match="offsets"):
+        fem_laplacian(x, (tris, offs[:, :2]), closure="periodic")
+    with pytest.raises(ValueError, match="counter-clockwise|repeats"):
+        fem_laplacian(x, (tris, np.zeros_like(offs)), closure="periodic")

@@ -106,15 +106,148 @@ def _as_simplices(simplices, n: int) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.intp)
 
 
-def _mesh(points, simplices=None):
+def _periodic_box(box, dim: int) -> np.ndarray:
+    """``[[lo...], [hi...]]`` of the periodic cell (default: the unit cell)."""
+    if box is None:
+        return np.array([[0.0] * dim, [1.0] * dim])
+    b = np.asarray(box, dtype=np.float64).reshape(-1)
+    if b.size != 2 * dim or not np.isfinite(b).all():
+        raise ValueError(
+            f"box must be (x0, x1) in 1D or (x0, y0, x1, y1) in 2D, got {box!r} for {dim}D points"
+        )
+    lo, hi = b[:dim], b[dim:]
+    if np.any(hi <= lo):
+        raise ValueError(f"box must have x1 > x0 (and y1 > y0), got {box!r}")
+    return np.array([lo, hi])
+
+
+def _triangulate_periodic(points: np.ndarray, box: np.ndarray):
+    """Delaunay triangulation of points filling a periodic box.
+
+    Returns ``(simplices, offsets)``: ``(m, 3)`` intp counter-clockwise triangles of
+    node indices and ``(m, 3, 2)`` int32 image offsets (vertex ``k`` of triangle ``t``
+    sits at ``points[simplices[t, k]] + offsets[t, k] * period``). Built, like
+    :func:`_triangulate`, with scipy's Qhull on the points and their images in a margin
+    around the cell (with the same tie-breaking shear); one representative of every
+    periodic triangle is kept, and the result is checked to tile the torus (every edge
+    shared by exactly two triangles, total area = cell area), widening the margin if not.
+    """
+    from scipy.spatial import Delaunay
+
+    lo, hi = box
+    period = hi - lo
+    n = len(points)
+    rel = (points - lo) / period  # in [0, 1)^2
+    margin = min(0.5, 3.0 / np.sqrt(n))
+    shifts = np.array([(sx, sy) for sx in (-1, 0, 1) for sy in (-1, 0, 1)], dtype=np.int32)
+    while True:
+        ext, owner, off = [], [], []
+        for sh in shifts:
+            q = rel + sh
+            keep = np.all((q > -margin) & (q < 1.0 + margin), axis=1)
+            ext.append(q[keep])
+            owner.append(np.flatnonzero(keep))
+            off.append(np.broadcast_to(sh, (int(keep.sum()), 2)))
+        ext, owner, off = np.vstack(ext), np.concatenate(owner), np.vstack(off)
+        q = ext.copy()
+        q[:, 0] += _TIE_BREAK_SHEAR * (ext[:, 1] - ext[:, 1].min())
+        s = np.array(Delaunay(q).simplices, dtype=np.intp)
+        s = _orient_ccw(ext, s)
+        cen = ext[s].mean(axis=1)
+        s = s[np.all((cen >= 0.0) & (cen < 1.0), axis=1)]
+        tris, offs = owner[s], off[s].astype(np.int32)
+        # One representative per periodic triangle: rotate the smallest node first and
+        # take offsets relative to it.
+        first = np.argmin(tris, axis=1)
+        roll = (np.arange(3)[None, :] + first[:, None]) % 3
+        tris = np.take_along_axis(tris, roll, axis=1)
+        offs = np.take_along_axis(offs, roll[:, :, None], axis=1)
+        offs = offs - offs[:, :1, :]
+        key = np.column_stack([tris, offs.reshape(len(tris), 6)])
+        _, uniq = np.unique(key, axis=0, return_index=True)
+        tris, offs = tris[np.sort(uniq)], offs[np.sort(uniq)]
+        if _tiles_torus(rel, tris, offs):
+            return np.ascontiguousarray(tris), np.ascontiguousarray(offs)
+        if margin >= 0.5:
+            raise ValueError(
+                "could not build a consistent periodic triangulation of these points; pass "
+                "simplices=(simplices, offsets) explicitly"
+            )
+        margin = min(0.5, 2.0 * margin)
+
+
+def _tiles_torus(rel, tris, offs) -> bool:
+    """Every directed edge once and its reverse once; areas sum to the unit cell."""
+    p = rel[tris] + offs
+    area = 0.5 * (
+        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+        - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
+    )
+    if np.any(area <= 0) or abs(area.sum() - 1.0) > 1e-9:
+        return False
+    edges = []
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        d = offs[:, j] - offs[:, i]
+        edges.append(np.column_stack([tris[:, i], tris[:, j], d]))
+    e = np.vstack(edges)
+    rev = np.column_stack([e[:, 1], e[:, 0], -e[:, 2:]])
+    if len(np.unique(e, axis=0)) != len(e):
+        return False
+    a = e[np.lexsort(e.T[::-1])]
+    b = rev[np.lexsort(rev.T[::-1])]
+    return bool(np.array_equal(a, b))
+
+
+def _mesh(points, simplices=None, closure=None, box=None):
     """Validate and build the core mesh; returns ``(mesh, points)``."""
+    if closure not in (None, "periodic"):
+        if closure == "box":
+            raise ValueError(
+                "closure='box' does not apply to FEM, which meshes the points themselves; "
+                "add a boundary ring (partdiff.layouts) or use closure='periodic'"
+            )
+        raise ValueError(f"closure must be None or 'periodic', got {closure!r}")
     pts = as_points(points, dims=(1, 2), min_points=2)
-    if pts.shape[1] == 1:
+    d = pts.shape[1]
+    if closure == "periodic":
+        cell = _periodic_box(box, d)
+        if np.any(pts < cell[0]) or np.any(pts >= cell[1]):
+            raise ValueError(
+                "with closure='periodic' every point must lie in [x0, x1) (× [y0, y1))"
+            )
+    elif box is not None:
+        raise ValueError("box is only used with closure='periodic'")
+    if d == 1:
         if simplices is not None:
             raise ValueError("simplices are only used in 2D; 1D elements join sorted nodes")
-        return _core.FemMesh.from_nodes_1d(np.ascontiguousarray(pts[:, 0])), pts
+        x = np.ascontiguousarray(pts[:, 0])
+        if closure == "periodic":
+            return _core.FemMesh.from_nodes_1d_periodic(x, float(cell[1, 0] - cell[0, 0])), pts
+        return _core.FemMesh.from_nodes_1d(x), pts
     if pts.shape[0] < 3:
         raise ValueError(f"points needs at least 3 points in 2D, got {pts.shape[0]}")
+    if closure == "periodic":
+        if simplices is None:
+            tris, offs = _triangulate_periodic(pts, cell)
+        else:
+            try:
+                tris, offs = simplices
+            except (TypeError, ValueError):
+                raise ValueError(
+                    "with closure='periodic', simplices must be a pair (simplices, offsets)"
+                ) from None
+            tris = _as_simplices(tris, len(pts))
+            offs = np.asarray(offs)
+            if offs.shape != (len(tris), 3, 2) or not np.issubdtype(offs.dtype, np.integer):
+                raise ValueError(
+                    f"offsets must be an integer array of shape ({len(tris)}, 3, 2), got "
+                    f"{offs.shape} {offs.dtype}"
+                )
+            offs = np.ascontiguousarray(offs, dtype=np.int32)
+        per = cell[1] - cell[0]
+        return _core.FemMesh.from_periodic_triangles(
+            pts, tris, offs, (float(per[0]), float(per[1]))
+        ), pts
     tris = _triangulate(pts) if simplices is None else _as_simplices(simplices, len(pts))
     return _core.FemMesh.from_triangles(pts, tris), pts
 
@@ -126,7 +259,7 @@ def _mask(boundary, n):
 # -- matrices ------------------------------------------------------------------------
 
 
-def fem_stiffness(points, simplices=None) -> sp.csr_array:
+def fem_stiffness(points, simplices=None, *, closure=None, box=None) -> sp.csr_array:
     """Stiffness matrix ``Λ_ab = −∫ ∇s_a·∇s_b`` of linear elements.
 
     Parameters
@@ -135,6 +268,14 @@ def fem_stiffness(points, simplices=None) -> sp.csr_array:
         Node positions. 1D nodes may come in any order.
     simplices : (m, 3) int array_like, optional
         Counter-clockwise triangles (2D only). Default: the Delaunay triangulation.
+
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
 
     Returns
     -------
@@ -151,11 +292,11 @@ def fem_stiffness(points, simplices=None) -> sp.csr_array:
            [ 2., -4.,  2.],
            [ 0.,  2., -2.]])
     """
-    mesh, _ = _mesh(points, simplices)
+    mesh, _ = _mesh(points, simplices, closure, box)
     return csr_from_parts(mesh.stiffness())
 
 
-def fem_mass(points, simplices=None, *, lumped: bool = False):
+def fem_mass(points, simplices=None, *, lumped: bool = False, closure=None, box=None):
     """Consistent mass matrix ``m_ab = ∫ s_a s_b`` or the lumped masses ``m_a = ∫ s_a``.
 
     Parameters
@@ -165,6 +306,14 @@ def fem_mass(points, simplices=None, *, lumped: bool = False):
         Counter-clockwise triangles (2D). Default: Delaunay.
     lumped : bool, optional
         Return the lumped masses (row sums) instead of the matrix.
+
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
 
     Returns
     -------
@@ -177,13 +326,15 @@ def fem_mass(points, simplices=None, *, lumped: bool = False):
     >>> fem_mass(np.array([0.0, 0.25, 1.0]), lumped=True)
     array([0.125, 0.5  , 0.375])
     """
-    mesh, _ = _mesh(points, simplices)
+    mesh, _ = _mesh(points, simplices, closure, box)
     if lumped:
         return mesh.lumped_mass()
     return csr_from_parts(mesh.mass())
 
 
-def fem_gradient_matrices(points, simplices=None) -> tuple[sp.csr_array, ...]:
+def fem_gradient_matrices(
+    points, simplices=None, *, closure=None, box=None
+) -> tuple[sp.csr_array, ...]:
     """The matrices ``G_ab = ∫ s_a ∂_i s_b``, one per dimension.
 
     Parameters
@@ -191,11 +342,19 @@ def fem_gradient_matrices(points, simplices=None) -> tuple[sp.csr_array, ...]:
     points : (n,) or (n, d) array_like
     simplices : (m, 3) int array_like, optional
 
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
+
     Returns
     -------
     G : tuple of d (n, n) scipy.sparse.csr_array
     """
-    mesh, _ = _mesh(points, simplices)
+    mesh, _ = _mesh(points, simplices, closure, box)
     return tuple(csr_from_parts(p) for p in mesh.gradient_matrices())
 
 
@@ -316,6 +475,8 @@ def fem_laplacian(
     variant: str = "lumped",
     boundary=None,
     boundary_rule: str = "extrapolate",
+    closure=None,
+    box=None,
 ):
     """FEM Laplacian of linear elements, lumped or full mass (document §5.3).
 
@@ -333,6 +494,14 @@ def fem_laplacian(
     boundary_rule : {"extrapolate", "lump", "exclude"}
         How the full variant treats the mass coupling to boundary nodes; see
         :class:`FemFullLaplacian`. Ignored by ``"lumped"``.
+
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
 
     Returns
     -------
@@ -359,7 +528,7 @@ def fem_laplacian(
         raise ValueError(
             f"boundary_rule must be 'extrapolate', 'lump' or 'exclude', got {boundary_rule!r}"
         )
-    mesh, pts = _mesh(points, simplices)
+    mesh, pts = _mesh(points, simplices, closure, box)
     b = _mask(boundary, len(pts))
     if variant == "lumped":
         return csr_from_parts(mesh.laplacian_lumped(b))
@@ -367,7 +536,9 @@ def fem_laplacian(
     return FemFullLaplacian(core, np.zeros(len(pts), dtype=bool) if b is None else b)
 
 
-def fem_gradient(points, simplices=None, *, boundary=None) -> tuple[sp.csr_array, ...]:
+def fem_gradient(
+    points, simplices=None, *, boundary=None, closure=None, box=None
+) -> tuple[sp.csr_array, ...]:
     """FEM gradient ``(∇f)_a = (1/m_a) Σ_b G_ab f_b`` with ``G_ab = ∫ s_a ∇s_b``.
 
     Parameters
@@ -377,6 +548,14 @@ def fem_gradient(points, simplices=None, *, boundary=None) -> tuple[sp.csr_array
         Counter-clockwise triangles (2D). Default: Delaunay.
     boundary : (n,) bool or index array, optional
         Nodes whose rows are left empty.
+
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
 
     Returns
     -------
@@ -390,11 +569,13 @@ def fem_gradient(points, simplices=None, *, boundary=None) -> tuple[sp.csr_array
     >>> np.round(gx @ np.array([1.0, 1.6, 3.0]), 12)
     array([2., 2., 2.])
     """
-    mesh, pts = _mesh(points, simplices)
+    mesh, pts = _mesh(points, simplices, closure, box)
     return tuple(csr_from_parts(p) for p in mesh.gradient(_mask(boundary, len(pts))))
 
 
-def fem_divergence(points, simplices=None, *, boundary=None) -> tuple[sp.csr_array, ...]:
+def fem_divergence(
+    points, simplices=None, *, boundary=None, closure=None, box=None
+) -> tuple[sp.csr_array, ...]:
     """FEM divergence ``D_i = −m₀⁻¹ G_iᵀ``, the adjoint of :func:`fem_gradient`.
 
     Follows the generic particle formulation (document §4.3.1): divergence and
@@ -410,16 +591,24 @@ def fem_divergence(points, simplices=None, *, boundary=None) -> tuple[sp.csr_arr
     boundary : (n,) bool or index array, optional
         Nodes whose rows are left empty.
 
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
+
     Returns
     -------
     D : tuple of d (n, n) scipy.sparse.csr_array
         ``∇·v ≈ D[0] @ v_x + D[1] @ v_y``.
     """
-    mesh, pts = _mesh(points, simplices)
+    mesh, pts = _mesh(points, simplices, closure, box)
     return tuple(csr_from_parts(p) for p in mesh.divergence(_mask(boundary, len(pts))))
 
 
-def fem_divgrad(points, simplices=None, *, boundary=None) -> sp.csr_array:
+def fem_divgrad(points, simplices=None, *, boundary=None, closure=None, box=None) -> sp.csr_array:
     """The div∘grad Laplacian ``Σ_i D_i m₀⁻¹ G_i`` (``fem-divgrad``).
 
     ``m₀`` times it is symmetric negative semi-definite. The inner gradient is taken
@@ -431,15 +620,25 @@ def fem_divgrad(points, simplices=None, *, boundary=None) -> sp.csr_array:
     simplices : (m, 3) int array_like, optional
     boundary : (n,) bool or index array, optional
 
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
+
     Returns
     -------
     L : (n, n) scipy.sparse.csr_array
     """
-    mesh, pts = _mesh(points, simplices)
+    mesh, pts = _mesh(points, simplices, closure, box)
     return csr_from_parts(mesh.divgrad(_mask(boundary, len(pts))))
 
 
-def fem_poisson(points, g, boundary, f_boundary, simplices=None, *, mass: str = "lumped"):
+def fem_poisson(
+    points, g, boundary, f_boundary, simplices=None, *, mass: str = "lumped", closure=None, box=None
+):
     """Solve the FEM Poisson problem ``Λ f = M g`` with Dirichlet values.
 
     Finds ``f`` with ``(Λ f)_a = (M g)_a`` at every interior node and
@@ -461,6 +660,14 @@ def fem_poisson(points, g, boundary, f_boundary, simplices=None, *, mass: str = 
     mass : {"lumped", "full"}
         ``M = m₀`` or the consistent mass matrix ``m``.
 
+    closure : {None, "periodic"}, optional
+        ``"periodic"``: the points fill a periodic cell (no boundary, every row is
+        evaluated); ``simplices``, if given, is then a pair ``(simplices, offsets)`` with
+        ``(m, 3, 2)`` integer image offsets. Default: the mesh covers the convex hull.
+    box : tuple, optional
+        The periodic cell, ``(x0, x1)`` in 1D or ``(x0, y0, x1, y1)`` in 2D (default:
+        the unit cell); points must lie in ``[x0, x1)`` (``× [y0, y1)``).
+
     Returns
     -------
     f : (n,) ndarray
@@ -476,7 +683,7 @@ def fem_poisson(points, g, boundary, f_boundary, simplices=None, *, mass: str = 
     """
     if mass not in ("lumped", "full"):
         raise ValueError(f"mass must be 'lumped' or 'full', got {mass!r}")
-    mesh, pts = _mesh(points, simplices)
+    mesh, pts = _mesh(points, simplices, closure, box)
     n = len(pts)
     gv = as_values(g, n, name="g")
     b = as_mask(boundary, n)

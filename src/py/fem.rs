@@ -27,6 +27,30 @@ fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option<&'a
         .transpose()
 }
 
+/// `(m, 3)` intp triangles as `Vec<[usize; 3]>` (negative indices rejected).
+fn triangles_from(triangles: &PyReadonlyArray2<'_, isize>) -> PyResult<Vec<[usize; 3]>> {
+    if triangles.shape()[1] != 3 {
+        return Err(PyValueError::new_err(format!(
+            "simplices must have shape (m, 3), got {:?}",
+            triangles.shape()
+        )));
+    }
+    let flat = triangles
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("simplices must be a C-contiguous intp array"))?;
+    if let Some(pos) = flat.iter().position(|&v| v < 0) {
+        return Err(PyValueError::new_err(format!(
+            "simplex {} has a negative vertex index",
+            pos / 3
+        )));
+    }
+    #[allow(clippy::cast_sign_loss)]
+    Ok(flat
+        .chunks_exact(3)
+        .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
+        .collect())
+}
+
 fn rule_from(s: &str) -> PyResult<MassBoundaryRule> {
     match s {
         "extrapolate" => Ok(MassBoundaryRule::Extrapolate),
@@ -61,6 +85,49 @@ impl PyFemMesh {
         Ok(Self(py.detach(|| Mesh::from_nodes_1d(x))?))
     }
 
+    /// Periodic 1D mesh on nodes `x` spanning less than `period`.
+    #[staticmethod]
+    fn from_nodes_1d_periodic(
+        py: Python<'_>,
+        x: PyReadonlyArray1<'_, f64>,
+        period: f64,
+    ) -> PyResult<Self> {
+        let x = as_slice(&x)?;
+        Ok(Self(py.detach(|| Mesh::from_nodes_1d_periodic(x, period))?))
+    }
+
+    /// Periodic 2D mesh: `(m, 3)` triangles with `(m, 3, 2)` int32 image offsets, vertex
+    /// `k` of triangle `t` at `points[tri[k]] + offsets[t, k] * period`.
+    #[staticmethod]
+    fn from_periodic_triangles(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        triangles: PyReadonlyArray2<'_, isize>,
+        offsets: numpy::PyReadonlyArray3<'_, i32>,
+        period: (f64, f64),
+    ) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        let tris = triangles_from(&triangles)?;
+        let sh = offsets.shape();
+        if sh[0] != tris.len() || sh[1] != 3 || sh[2] != 2 {
+            return Err(PyValueError::new_err(format!(
+                "offsets must have shape ({}, 3, 2), got {sh:?}",
+                tris.len()
+            )));
+        }
+        let flat = offsets
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("offsets must be a C-contiguous int32 array"))?;
+        let offs: Vec<[[i32; 2]; 3]> = flat
+            .chunks_exact(6)
+            .map(|o| [[o[0], o[1]], [o[2], o[3]], [o[4], o[5]]])
+            .collect();
+        let per = [period.0, period.1];
+        Ok(Self(py.detach(|| {
+            Mesh::from_periodic_triangles(pts, &tris, &offs, per)
+        })?))
+    }
+
     /// 2D mesh from `(n, 2)` points and `(m, 3)` counter-clockwise triangles (intp).
     #[staticmethod]
     fn from_triangles(
@@ -69,26 +136,7 @@ impl PyFemMesh {
         triangles: PyReadonlyArray2<'_, isize>,
     ) -> PyResult<Self> {
         let pts = as_points::<2>(&points)?;
-        if triangles.shape()[1] != 3 {
-            return Err(PyValueError::new_err(format!(
-                "simplices must have shape (m, 3), got {:?}",
-                triangles.shape()
-            )));
-        }
-        let flat = triangles
-            .as_slice()
-            .map_err(|_| PyValueError::new_err("simplices must be a C-contiguous intp array"))?;
-        if let Some(pos) = flat.iter().position(|&v| v < 0) {
-            return Err(PyValueError::new_err(format!(
-                "simplex {} has a negative vertex index",
-                pos / 3
-            )));
-        }
-        #[allow(clippy::cast_sign_loss)]
-        let tris: Vec<[usize; 3]> = flat
-            .chunks_exact(3)
-            .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
-            .collect();
+        let tris = triangles_from(&triangles)?;
         Ok(Self(py.detach(|| Mesh::from_triangles(pts, &tris))?))
     }
 
