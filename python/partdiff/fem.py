@@ -18,7 +18,8 @@ problem ``Λ f = m g`` with Dirichlet nodes (the document's §5.3.1 swaps ``f`` 
 ``g``, SPEC §9).
 
 Boundary nodes (a ``boundary`` mask) carry known values and act as neighbours, but
-nothing is evaluated on them: their rows are zero. The Rust core (``src/fem``) has
+nothing is evaluated on them: their rows are zero. ``closure="periodic"`` meshes a
+periodic cell instead (no boundary). The Rust core (``src/fem``) has
 the derivations; the tests check every exactness claim.
 
 Also here: operator diagnostics that apply to any method (consistency residuals,

@@ -64,6 +64,13 @@
 //! triangulation. Triangles with zero or negative signed area (exact orientation test)
 //! are rejected. A node in no element has no basis function support: its rows are
 //! undefined and it must be marked as boundary (or removed).
+//!
+//! Periodic domains: [`Mesh::from_nodes_1d_periodic`] adds the element that closes the
+//! loop; [`Mesh::from_periodic_triangles`] takes triangles whose vertices are images of
+//! the nodes in neighbouring cells (integer offsets times the period, the usual
+//! representation of periodic triangulations). Geometry uses the image positions; rows
+//! and columns are the nodes. On the torus there is no boundary: `Λ` has zero row and
+//! column sums and the divergence equals the direct form `m₀⁻¹ G·v` on every row.
 
 use rayon::prelude::*;
 
