@@ -229,18 +229,16 @@ def test_2d_laplacians_vanish_on_linear_functions(cloud2d):
 
 def test_regular_grid_with_consistent_diagonals_is_the_five_point_stencil():
     c = layouts.layout("regular", 49, 2)  # 7x7 interior + ring: a 9x9 grid, h = 1/8
-    side = 9
-    order = np.lexsort((c.points[:, 0], c.points[:, 1])).reshape(side, side)
-    a, b_, cc, d = order[:-1, :-1], order[:-1, 1:], order[1:, 1:], order[1:, :-1]
-    tris = np.vstack(
-        [
-            np.column_stack([a.ravel(), b_.ravel(), cc.ravel()]),
-            np.column_stack([a.ravel(), cc.ravel(), d.ravel()]),
-        ]
-    )
+    k = np.round(c.points * 8).astype(int)
+    order = np.lexsort((k[:, 0], k[:, 1])).reshape(9, 9)
+    tris = grid_simplices(c.points)
     L = fem_laplacian(c.points, tris, boundary=c.boundary)
     r = consistency_residuals(L, c.points, rows=c.interior)
     assert max(r.values()) < 1e-9  # exact on 1, x, y, x², xy, y²
+    # The default triangulation breaks the cocircular ties the same way in every cell.
+    Ld = fem_laplacian(c.points, boundary=c.boundary)
+    assert max(consistency_residuals(Ld, c.points, rows=c.interior).values()) < 1e-9
+    assert fem._triangulate(c.points).shape == (2 * 8 * 8, 3)
     row = L[[order[4, 4]]].toarray().ravel()
     assert row[order[4, 4]] == pytest.approx(-4 * 64)
     for j in (order[3, 4], order[5, 4], order[4, 3], order[4, 5]):
@@ -372,6 +370,42 @@ def test_1d_convergence_exponents_of_figure_5_5():
     assert out["random", "lumped"] == pytest.approx(-1, abs=0.2)
 
 
+def grid_simplices(points):
+    """Triangles of a full square lattice (regular layout with its ring), every cell cut
+    along the same diagonal."""
+    side = round(np.sqrt(len(points)))
+    k = np.round(points * (side - 1)).astype(int)  # lattice indices (coordinates differ by ulps)
+    order = np.lexsort((k[:, 0], k[:, 1])).reshape(side, side)
+    a, b, c, d = order[:-1, :-1], order[:-1, 1:], order[1:, 1:], order[1:, :-1]
+    return np.vstack(
+        [
+            np.column_stack([a.ravel(), b.ravel(), c.ravel()]),
+            np.column_stack([a.ravel(), c.ravel(), d.ravel()]),
+        ]
+    )
+
+
+def test_2d_convergence_claims_of_figure_5_9():
+    # Regular grid (one diagonal direction): lumped ≈ N⁻¹; random: no convergence.
+    # (With Qhull's arbitrary mix of diagonals the regular layout does not converge.)
+    fn = layouts.test_function("sin2d")
+    ns = [100, 400, 1600, 6400]
+    reg, rnd = [], []
+    for n in ns:
+        cl = layouts.layout("regular", n, 2)
+        L = fem_laplacian(cl.points, boundary=cl.boundary)  # default: consistent diagonals
+        g = fn.laplacian(cl.points)[cl.interior]
+        d = (L @ fn.value(cl.points))[cl.interior] - g
+        reg.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))
+        cl = layouts.layout("random", n, 2, seed=SEED)
+        L = fem_laplacian(cl.points, boundary=cl.boundary)
+        g = fn.laplacian(cl.points)[cl.interior]
+        d = (L @ fn.value(cl.points))[cl.interior] - g
+        rnd.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))
+    assert _slope(ns, reg) == pytest.approx(-1.0, abs=0.1)
+    assert abs(_slope(ns, rnd)) < 0.2 and min(rnd) > 0.3
+
+
 def test_boundary_rules_on_functions_with_and_without_a_boundary_laplacian():
     # sin 2πx has ∇²f = 0 at x = 0, 1, cos 2πx has ∇²f = −1 there (and ∇³f = 0).
     # "extrapolate" converges at second order on both; "lump" loses half an order on sin
@@ -455,3 +489,115 @@ def test_bad_input():
         L @ np.full(x.size, np.nan)
     with pytest.raises(ValueError, match="g_boundary"):
         L.apply(x, g_boundary=np.zeros(4))
+
+
+# -- periodic closure -----------------------------------------------------------------
+
+
+def test_periodic_triangulation_tiles_the_torus():
+    c = layouts.periodic_layout("random", 500, seed=SEED)
+    cell = fem._periodic_box((0, 0, 2, 1), 2)
+    pts = c.points * [2.0, 1.0]  # a 2 × 1 cell
+    tris, offs = fem._triangulate_periodic(pts, cell)
+    assert tris.shape == (2 * len(pts), 3) and offs.shape == (len(tris), 3, 2)  # Euler: T = 2V
+    assert np.array_equal(np.unique(tris), np.arange(len(pts)))
+    m0 = fem_mass(pts, lumped=True, closure="periodic", box=(0, 0, 2, 1))
+    assert m0.sum() == pytest.approx(2.0, rel=1e-13)
+    assert np.all(m0 > 0)
+    k = fem_stiffness(pts, closure="periodic", box=(0, 0, 2, 1))
+    assert symmetry_defect(k) == 0.0
+    scale = abs(k).max()
+    np.testing.assert_allclose(k.sum(axis=1), 0.0, atol=1e-12 * scale)
+    eig = np.linalg.eigvalsh(k.toarray())
+    assert eig[-1] < 1e-10 * scale and np.count_nonzero(np.abs(eig) < 1e-9 * scale) == 1
+    # Passing the triangulation explicitly gives the same operator.
+    k2 = fem_stiffness(pts, (tris, offs), closure="periodic", box=(0, 0, 2, 1))
+    np.testing.assert_array_equal(k.toarray(), k2.toarray())
+
+
+def test_periodic_regular_grid_gives_the_discrete_eigenvalues():
+    m = 16
+    c = layouts.periodic_layout("regular", m * m)
+    x = c.points
+    h = 1.0 / m
+    f = np.cos(2 * np.pi * x[:, 0]) * np.cos(2 * np.pi * x[:, 1])
+    lam = 2 * (2 * np.cos(2 * np.pi * h) - 2) / h**2  # five-point stencil eigenvalue
+    L = fem_laplacian(x, closure="periodic")
+    np.testing.assert_allclose(L @ f, lam * f, atol=1e-9)
+    gx, gy = fem_gradient(x, closure="periodic")
+    s = np.sin(2 * np.pi * x[:, 0])
+    np.testing.assert_allclose(
+        gx @ s, np.sin(2 * np.pi * h) / h * np.cos(2 * np.pi * x[:, 0]), atol=1e-10
+    )
+    np.testing.assert_allclose(gy @ s, 0.0, atol=1e-10)
+    # On the torus the divergence equals the direct form on every row.
+    m0 = fem_mass(x, lumped=True, closure="periodic")
+    for d, g in zip(
+        fem_divergence(x, closure="periodic"),
+        fem_gradient_matrices(x, closure="periodic"),
+        strict=True,
+    ):
+        np.testing.assert_allclose(d.toarray(), g.toarray() / m0[:, None], atol=1e-9)
+
+
+def test_periodic_1d_is_the_folded_open_mesh():
+    x = np.random.default_rng(SEED).random(30)
+    i0 = np.argmin(x)
+    ext = np.append(x, x[i0] + 1.0)
+    owner = np.append(np.arange(30), i0)
+    fold = sp.csr_array((np.ones(31), (owner, np.arange(31))), shape=(30, 31))
+    for per, opn in [
+        (fem_stiffness(x, closure="periodic"), fem_stiffness(ext)),
+        (fem_mass(x, closure="periodic"), fem_mass(ext)),
+    ]:
+        np.testing.assert_allclose(per.toarray(), (fold @ opn @ fold.T).toarray(), atol=1e-12)
+    L = fem_laplacian(np.linspace(0, 1, 20, endpoint=False), closure="periodic")
+    t = np.linspace(0, 1, 20, endpoint=False)
+    np.testing.assert_allclose(
+        L @ np.cos(2 * np.pi * t),
+        (2 * np.cos(2 * np.pi / 20) - 2) * 400 * np.cos(2 * np.pi * t),
+        rtol=0,
+        atol=1e-11,
+    )
+
+
+def test_periodic_gradient_and_divergence_converge_on_random_points():
+    # The study of document §5.3.3 / SPEC §4 (L1 error on the periodic unit square).
+    P, v = layouts.test_function("P"), layouts.test_function("v")
+    ns = [200, 800, 3200]
+    eg, ed = [], []
+    for n in ns:
+        a, b = [], []
+        for seed in (0, 1, 2):
+            x = layouts.periodic_layout("random", n, seed=seed).points
+            G = fem_gradient(x, closure="periodic")
+            D = fem_divergence(x, closure="periodic")
+            gp = np.column_stack([g @ P.value(x) for g in G])
+            vv = v.value(x)
+            a.append(np.mean(np.abs(gp - P.gradient(x))))
+            b.append(np.mean(np.abs(D[0] @ vv[:, 0] + D[1] @ vv[:, 1] - v.divergence(x))))
+        eg.append(np.mean(a))
+        ed.append(np.mean(b))
+    assert _slope(ns, eg) == pytest.approx(-0.5, abs=0.15)
+    assert _slope(ns, ed) == pytest.approx(-0.5, abs=0.15)
+
+
+def test_periodic_bad_input():
+    x = layouts.periodic_layout("random", 50, seed=1).points
+    with pytest.raises(ValueError, match="closure='box'"):
+        fem_laplacian(x, closure="box")
+    with pytest.raises(ValueError, match="closure must be"):
+        fem_laplacian(x, closure="torus")
+    with pytest.raises(ValueError, match=r"\[x0, x1\)"):
+        fem_laplacian(x + 0.5, closure="periodic")
+    with pytest.raises(ValueError, match="pair"):
+        fem_laplacian(x, fem._triangulate(x), closure="periodic")
+    with pytest.raises(ValueError, match="box must be"):
+        fem_laplacian(x, closure="periodic", box=(0, 1))
+    with pytest.raises(ValueError, match="only used with"):
+        fem_laplacian(x, box=(0, 0, 1, 1))
+    tris, offs = fem._triangulate_periodic(x, fem._periodic_box(None, 2))
+    with pytest.raises(ValueError, match="offsets"):
+        fem_laplacian(x, (tris, offs[:, :2]), closure="periodic")
+    with pytest.raises(ValueError, match="counter-clockwise|repeats"):
+        fem_laplacian(x, (tris, np.zeros_like(offs)), closure="periodic")

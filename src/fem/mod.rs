@@ -28,7 +28,9 @@
 //!   In 1D row `a` is `2/(h₋+h₊) [f₊/h₊ + f₋/h₋ − (1/h₋ + 1/h₊) f_a]`, which is exact on
 //!   every quadratic for any node set (`Λ x² = h₋ + h₊ = 2 m_a`).
 //! * **Full Laplacian** (`fem-full`): `g = m⁻¹ Λ f`, see [`FullLaplacian`] for the
-//!   factorised mass matrix and the treatment of boundary rows.
+//!   factorised mass matrix and [`MassBoundaryRule`] for the treatment of boundary rows
+//!   (default: the unknown `g` on Dirichlet nodes is extrapolated linearly from the
+//!   interior, which keeps the 1D operator exact on cubics for any node set).
 //! * **Gradient**: `(∇f)_a = (1/m_a) Σ_b G_ab f_b = (1/m_a) ∫ s_a ∇(Σ_b s_b f_b)`. It is
 //!   exact for linear `f` at every node, because then `∇f` is constant and `∫ s_a = m_a`.
 //! * **Divergence**, from the generic formulation of §4.3.1: there the divergence
@@ -62,6 +64,13 @@
 //! triangulation. Triangles with zero or negative signed area (exact orientation test)
 //! are rejected. A node in no element has no basis function support: its rows are
 //! undefined and it must be marked as boundary (or removed).
+//!
+//! Periodic domains: [`Mesh::from_nodes_1d_periodic`] adds the element that closes the
+//! loop; [`Mesh::from_periodic_triangles`] takes triangles whose vertices are images of
+//! the nodes in neighbouring cells (integer offsets times the period, the usual
+//! representation of periodic triangulations). Geometry uses the image positions; rows
+//! and columns are the nodes. On the torus there is no boundary: `Λ` has zero row and
+//! column sums and the divergence equals the direct form `m₀⁻¹ G·v` on every row.
 
 use rayon::prelude::*;
 
@@ -73,6 +82,12 @@ mod solve;
 mod tests;
 
 pub use solve::{FullLaplacian, MassBoundaryRule, MassKind};
+
+/// Distinct columns merged on the stack per assembled row (a Delaunay vertex has ~6).
+const ROW_BUF: usize = 32;
+
+/// Distinct columns merged on the stack per row of div∘grad (a two-ring has ~19).
+const PRODUCT_BUF: usize = 64;
 
 /// A mesh of linear simplices (segments in 1D, triangles in 2D) with the per-element
 /// data every FEM matrix needs: measure, constant basis gradients and (2D) the
@@ -105,11 +120,77 @@ pub struct Mesh {
     vert_slots: Vec<usize>,
 }
 
+/// Index range, distinct vertices and positive orientation (exact predicate) of triangle
+/// `t` with vertex positions `p`.
+fn check_triangle(n: usize, t: usize, tri: &[usize; 3], p: [[f64; 2]; 3]) -> Result<()> {
+    if let Some(&v) = tri.iter().find(|&&v| v >= n) {
+        return Err(Error::InvalidInput(format!(
+            "triangle {t} refers to vertex {v}, but there are only {n} points"
+        )));
+    }
+    if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
+        return Err(Error::InvalidInput(format!(
+            "triangle {t} repeats a vertex: {tri:?} (in a periodic mesh: the period is too \
+             small for the triangle)"
+        )));
+    }
+    let c = |k: usize| robust::Coord {
+        x: p[k][0],
+        y: p[k][1],
+    };
+    if robust::orient2d(c(0), c(1), c(2)) <= 0.0 {
+        return Err(Error::InvalidInput(format!(
+            "triangle {t} {tri:?} is degenerate or clockwise; triangles must be \
+             counter-clockwise with positive area"
+        )));
+    }
+    Ok(())
+}
+
+/// Area, basis gradients and angle cotangents of a (valid, CCW) triangle.
+fn triangle_data(p: [[f64; 2]; 3]) -> (f64, [[f64; 2]; 3], [f64; 3]) {
+    let e = |i: usize, j: usize| [p[j][0] - p[i][0], p[j][1] - p[i][1]];
+    let (e01, e02) = (e(0, 1), e(0, 2));
+    let twice_area = e01[0] * e02[1] - e01[1] * e02[0];
+    let mut g = [[0.0; 2]; 3];
+    let mut ct = [0.0; 3];
+    for k in 0..3 {
+        let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+        // ∇s_k = perp(p_j − p_i) / (2A), perp(d) = (−d_y, d_x) (inward normal).
+        let d = e(i, j);
+        g[k] = [-d[1] / twice_area, d[0] / twice_area];
+        // Angle at k between the edges to i and j: cot = (u·v) / |u × v|.
+        let (u, v) = (e(k, i), e(k, j));
+        ct[k] = (u[0] * v[0] + u[1] * v[1]) / twice_area;
+    }
+    (0.5 * twice_area, g, ct)
+}
+
+/// Periodic images of the vertices: `offsets[t][k]` times the period is added to the
+/// position of vertex `k` of triangle `t`.
+type Images<'a> = Option<(&'a [[[i32; 2]; 3]], [f64; 2])>;
+
 impl Mesh {
     /// A 1D mesh on the nodes `x` (any order): the elements join consecutive nodes in
     /// sorted order. Needs at least two distinct nodes; identical coordinates are
     /// rejected with [`Error::Duplicate`].
     pub fn from_nodes_1d(x: &[f64]) -> Result<Self> {
+        Self::nodes_1d(x, None)
+    }
+
+    /// A periodic 1D mesh: as [`Mesh::from_nodes_1d`] plus the element that closes the
+    /// loop from the last node to the first, of length `period − (x_max − x_min)`. The
+    /// nodes must span less than one period.
+    pub fn from_nodes_1d_periodic(x: &[f64], period: f64) -> Result<Self> {
+        if !(period.is_finite() && period > 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "the period must be finite and positive, got {period}"
+            )));
+        }
+        Self::nodes_1d(x, Some(period))
+    }
+
+    fn nodes_1d(x: &[f64], period: Option<f64>) -> Result<Self> {
         let n = x.len();
         if n < 2 {
             return Err(Error::TooFewPoints {
@@ -123,9 +204,14 @@ impl Mesh {
         }
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| x[a].total_cmp(&x[b]).then(a.cmp(&b)));
-        let mut elements = Vec::with_capacity(n - 1);
-        let mut measure = Vec::with_capacity(n - 1);
-        let mut grads = Vec::with_capacity(n - 1);
+        let mut elements = Vec::with_capacity(n);
+        let mut measure = Vec::with_capacity(n);
+        let mut grads = Vec::with_capacity(n);
+        let mut push = |a: usize, b: usize, h: f64| {
+            elements.push([a, b, usize::MAX]);
+            measure.push(h);
+            grads.push([[-1.0 / h, 0.0], [1.0 / h, 0.0], [0.0, 0.0]]);
+        };
         for w in order.windows(2) {
             let (a, b) = (w[0], w[1]);
             let h = x[b] - x[a];
@@ -135,19 +221,68 @@ impl Mesh {
                     second: a.max(b),
                 });
             }
-            elements.push([a, b, usize::MAX]);
-            measure.push(h);
-            grads.push([[-1.0 / h, 0.0], [1.0 / h, 0.0], [0.0, 0.0]]);
+            push(a, b, h);
         }
-        let cot = Vec::new();
+        if let Some(period) = period {
+            let (first, last) = (order[0], order[n - 1]);
+            let h = period - (x[last] - x[first]);
+            if h <= 0.0 {
+                return Err(Error::InvalidInput(format!(
+                    "the nodes span {} but the period is {period}; they must lie within one \
+                     period",
+                    x[last] - x[first]
+                )));
+            }
+            push(last, first, h);
+        }
         let coords = x.iter().map(|&v| [v, 0.0]).collect();
         Ok(Self::with_vertex_map(
-            n, 1, coords, elements, measure, grads, cot,
+            n,
+            1,
+            coords,
+            elements,
+            measure,
+            grads,
+            Vec::new(),
         ))
     }
 
     /// A 2D mesh from `points` and counter-clockwise `triangles`.
     pub fn from_triangles(points: &[[f64; 2]], triangles: &[[usize; 3]]) -> Result<Self> {
+        Self::triangles_2d(points, triangles, None)
+    }
+
+    /// A periodic 2D mesh on the torus of size `period`: vertex `k` of triangle `t` sits
+    /// at `points[triangles[t][k]] + offsets[t][k] · period` (componentwise), the image of
+    /// the node in the neighbouring cell (the representation of periodic triangulations
+    /// with integer offsets). Geometry uses the image positions; the nodes, and so the
+    /// matrix rows and columns, are the `points`.
+    pub fn from_periodic_triangles(
+        points: &[[f64; 2]],
+        triangles: &[[usize; 3]],
+        offsets: &[[[i32; 2]; 3]],
+        period: [f64; 2],
+    ) -> Result<Self> {
+        if offsets.len() != triangles.len() {
+            return Err(Error::InvalidInput(format!(
+                "offsets has {} entries for {} triangles",
+                offsets.len(),
+                triangles.len()
+            )));
+        }
+        if !period.iter().all(|p| p.is_finite() && *p > 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "the period must be finite and positive, got {period:?}"
+            )));
+        }
+        Self::triangles_2d(points, triangles, Some((offsets, period)))
+    }
+
+    fn triangles_2d(
+        points: &[[f64; 2]],
+        triangles: &[[usize; 3]],
+        images: Images<'_>,
+    ) -> Result<Self> {
         let n = points.len();
         if n < 3 {
             return Err(Error::TooFewPoints {
@@ -162,45 +297,42 @@ impl Mesh {
                 "a 2D FEM mesh needs at least one triangle".into(),
             ));
         }
-        let mut measure = Vec::with_capacity(triangles.len());
-        let mut grads = Vec::with_capacity(triangles.len());
-        let mut cot = Vec::with_capacity(triangles.len());
-        for (t, tri) in triangles.iter().enumerate() {
-            if let Some(&v) = tri.iter().find(|&&v| v >= n) {
-                return Err(Error::InvalidInput(format!(
-                    "triangle {t} refers to vertex {v}, but there are only {n} points"
-                )));
-            }
-            if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
-                return Err(Error::InvalidInput(format!(
-                    "triangle {t} repeats a vertex: {tri:?}"
-                )));
-            }
-            let p = [points[tri[0]], points[tri[1]], points[tri[2]]];
-            let c = |q: [f64; 2]| robust::Coord { x: q[0], y: q[1] };
-            if robust::orient2d(c(p[0]), c(p[1]), c(p[2])) <= 0.0 {
-                return Err(Error::InvalidInput(format!(
-                    "triangle {t} {tri:?} is degenerate or clockwise; triangles must be \
-                     counter-clockwise with positive area"
-                )));
-            }
-            let e = |i: usize, j: usize| [p[j][0] - p[i][0], p[j][1] - p[i][1]];
-            let (e01, e02) = (e(0, 1), e(0, 2));
-            let twice_area = e01[0] * e02[1] - e01[1] * e02[0];
-            let mut g = [[0.0; 2]; 3];
-            let mut ct = [0.0; 3];
+        let position = |t: usize, tri: &[usize; 3]| -> [[f64; 2]; 3] {
+            let mut p = [[0.0; 2]; 3];
             for k in 0..3 {
-                let (i, j) = ((k + 1) % 3, (k + 2) % 3);
-                // ∇s_k = perp(p_j − p_i) / (2A), perp(d) = (−d_y, d_x) (inward normal).
-                let d = e(i, j);
-                g[k] = [-d[1] / twice_area, d[0] / twice_area];
-                // Angle at k between the edges to i and j: cot = (u·v) / |u × v|.
-                let (u, v) = (e(k, i), e(k, j));
-                ct[k] = (u[0] * v[0] + u[1] * v[1]) / twice_area;
+                // Out-of-range indices are reported by `check_triangle`; use a dummy here.
+                let q = points.get(tri[k]).copied().unwrap_or([0.0, 0.0]);
+                p[k] = match images {
+                    Some((off, per)) => [
+                        q[0] + f64::from(off[t][k][0]) * per[0],
+                        q[1] + f64::from(off[t][k][1]) * per[1],
+                    ],
+                    None => q,
+                };
             }
-            measure.push(0.5 * twice_area);
+            p
+        };
+        // Validate in parallel, reporting the first bad triangle; then compute the
+        // per-triangle data in parallel.
+        if let Some(err) = triangles
+            .par_iter()
+            .enumerate()
+            .find_map_first(|(t, tri)| check_triangle(n, t, tri, position(t, tri)).err())
+        {
+            return Err(err);
+        }
+        let data: Vec<(f64, [[f64; 2]; 3], [f64; 3])> = triangles
+            .par_iter()
+            .enumerate()
+            .map(|(t, tri)| triangle_data(position(t, tri)))
+            .collect();
+        let mut measure = Vec::with_capacity(data.len());
+        let mut grads = Vec::with_capacity(data.len());
+        let mut cot = Vec::with_capacity(data.len());
+        for (m, g, c) in data {
+            measure.push(m);
             grads.push(g);
-            cot.push(ct);
+            cot.push(c);
         }
         Ok(Self::with_vertex_map(
             n,
@@ -308,11 +440,26 @@ impl Mesh {
             if skip.is_some_and(|s| s[a]) {
                 return;
             }
+            // Merge duplicate columns in a small stack buffer (a node has few neighbours)
+            // so the row builder receives each column once; overflow goes straight through.
+            let mut buf = [(0usize, 0.0f64); ROW_BUF];
+            let mut len = 0;
             for &slot in &self.vert_slots[self.vert_ptr[a]..self.vert_ptr[a + 1]] {
                 let (e, la) = (slot / 3, slot % 3);
                 for lb in 0..k {
-                    row.push(self.elements[e][lb], value(e, la, lb));
+                    let (col, v) = (self.elements[e][lb], value(e, la, lb));
+                    if let Some(entry) = buf[..len].iter_mut().find(|x| x.0 == col) {
+                        entry.1 += v;
+                    } else if len < ROW_BUF {
+                        buf[len] = (col, v);
+                        len += 1;
+                    } else {
+                        row.push(col, v);
+                    }
                 }
+            }
+            for &(col, v) in &buf[..len] {
+                row.push(col, v);
             }
         })
     }
@@ -462,10 +609,31 @@ impl Mesh {
             })
             .collect();
         let div = self.divergence(boundary)?;
-        let mut out = div[0].matmul(&grad[0]);
-        for i in 1..self.dim {
-            out = out.add(1.0, &div[i].matmul(&grad[i]), 1.0);
-        }
-        Ok(out)
+        // Σ_i D_i G_i row by row (Gustavson), merging the few distinct columns of a row
+        // (the two-ring of the node) on the stack; equal to `Csr::matmul` + `Csr::add`.
+        Ok(Csr::from_row_fn(self.n, self.n, |a, row| {
+            let mut buf = [(0usize, 0.0f64); PRODUCT_BUF];
+            let mut len = 0;
+            for (d, g) in div.iter().zip(&grad) {
+                let (dc, dv) = d.row(a);
+                for (&c, &dac) in dc.iter().zip(dv) {
+                    let (gc, gv) = g.row(c);
+                    for (&b, &gcb) in gc.iter().zip(gv) {
+                        let v = dac * gcb;
+                        if let Some(entry) = buf[..len].iter_mut().find(|x| x.0 == b) {
+                            entry.1 += v;
+                        } else if len < PRODUCT_BUF {
+                            buf[len] = (b, v);
+                            len += 1;
+                        } else {
+                            row.push(b, v);
+                        }
+                    }
+                }
+            }
+            for &(b, v) in &buf[..len] {
+                row.push(b, v);
+            }
+        }))
     }
 }
