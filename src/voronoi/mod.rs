@@ -217,6 +217,11 @@ impl Adjacency {
     }
 
     /// Build for vertices `0..nv` from counter-clockwise triangles.
+    ///
+    /// Each triangle `(a, j, k)` around `a` (rotated so `a` comes first) gives the
+    /// directed edge `a → j` with `k` on its left and `a → k` with `j` on its right. Slot
+    /// counts are computed first, so the arrays are written in place, in parallel, without
+    /// sorting more than each vertex's own few slots.
     pub(crate) fn build(nv: usize, triangles: &[[usize; 3]]) -> Result<Self> {
         // vertex -> incident triangles (only vertices < nv)
         let mut count = vec![0usize; nv + 1];
@@ -230,81 +235,127 @@ impl Adjacency {
         for v in 0..nv {
             count[v + 1] += count[v];
         }
+        // fan[count[a]..count[a + 1]]: (next, prev) of `a` in each incident triangle
         let mut next = count.clone();
-        let mut inc = vec![0usize; count[nv]];
-        for (ti, t) in triangles.iter().enumerate() {
-            for &v in t {
+        let mut fan = vec![(0usize, 0usize); count[nv]];
+        for t in triangles {
+            for i in 0..3 {
+                let v = t[i];
                 if v < nv {
-                    inc[next[v]] = ti;
+                    fan[next[v]] = (t[(i + 1) % 3], t[(i + 2) % 3]);
                     next[v] += 1;
                 }
             }
         }
-        type Part = (Vec<usize>, Vec<usize>, Vec<usize>, Vec<usize>);
-        let parts: Vec<Result<Part>> = (0..nv.div_ceil(CHUNK))
+        drop(next);
+        // pass 1: number of distinct neighbours (next ends, plus prev ends that are no next end)
+        let deg: Vec<usize> = (0..nv)
             .into_par_iter()
-            .map(|c| {
-                let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(nv));
-                let mut scratch: Vec<(usize, usize, usize)> = Vec::new();
-                let (mut lens, mut nbr, mut left, mut right) = (
-                    Vec::with_capacity(hi - lo),
-                    Vec::new(),
-                    Vec::new(),
-                    Vec::new(),
-                );
-                for a in lo..hi {
-                    scratch.clear();
-                    for &ti in &inc[count[a]..count[a + 1]] {
-                        let t = triangles[ti];
-                        let i = t.iter().position(|&v| v == a).unwrap_or(0);
-                        let (j, k) = (t[(i + 1) % 3], t[(i + 2) % 3]);
-                        scratch.push((j, k, NONE)); // a -> j has k on its left
-                        scratch.push((k, NONE, j)); // a -> k has j on its right
+            .map(|a| {
+                let f = &fan[count[a]..count[a + 1]];
+                let mut extra = 0;
+                for (x, &(j, k)) in f.iter().enumerate() {
+                    if f[..x].iter().any(|&(jj, kk)| jj == j || kk == k) {
+                        return Err(Error::InvalidInput(format!(
+                            "triangles are not a valid triangulation: two triangles share a \
+                             side of an edge at vertex {a} (towards {j} or {k})"
+                        )));
                     }
-                    scratch.sort_unstable_by_key(|e| e.0);
-                    let start = nbr.len();
-                    for &(b, l, r) in &scratch {
-                        if nbr.len() > start && *nbr.last().unwrap() == b {
-                            let (ll, rr) = (left.last_mut().unwrap(), right.last_mut().unwrap());
-                            if (l != NONE && *ll != NONE) || (r != NONE && *rr != NONE) {
-                                return Err(Error::InvalidInput(format!(
-                                    "triangles are not a valid triangulation: edge {a}-{b} \
-                                     has two triangles on the same side"
-                                )));
+                    if !f.iter().any(|&(jj, _)| jj == k) {
+                        extra += 1;
+                    }
+                }
+                Ok(f.len() + extra)
+            })
+            .collect::<Result<_>>()?;
+        let mut ptr = Vec::with_capacity(nv + 1);
+        ptr.push(0);
+        for d in &deg {
+            ptr.push(ptr.last().unwrap() + d);
+        }
+        let total = ptr[nv];
+        let (mut nbr, mut left, mut right) =
+            (vec![NONE; total], vec![NONE; total], vec![NONE; total]);
+        // pass 2: fill each chunk of vertices in its own slice
+        let bounds: Vec<usize> = (0..=nv.div_ceil(CHUNK))
+            .map(|c| ptr[(c * CHUNK).min(nv)])
+            .collect();
+        let parts = split3(&mut nbr, &mut left, &mut right, &bounds);
+        parts
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(c, (nb, le, ri))| {
+                let base = bounds[c];
+                for a in c * CHUNK..((c + 1) * CHUNK).min(nv) {
+                    let (s0, s1) = (ptr[a] - base, ptr[a + 1] - base);
+                    let f = &fan[count[a]..count[a + 1]];
+                    for (x, &(j, k)) in f.iter().enumerate() {
+                        nb[s0 + x] = j;
+                        le[s0 + x] = k;
+                    }
+                    let mut end = s0 + f.len();
+                    for &(j, k) in f {
+                        match nb[s0..end].iter().position(|&b| b == k) {
+                            Some(y) => ri[s0 + y] = j,
+                            None => {
+                                nb[end] = k;
+                                ri[end] = j;
+                                end += 1;
                             }
-                            if l != NONE {
-                                *ll = l;
-                            }
-                            if r != NONE {
-                                *rr = r;
-                            }
-                        } else {
-                            nbr.push(b);
-                            left.push(l);
-                            right.push(r);
                         }
                     }
-                    lens.push(nbr.len() - start);
+                    debug_assert_eq!(end, s1);
+                    // insertion sort of the vertex's slots by neighbour
+                    for y in s0 + 1..s1 {
+                        let mut z = y;
+                        while z > s0 && nb[z - 1] > nb[z] {
+                            nb.swap(z - 1, z);
+                            le.swap(z - 1, z);
+                            ri.swap(z - 1, z);
+                            z -= 1;
+                        }
+                    }
                 }
-                Ok((lens, nbr, left, right))
-            })
-            .collect();
-        let mut adj = Adjacency {
-            ptr: Vec::with_capacity(nv + 1),
-            ..Adjacency::default()
-        };
-        adj.ptr.push(0);
-        for p in parts {
-            let (lens, nbr, left, right) = p?;
-            for l in lens {
-                adj.ptr.push(adj.ptr.last().unwrap() + l);
-            }
-            adj.nbr.extend_from_slice(&nbr);
-            adj.left.extend_from_slice(&left);
-            adj.right.extend_from_slice(&right);
-        }
-        Ok(adj)
+            });
+        Ok(Adjacency {
+            ptr,
+            nbr,
+            left,
+            right,
+        })
     }
+}
+
+/// Three mutable slices of the same layout, split at `bounds` (`bounds[0] = 0`, last = len).
+type Parts3<'a> = Vec<(&'a mut [usize], &'a mut [usize], &'a mut [usize])>;
+
+fn split3<'a>(
+    mut x: &'a mut [usize],
+    mut y: &'a mut [usize],
+    mut z: &'a mut [usize],
+    bounds: &[usize],
+) -> Parts3<'a> {
+    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let l = w[1] - w[0];
+        let (xa, xb) = std::mem::take(&mut x).split_at_mut(l);
+        let (ya, yb) = std::mem::take(&mut y).split_at_mut(l);
+        let (za, zb) = std::mem::take(&mut z).split_at_mut(l);
+        out.push((xa, ya, za));
+        (x, y, z) = (xb, yb, zb);
+    }
+    out
+}
+
+/// A mutable slice split at `bounds` (`bounds[0] = 0`, last = len).
+fn split_at_bounds<'a, T>(mut x: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (a, b) = std::mem::take(&mut x).split_at_mut(w[1] - w[0]);
+        out.push(a);
+        x = b;
+    }
+    out
 }
 
 /// Check triangle indices (`< npoints`) and strict counter-clockwise orientation.
@@ -355,13 +406,27 @@ pub(crate) struct Cells {
 /// Clip the cells of vertices `0..adj.ptr.len() - 1` out of `start` (absolute coordinates).
 pub(crate) fn compute_cells(points: &[[f64; 2]], adj: &Adjacency, start: Rect) -> Cells {
     let nc = adj.ptr.len() - 1;
-    let parts: Vec<Cells> = (0..nc.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(nc));
+    let ns = adj.nbr.len();
+    let mut out = Cells {
+        areas: vec![0.0; nc],
+        walls: vec![[0.0; 2]; nc],
+        len: vec![0.0; ns],
+        mid: vec![[0.0; 2]; ns],
+    };
+    let bounds: Vec<usize> = (0..=nc.div_ceil(CHUNK))
+        .map(|c| adj.ptr[(c * CHUNK).min(nc)])
+        .collect();
+    let lens = split_at_bounds(&mut out.len, &bounds);
+    let mids = split_at_bounds(&mut out.mid, &bounds);
+    out.areas
+        .par_chunks_mut(CHUNK)
+        .zip(out.walls.par_chunks_mut(CHUNK))
+        .zip(lens.into_par_iter().zip(mids))
+        .enumerate()
+        .for_each(|(c, ((areas, walls), (lens, mids)))| {
             let mut poly = Polygon::default();
-            let mut out = Cells::default();
-            for a in lo..hi {
+            let base = bounds[c];
+            for (x, a) in (c * CHUNK..((c + 1) * CHUNK).min(nc)).enumerate() {
                 let pa = points[a];
                 let (s0, s1) = (adj.ptr[a], adj.ptr[a + 1]);
                 poly.reset_rect(
@@ -387,44 +452,35 @@ pub(crate) fn compute_cells(points: &[[f64; 2]], adj: &Adjacency, start: Rect) -
                     let pb = points[b];
                     poly.clip([pb[0] - pa[0], pb[1] - pa[1]], k - s0);
                 }
-                let base = out.len.len();
-                out.len.resize(base + (s1 - s0), 0.0);
-                out.mid.resize(base + (s1 - s0), [0.0; 2]);
+                let (len, mid) = (
+                    &mut lens[s0 - base..s1 - base],
+                    &mut mids[s0 - base..s1 - base],
+                );
                 let mut wall = [0.0; 2];
                 for i in 0..poly.v.len() {
                     let (p, q) = poly.edge(i);
                     let e = [q[0] - p[0], q[1] - p[1]];
-                    let len = e[0].hypot(e[1]);
                     if poly.tag[i] == WALL {
                         wall[0] += e[1];
                         wall[1] -= e[0];
                     } else {
-                        let k = base + poly.tag[i];
-                        out.len[k] += len;
-                        out.mid[k][0] += 0.5 * len * (p[0] + q[0]);
-                        out.mid[k][1] += 0.5 * len * (p[1] + q[1]);
+                        let l = (e[0] * e[0] + e[1] * e[1]).sqrt();
+                        let k = poly.tag[i];
+                        len[k] += l;
+                        mid[k][0] += 0.5 * l * (p[0] + q[0]);
+                        mid[k][1] += 0.5 * l * (p[1] + q[1]);
                     }
                 }
-                for k in base..base + (s1 - s0) {
-                    let l = out.len[k];
-                    if l > 0.0 {
-                        out.mid[k] = [out.mid[k][0] / l, out.mid[k][1] / l];
+                for (l, m) in len.iter().zip(mid.iter_mut()) {
+                    if *l > 0.0 {
+                        *m = [m[0] / l, m[1] / l];
                     }
                 }
-                out.areas.push(poly.area());
-                out.walls.push(wall);
+                areas[x] = poly.area();
+                walls[x] = wall;
             }
-            out
-        })
-        .collect();
-    let mut all = Cells::default();
-    for p in parts {
-        all.areas.extend_from_slice(&p.areas);
-        all.walls.extend_from_slice(&p.walls);
-        all.len.extend_from_slice(&p.len);
-        all.mid.extend_from_slice(&p.mid);
-    }
-    all
+        });
+    out
 }
 
 /// `(u, r, mid, c)` of a face between `pa` and `pb` with length `len` and midpoint
@@ -436,7 +492,7 @@ pub(crate) fn face_data(
     mid_local: [f64; 2],
 ) -> ([f64; 2], f64, [f64; 2], [f64; 2]) {
     let d = [pb[0] - pa[0], pb[1] - pa[1]];
-    let r = d[0].hypot(d[1]);
+    let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
     let u = [d[0] / r, d[1] / r];
     if len > 0.0 {
         let mid = [pa[0] + mid_local[0], pa[1] + mid_local[1]];
