@@ -27,43 +27,34 @@
 //! `V D = −(V G)ᵀ` exactly (componentwise, `V = diag(V_a)`). The divergence and gradient are
 //! negative adjoints in the `V`-weighted inner product, the discrete integration by parts.
 //!
-//! Faces of zero length contribute nothing and are not stored.
+//! Faces of zero length contribute nothing and are not stored. All operators of one dual
+//! share one sparsity pattern (row `a`: `a` and its face neighbours), filled in parallel.
 
 use crate::sparse::Csr;
-use crate::voronoi::Dual;
+use crate::voronoi::stencil::Stencil;
+use crate::voronoi::{Dual, FaceView};
 
-/// Build `[x, y]` operators whose row `a` is `(1/V_a) Σ_b w_b (f_b − f_a)`, where
+/// `[x, y]` operators whose row `a` is `(1/V_a) Σ_b w_b (f_b − f_a)`, where
 /// `weight(face, comp)` gives `w_b` for one face seen from `a`.
-fn difference_operator<W>(dual: &Dual, weight: W) -> [Csr; 2]
+fn difference_pair<W>(dual: &Dual, weight: W) -> [Csr; 2]
 where
-    W: Fn(&crate::voronoi::FaceView, usize) -> f64 + Sync,
+    W: Fn(&FaceView, usize) -> f64 + Sync,
 {
-    let build = |comp: usize| {
-        Csr::from_row_fn(dual.n, dual.n, |a, row| {
-            let inv_v = 1.0 / dual.areas[a];
-            for f in dual.faces_of(a) {
-                if f.length == 0.0 {
-                    continue;
-                }
-                let w = inv_v * weight(&f, comp);
-                row.push(f.b, w);
-                row.push(a, -w);
-            }
-        })
-    };
-    [build(0), build(1)]
+    let st = Stencil::new(dual);
+    let w = &weight;
+    [0, 1].map(|k| st.difference(dual, |a, f| w(f, k) / dual.areas[a]))
 }
 
 /// Gradient operators `[Gx, Gy]` (eq. 5.2, difference form): `∇p ≈ (Gx p, Gy p)`.
 #[must_use]
 pub fn gradient(dual: &Dual) -> [Csr; 2] {
-    difference_operator(dual, |f, k| f.length * (0.5 * f.u[k] + f.c[k] / f.r))
+    difference_pair(dual, |f, k| f.length * (0.5 * f.u[k] + f.c[k] / f.r))
 }
 
 /// Divergence operators `[Dx, Dy]` (eq. 5.1): `∇·v ≈ Dx vx + Dy vy`.
 #[must_use]
 pub fn divergence(dual: &Dual) -> [Csr; 2] {
-    difference_operator(dual, |f, k| f.length * (0.5 * f.u[k] - f.c[k] / f.r))
+    difference_pair(dual, |f, k| f.length * (0.5 * f.u[k] - f.c[k] / f.r))
 }
 
 /// The div∘grad Laplacian `Dx Gx + Dy Gy` (`voronoi-divgrad`).
@@ -77,17 +68,7 @@ pub fn divgrad(dual: &Dual) -> Csr {
 /// The covolume Laplacian `(1/V_a) Σ_b (A_ab/r_ab)(f_b − f_a)` (SPEC §3 item 2, §9 sign).
 #[must_use]
 pub fn covolume_laplacian(dual: &Dual) -> Csr {
-    Csr::from_row_fn(dual.n, dual.n, |a, row| {
-        let inv_v = 1.0 / dual.areas[a];
-        for f in dual.faces_of(a) {
-            if f.length == 0.0 {
-                continue;
-            }
-            let w = inv_v * f.length / f.r;
-            row.push(f.b, w);
-            row.push(a, -w);
-        }
-    })
+    Stencil::new(dual).difference(dual, |a, f| f.length / (f.r * dual.areas[a]))
 }
 
 #[cfg(test)]

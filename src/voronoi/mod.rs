@@ -60,6 +60,7 @@
 
 pub(crate) mod clip;
 pub mod periodic;
+pub(crate) mod stencil;
 
 use rayon::prelude::*;
 use robust::{incircle, orient2d, Coord};
@@ -651,16 +652,12 @@ impl Dual {
     /// `n × n` CSR matrix with rows `a` (the cell) and columns `b` (the particle moved).
     #[must_use]
     pub fn volume_gradient(&self) -> [Csr; 2] {
-        let build = |comp: usize| {
-            Csr::from_row_fn(self.n, self.n, |a, row| {
-                for f in self.faces_of(a) {
-                    if f.length == 0.0 {
-                        continue;
-                    }
-                    // off-diagonal: A (u/2 − c/r); diagonal: A (u/2 + c/r)
-                    row.push(f.b, f.length * (0.5 * f.u[comp] - f.c[comp] / f.r));
-                    row.push(a, f.length * (0.5 * f.u[comp] + f.c[comp] / f.r));
-                }
+        let st = stencil::Stencil::new(self);
+        // off-diagonal: A (u/2 − c/r); diagonal: A (u/2 + c/r)
+        let build = |k: usize| {
+            st.fill(self, |_, f, data, p, dg| {
+                data[p] += f.length * (0.5 * f.u[k] - f.c[k] / f.r);
+                data[dg] += f.length * (0.5 * f.u[k] + f.c[k] / f.r);
             })
         };
         [build(0), build(1)]
