@@ -138,6 +138,38 @@ def test_regular_grid_cells_are_squares(n):
             assert (vor.face_lengths[diagonal] == 0.0).all()
 
 
+def ring(m):
+    """Equispaced points on the unit square's perimeter, corners included (SPEC §4)."""
+    t = np.arange(m) / m
+    z, o = np.zeros(m), np.ones(m)
+    return np.vstack([np.column_stack(c) for c in ((t, z), (o, t), (1 - t, o), (z, 1 - t))])
+
+
+def test_box_with_boundary_ring_random_and_regular():
+    """The convergence layouts: interior points plus a ring on the box walls."""
+    pts = np.vstack([random_cloud(400, SEED + 20), ring(20)])
+    vor = Voronoi(pts)
+    assert vor.areas.sum() == pytest.approx(1.0, rel=1e-12)
+    assert vor.areas.min() > 0
+    np.testing.assert_allclose(face_sums(vor) + vor.wall_vectors, 0.0, atol=1e-14)
+    # regular interior grid with spacing 1/(L+1) and the ring at the same spacing
+    n_in = 10
+    h = 1.0 / (n_in + 1)
+    g = np.arange(1, n_in + 1) * h
+    x, y = np.meshgrid(g, g)
+    pts = np.vstack([np.column_stack([x.ravel(), y.ravel()]), ring(n_in + 1)])
+    vor = Voronoi(pts)
+    inner = np.arange(n_in * n_in)
+    np.testing.assert_allclose(vor.areas[inner], h * h, rtol=1e-12)
+    assert vor.areas.sum() == pytest.approx(1.0, rel=1e-12)
+    gx, gy = vor.gradient()
+    f = 2.0 * pts[:, 0] - pts[:, 1]
+    np.testing.assert_allclose((gx @ f)[inner], 2.0, atol=1e-12)
+    np.testing.assert_allclose((gy @ f)[inner], -1.0, atol=1e-12)
+    lap = vor.covolume_laplacian()
+    np.testing.assert_allclose((lap @ pts[:, 0] ** 2)[inner], 2.0, atol=1e-11)
+
+
 # ---------------------------------------------------------------- periodic closure
 
 

@@ -120,9 +120,15 @@ impl Rect {
             Ok(())
         } else {
             Err(Error::InvalidInput(format!(
-                "box must be (x0, y0, x1, y1) with finite x1 > x0 and y1 > y0, got {self:?}"
+                "box must be (x0, y0, x1, y1) with finite x1 > x0 and y1 > y0, got {self}"
             )))
         }
+    }
+}
+
+impl std::fmt::Display for Rect {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "({}, {}, {}, {})", self.x0, self.y0, self.x1, self.y1)
     }
 }
 
@@ -533,7 +539,7 @@ impl Dual {
             .position(|p| p[0] < rect.x0 || p[0] > rect.x1 || p[1] < rect.y0 || p[1] > rect.y1)
         {
             return Err(Error::InvalidInput(format!(
-                "point {i} = {:?} lies outside the box {rect:?}",
+                "point {i} = {:?} lies outside the box {rect}",
                 points[i]
             )));
         }

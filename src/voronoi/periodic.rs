@@ -35,6 +35,9 @@ use crate::error::{check_finite, Error, Result};
 /// Random clouds of 1e4–1e6 points need about 3: four avoids a second triangulation.
 pub const INITIAL_MARGIN: f64 = 4.0;
 
+/// Largest ghost margin accepted, in periods (the ghost count grows with its square).
+pub const MAX_MARGIN_PERIODS: f64 = 64.0;
+
 /// Result of [`Dual::try_from_periodic`].
 #[derive(Debug, Clone, PartialEq)]
 pub enum PeriodicOutcome {
@@ -94,9 +97,11 @@ pub fn periodic_extension(
         });
     }
     check_finite(points)?;
-    if !(margin.is_finite() && margin > 0.0) {
+    let cap = MAX_MARGIN_PERIODS * rect.width().max(rect.height());
+    if !(margin.is_finite() && margin > 0.0 && margin <= cap) {
         return Err(Error::InvalidInput(format!(
-            "periodic margin must be finite and positive, got {margin}"
+            "periodic margin must be finite, positive and at most {MAX_MARGIN_PERIODS} periods \
+             ({cap}), got {margin}"
         )));
     }
     if let Some(i) = points

@@ -497,6 +497,10 @@ fn bad_input_is_reported() {
         .to_string()
         .contains("period"));
     assert!(periodic_extension(&[[0.5, 0.5]], rect, 0.0).is_err());
+    assert!(periodic_extension(&[[0.5, 0.5]], rect, 1e9)
+        .unwrap_err()
+        .to_string()
+        .contains("at most 64 periods"));
 }
 
 /// Triangular lattice (`m × m`, interior points jittered by ±10 % of the spacing) and its
