@@ -121,6 +121,27 @@ def test_box_areas_with_offset_box():
     np.testing.assert_allclose(face_sums(vor) + vor.wall_vectors, 0.0, atol=1e-13)
 
 
+@pytest.mark.parametrize("closure", ["box", "periodic"])
+def test_scale_invariance(closure):
+    """No absolute epsilon: scaling by a power of two scales every result exactly."""
+    pts = random_cloud(300, SEED + 21)
+    ref = Voronoi(pts, closure=closure)
+    for e in (-30, 30):
+        s = 2.0**e
+        vor = Voronoi(pts * s, closure=closure, box=(0, 0, s, s))
+        np.testing.assert_array_equal(vor.edges, ref.edges)
+        np.testing.assert_array_equal(vor.areas, ref.areas * s * s)
+        np.testing.assert_array_equal(vor.face_lengths, ref.face_lengths * s)
+        np.testing.assert_array_equal(vor.c, ref.c * s)
+    for s in (1e-9, 1e9):  # decimal scales round the input: agreement to round-off
+        vor = Voronoi(pts * s, closure=closure, box=(0, 0, s, s))
+        np.testing.assert_array_equal(vor.edges, ref.edges)
+        np.testing.assert_allclose(vor.areas, ref.areas * s * s, rtol=1e-12)
+        np.testing.assert_allclose(
+            vor.face_lengths, ref.face_lengths * s, rtol=1e-10, atol=1e-14 * s
+        )
+
+
 @pytest.mark.parametrize("n", [8, 10, 13])
 def test_regular_grid_cells_are_squares(n):
     pts, h = grid(n)
