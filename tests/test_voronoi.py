@@ -121,6 +121,27 @@ def test_box_areas_with_offset_box():
     np.testing.assert_allclose(face_sums(vor) + vor.wall_vectors, 0.0, atol=1e-13)
 
 
+@pytest.mark.parametrize("closure", ["box", "periodic"])
+def test_scale_invariance(closure):
+    """No absolute epsilon: scaling by a power of two scales every result exactly."""
+    pts = random_cloud(300, SEED + 21)
+    ref = Voronoi(pts, closure=closure)
+    for e in (-30, 30):
+        s = 2.0**e
+        vor = Voronoi(pts * s, closure=closure, box=(0, 0, s, s))
+        np.testing.assert_array_equal(vor.edges, ref.edges)
+        np.testing.assert_array_equal(vor.areas, ref.areas * s * s)
+        np.testing.assert_array_equal(vor.face_lengths, ref.face_lengths * s)
+        np.testing.assert_array_equal(vor.c, ref.c * s)
+    for s in (1e-9, 1e9):  # decimal scales round the input: agreement to round-off
+        vor = Voronoi(pts * s, closure=closure, box=(0, 0, s, s))
+        np.testing.assert_array_equal(vor.edges, ref.edges)
+        np.testing.assert_allclose(vor.areas, ref.areas * s * s, rtol=1e-12)
+        np.testing.assert_allclose(
+            vor.face_lengths, ref.face_lengths * s, rtol=1e-10, atol=1e-14 * s
+        )
+
+
 @pytest.mark.parametrize("n", [8, 10, 13])
 def test_regular_grid_cells_are_squares(n):
     pts, h = grid(n)
@@ -136,6 +157,38 @@ def test_regular_grid_cells_are_squares(n):
         assert (~diagonal).sum() == (2 * n * (n - 1) if closure == "box" else 2 * n * n)
         if n == 8:  # binary coordinates: exactly cocircular, exactly zero
             assert (vor.face_lengths[diagonal] == 0.0).all()
+
+
+def ring(m):
+    """Equispaced points on the unit square's perimeter, corners included (SPEC §4)."""
+    t = np.arange(m) / m
+    z, o = np.zeros(m), np.ones(m)
+    return np.vstack([np.column_stack(c) for c in ((t, z), (o, t), (1 - t, o), (z, 1 - t))])
+
+
+def test_box_with_boundary_ring_random_and_regular():
+    """The convergence layouts: interior points plus a ring on the box walls."""
+    pts = np.vstack([random_cloud(400, SEED + 20), ring(20)])
+    vor = Voronoi(pts)
+    assert vor.areas.sum() == pytest.approx(1.0, rel=1e-12)
+    assert vor.areas.min() > 0
+    np.testing.assert_allclose(face_sums(vor) + vor.wall_vectors, 0.0, atol=1e-14)
+    # regular interior grid with spacing 1/(L+1) and the ring at the same spacing
+    n_in = 10
+    h = 1.0 / (n_in + 1)
+    g = np.arange(1, n_in + 1) * h
+    x, y = np.meshgrid(g, g)
+    pts = np.vstack([np.column_stack([x.ravel(), y.ravel()]), ring(n_in + 1)])
+    vor = Voronoi(pts)
+    inner = np.arange(n_in * n_in)
+    np.testing.assert_allclose(vor.areas[inner], h * h, rtol=1e-12)
+    assert vor.areas.sum() == pytest.approx(1.0, rel=1e-12)
+    gx, gy = vor.gradient()
+    f = 2.0 * pts[:, 0] - pts[:, 1]
+    np.testing.assert_allclose((gx @ f)[inner], 2.0, atol=1e-12)
+    np.testing.assert_allclose((gy @ f)[inner], -1.0, atol=1e-12)
+    lap = vor.covolume_laplacian()
+    np.testing.assert_allclose((lap @ pts[:, 0] ** 2)[inner], 2.0, atol=1e-11)
 
 
 # ---------------------------------------------------------------- periodic closure
