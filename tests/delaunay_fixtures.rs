@@ -144,6 +144,27 @@ fn time_uniform_1e6() {
         .num_threads(1)
         .build()
         .unwrap();
+    // Peak extra memory of one triangulation (output included), from
+    // /proc/self/status: the high-water mark after the first triangulation minus
+    // the resident size before it (Linux only; run this test alone).
+    let status = |key: &str| -> Option<f64> {
+        let s = std::fs::read_to_string("/proc/self/status").ok()?;
+        let line = s.lines().find(|l| l.starts_with(key))?;
+        line.split_whitespace()
+            .nth(1)?
+            .parse::<f64>()
+            .ok()
+            .map(|kb| kb / 1024.0)
+    };
+    if let Some(base) = status("VmRSS:") {
+        let t = pool.install(|| Triangulation::new(&pts).unwrap());
+        let peak = status("VmHWM:").unwrap_or(0.0);
+        println!(
+            "peak extra memory: {:.0} MB (baseline {base:.0} MB)",
+            peak - base
+        );
+        drop(t);
+    }
     let mut best = f64::INFINITY;
     let mut t = None;
     for _ in 0..3 {

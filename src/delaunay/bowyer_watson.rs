@@ -141,6 +141,12 @@ impl<'a> Mesh<'a> {
         Ok(mesh)
     }
 
+    /// The triangle slots (real and ghost), releasing the scratch buffers and the
+    /// borrow of the points.
+    pub fn into_slots(self) -> Vec<Slot> {
+        self.tri
+    }
+
     fn p(&self, v: u32) -> [f64; 2] {
         self.pts[v as usize]
     }

@@ -37,9 +37,16 @@ mod validate;
 
 use crate::error::check_finite;
 use crate::{Error, Result};
-use bowyer_watson::{Mesh, GHOST};
+use bowyer_watson::{Mesh, Slot, GHOST};
 use predicates::lex_cmp;
 use rayon::prelude::*;
+
+/// Largest accepted coordinate magnitude, `2^250 ≈ 1.8e75`: the in-circle
+/// determinant is a degree-4 polynomial of coordinate differences, so `(2·2^250)^4`
+/// stays below `f64::MAX` and the exact expansions never overflow. (At the other
+/// end, coordinate *differences* below about `1e-60` could underflow inside the
+/// expansions; such inputs are not detected.)
+pub const MAX_COORDINATE: f64 = 1.809_251_394_333_065_6e75;
 
 /// "No triangle" in [`Triangulation::neighbors`] (across a hull edge).
 pub const NONE: usize = usize::MAX;
@@ -92,7 +99,8 @@ impl Triangulation {
     ///
     /// # Errors
     /// [`Error::TooFewPoints`], [`Error::NonFinite`], [`Error::Collinear`],
-    /// [`Error::Duplicate`], [`Error::InvalidInput`] (more than `2^32 - 2` points).
+    /// [`Error::Duplicate`], [`Error::InvalidInput`] (`2^31` points or more, or a
+    /// coordinate beyond `±`[`MAX_COORDINATE`]).
     pub fn new(points: &[[f64; 2]]) -> Result<Self> {
         Self::with_duplicates(points, DuplicatePolicy::Reject)
     }
@@ -111,34 +119,43 @@ impl Triangulation {
                 need: 3,
             });
         }
-        if n >= (u32::MAX - 1) as usize {
+        if n >= 1 << 31 {
             return Err(Error::InvalidInput(format!(
-                "Delaunay triangulation supports fewer than {} points, got {n}",
-                u32::MAX - 1
+                "Delaunay triangulation supports fewer than 2^31 points, got {n}"
             )));
         }
         check_finite(points)?;
+        if let Some(i) = points
+            .iter()
+            .position(|p| p[0].abs() > MAX_COORDINATE || p[1].abs() > MAX_COORDINATE)
+        {
+            return Err(Error::InvalidInput(format!(
+                "point {i} = {:?} is beyond ±{MAX_COORDINATE:e}: the exact predicates would overflow",
+                points[i]
+            )));
+        }
         let order = hilbert::hilbert_order(points);
         let (distinct, merged) = deduplicate(points, order, policy)?;
         // Vertex k of the mesh is the k-th point along the curve: neighbours in the
         // mesh are neighbours in memory.
         let sorted: Vec<[f64; 2]> = distinct.iter().map(|&i| points[i as usize]).collect();
-        let mesh = Mesh::build(&sorted)?;
-        Ok(Self::from_mesh(points, &mesh, &distinct, merged))
+        let slots = Mesh::build(&sorted)?.into_slots();
+        drop(sorted);
+        Ok(Self::from_slots(points, &slots, &distinct, merged))
     }
 
     /// Flat output arrays from the ghost-closed mesh; mesh vertex `k` is
     /// `points[original[k]]`.
-    fn from_mesh(
+    fn from_slots(
         points: &[[f64; 2]],
-        mesh: &Mesh<'_>,
+        slots: &[Slot],
         original: &[u32],
         merged: Vec<usize>,
     ) -> Self {
-        let nt = mesh.tri.len();
+        let nt = slots.len();
         let mut map = vec![u32::MAX; nt];
         let mut real = 0u32;
-        for (t, s) in mesh.tri.iter().enumerate() {
+        for (t, s) in slots.iter().enumerate() {
             if !s.v.contains(&GHOST) {
                 map[t] = real;
                 real += 1;
@@ -147,9 +164,9 @@ impl Triangulation {
         let real = real as usize;
         let mut triangles = Vec::with_capacity(real);
         let mut neighbors = Vec::with_capacity(real);
-        let mut next_on_hull = vec![NONE; points.len()];
+        let mut next_on_hull = vec![u32::MAX; points.len()];
         let mut hull_start = NONE;
-        for (t, s) in mesh.tri.iter().enumerate() {
+        for (t, s) in slots.iter().enumerate() {
             let v = s.v;
             if map[t] != u32::MAX {
                 triangles.push(v.map(|x| original[x as usize] as usize));
@@ -164,7 +181,7 @@ impl Triangulation {
             } else {
                 // ghost (a, b, G) up to rotation: hull edge b -> a, counter-clockwise
                 let g = v.iter().position(|&x| x == GHOST).unwrap_or(2);
-                let a = original[v[(g + 1) % 3] as usize] as usize;
+                let a = original[v[(g + 1) % 3] as usize];
                 let b = original[v[(g + 2) % 3] as usize] as usize;
                 next_on_hull[b] = a;
                 if hull_start == NONE || lex_cmp(points[b], points[hull_start]).is_lt() {
@@ -176,8 +193,12 @@ impl Triangulation {
         let mut h = hull_start;
         loop {
             hull.push(h);
-            h = next_on_hull[h];
-            if h == hull_start || h == NONE || hull.len() > points.len() {
+            let nx = next_on_hull[h];
+            if nx == u32::MAX {
+                break;
+            }
+            h = nx as usize;
+            if h == hull_start || hull.len() > points.len() {
                 break;
             }
         }

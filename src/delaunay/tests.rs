@@ -306,6 +306,13 @@ fn errors() {
         Triangulation::new(&[[0.0, 0.0], [1.0, f64::NAN], [2.0, 0.0]]),
         Err(Error::NonFinite { index: 1 })
     ));
+    assert!(matches!(
+        Triangulation::new(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1e76]]),
+        Err(Error::InvalidInput(_))
+    ));
+    let m = MAX_COORDINATE;
+    let t = check(&[[m, -m], [-m, -m], [m, m], [-m, m], [0.0, 0.0], [m, 0.0]]);
+    brute_force_delaunay(&t);
     // three points, two equal: with Merge only two distinct points remain
     let pts = [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]];
     assert_eq!(
