@@ -132,6 +132,7 @@ fn perturbed_grid_1000x1000() {
 
 /// One timing of 10^6 uniform points (single thread), plus the sanity check.
 /// Run: `CARGO_PROFILE_DEV_OPT_LEVEL=3 cargo test --test delaunay_fixtures -- --ignored --nocapture`
+/// (wall-clock times; on a loaded machine compare with `perf stat` CPU time).
 #[test]
 #[ignore = "timing run, not part of the default suite"]
 fn time_uniform_1e6() {
