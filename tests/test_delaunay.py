@@ -81,6 +81,11 @@ def test_arrays_are_consistent():
                 continue
             assert edge <= set(s[u].tolist()) and t in nb[u]
     assert (nb == -1).sum() == tri.hull.size
+    # the hull edges are exactly the edges with no neighbour, oriented as in the
+    # triangles (counter-clockwise)
+    tt, jj = np.nonzero(nb == -1)
+    boundary = {(s[t, (j + 1) % 3], s[t, (j + 2) % 3]) for t, j in zip(tt, jj, strict=True)}
+    assert boundary == {tuple(e) for e in tri.convex_hull.tolist()}
     # edges: i < j, sorted, unique, exactly the simplex edges
     e = tri.edges
     assert (e[:, 0] < e[:, 1]).all()

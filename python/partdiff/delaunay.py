@@ -112,6 +112,12 @@ class Delaunay:
         return self.simplices.shape[0]
 
     @cached_property
+    def convex_hull(self) -> np.ndarray:
+        """(K, 2) ndarray of intp: the hull edges ``(hull[k], hull[k + 1])``,
+        counter-clockwise (scipy's ``convex_hull``, here ordered)."""
+        return np.column_stack([self.hull, np.roll(self.hull, -1)])
+
+    @cached_property
     def edges(self) -> np.ndarray:
         """(E, 2) ndarray of intp: each undirected edge once, ``i < j``, sorted."""
         return self._tri.edges()
