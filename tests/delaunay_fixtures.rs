@@ -217,3 +217,25 @@ fn circle_and_collinear_plus_one_large() {
     eprintln!("collinear+1 {n}: {:.3} s", start.elapsed().as_secs_f64());
     assert_eq!(t.num_triangles(), n - 1);
 }
+
+/// A dense cluster far below the Hilbert grid resolution of the bounding box:
+/// 10^5 points in a 1e-9 square plus two far corners. The insertion order must
+/// still be spatially coherent (the cell is refined recursively).
+#[test]
+fn tiny_cluster_in_a_large_box() {
+    let mut rng = SmallRng::seed_from_u64(7);
+    let mut pts: Vec<[f64; 2]> = (0..100_000)
+        .map(|_| {
+            [
+                0.5 + 1e-9 * rng.random::<f64>(),
+                0.5 + 1e-9 * rng.random::<f64>(),
+            ]
+        })
+        .collect();
+    pts.push([0.0, 0.0]);
+    pts.push([1.0, 1.0]);
+    pts.push([0.0, 1.0]);
+    let start = std::time::Instant::now();
+    merged_ok(&pts, "tiny cluster");
+    eprintln!("tiny cluster: {:.3} s", start.elapsed().as_secs_f64());
+}

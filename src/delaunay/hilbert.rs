@@ -72,16 +72,17 @@ fn sort_by_cell(keys: &mut Vec<u64>) {
     }
 }
 
-/// Indices of `points` sorted along the Hilbert curve of their bounding box; points
-/// in the same grid cell are sorted by `(x, y, index)`, so equal points are adjacent.
-/// Requires finite coordinates and fewer than `2^32` points.
-pub fn hilbert_order(points: &[[f64; 2]]) -> Vec<u32> {
-    let n = points.len();
-    if n == 0 {
-        return Vec::new();
-    }
-    let (mut lo, mut hi) = (points[0], points[0]);
-    for p in points {
+/// Runs of at most this many points sharing a cell are sorted by coordinates.
+const SMALL_RUN: usize = 32;
+/// Recursion depth of the cell refinement: 4 × 16 bits cover the 53-bit mantissa.
+const MAX_DEPTH: u32 = 4;
+
+/// Bounding-box origin and the scale mapping it onto the `2^16` grid (0 if the box
+/// is a point or its side overflows).
+fn grid_of(points: &[[f64; 2]], idx: impl Iterator<Item = usize>) -> ([f64; 2], f64) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for i in idx {
+        let p = points[i];
         lo = [lo[0].min(p[0]), lo[1].min(p[1])];
         hi = [hi[0].max(p[0]), hi[1].max(p[1])];
     }
@@ -92,37 +93,79 @@ pub fn hilbert_order(points: &[[f64; 2]]) -> Vec<u32> {
     } else {
         0.0
     };
+    (lo, scale)
+}
+
+/// `(cell << 32) | index` for point `i` on the grid `(lo, scale)`.
+#[inline]
+fn key(points: &[[f64; 2]], i: usize, lo: [f64; 2], scale: f64) -> u64 {
+    let cells = f64::from((1u32 << ORDER) - 1);
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let quantise = |v: f64, origin: f64| -> u32 {
-        // (v - origin) can overflow to +inf for huge ranges; clamp keeps it in the grid.
-        ((v - origin) * scale).clamp(0.0, cells) as u32
-    };
-    let mut keys: Vec<u64> = points
-        .par_iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let h = hilbert_index(quantise(p[0], lo[0]), quantise(p[1], lo[1]));
-            (u64::from(h) << 32) | i as u64
-        })
+    // (v - origin) can overflow to +inf for huge ranges; clamp keeps it in the grid.
+    let q = |v: f64, origin: f64| ((v - origin) * scale).clamp(0.0, cells) as u32;
+    let p = points[i];
+    (u64::from(hilbert_index(q(p[0], lo[0]), q(p[1], lo[1]))) << 32) | i as u64
+}
+
+/// Order a run of points that share a cell: along the Hilbert curve of the run's
+/// own bounding box (recursively), small or unresolvable runs by `(x, y, index)`.
+fn refine(points: &[[f64; 2]], run: &mut [u32], depth: u32) {
+    if run.len() > SMALL_RUN && depth < MAX_DEPTH {
+        let (lo, scale) = grid_of(points, run.iter().map(|&i| i as usize));
+        if scale > 0.0 {
+            let mut keys: Vec<u64> = run
+                .iter()
+                .map(|&i| key(points, i as usize, lo, scale))
+                .collect();
+            keys.sort_unstable();
+            for (r, k) in run.iter_mut().zip(&keys) {
+                #[allow(clippy::cast_possible_truncation)]
+                {
+                    *r = *k as u32;
+                }
+            }
+            for_each_run(&keys, |a, b| refine(points, &mut run[a..b], depth + 1));
+            return;
+        }
+    }
+    run.sort_unstable_by(|&i, &j| lex_cmp(points[i as usize], points[j as usize]).then(i.cmp(&j)));
+}
+
+/// Call `f(start, end)` for every run of at least two keys with the same cell.
+fn for_each_run(keys: &[u64], mut f: impl FnMut(usize, usize)) {
+    let mut start = 0;
+    while start < keys.len() {
+        let cell = keys[start] >> 32;
+        let mut end = start + 1;
+        while end < keys.len() && keys[end] >> 32 == cell {
+            end += 1;
+        }
+        if end - start > 1 {
+            f(start, end);
+        }
+        start = end;
+    }
+}
+
+/// Indices of `points` sorted along the Hilbert curve of their bounding box. Points
+/// sharing a grid cell are ordered along the curve of their own bounding box
+/// (recursively, so dense clusters stay coherent), and finally by `(x, y, index)`,
+/// so equal points are adjacent and sorted by index. Requires finite coordinates
+/// and fewer than `2^32` points.
+pub fn hilbert_order(points: &[[f64; 2]]) -> Vec<u32> {
+    let n = points.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let (lo, scale) = grid_of(points, 0..n);
+    let mut keys: Vec<u64> = (0..n)
+        .into_par_iter()
+        .map(|i| key(points, i, lo, scale))
         .collect();
     sort_by_cell(&mut keys);
     #[allow(clippy::cast_possible_truncation)]
     let mut order: Vec<u32> = keys.iter().map(|&k| k as u32).collect();
-    // Runs of equal cells: order by coordinates so that duplicates are adjacent.
-    let mut start = 0;
-    while start < n {
-        let cell = keys[start] >> 32;
-        let mut end = start + 1;
-        while end < n && keys[end] >> 32 == cell {
-            end += 1;
-        }
-        if end - start > 1 {
-            order[start..end].sort_unstable_by(|&i, &j| {
-                lex_cmp(points[i as usize], points[j as usize]).then(i.cmp(&j))
-            });
-        }
-        start = end;
-    }
+    for_each_run(&keys, |a, b| refine(points, &mut order[a..b], 1));
     order
 }
 
@@ -181,6 +224,48 @@ mod tests {
             "the three copies of point 17 are not adjacent"
         );
         assert_eq!(pos(3).abs_diff(pos(501)), 1);
+    }
+
+    /// A cluster far below the grid resolution is refined on its own bounding
+    /// box: it stays contiguous, its order is spatially coherent (path length far
+    /// below the lexicographic order's), and duplicates inside it stay adjacent.
+    #[test]
+    fn clusters_are_refined() {
+        let cluster: Vec<[f64; 2]> = (0..300)
+            .map(|i| {
+                let t = f64::from(i) * 0.618_033_988_749_895;
+                [t.fract(), (t * 7.3).fract()]
+            })
+            .collect();
+        let mut pts: Vec<[f64; 2]> = cluster
+            .iter()
+            .map(|p| [5.0 + 1e-12 * p[0], 5.0 + 1e-12 * p[1]])
+            .collect();
+        pts.push(pts[10]); // 300
+        pts.push([0.0, 0.0]); // 301
+        pts.push([1e3, 1e3]); // 302
+        let order = hilbert_order(&pts);
+        let pos = |i: u32| order.iter().position(|&j| j == i).unwrap();
+        let inside: Vec<u32> = order.iter().copied().filter(|&i| i <= 300).collect();
+        let first = pos(inside[0]);
+        assert_eq!(&order[first..first + 301], inside.as_slice());
+        let path = |seq: &[u32]| -> f64 {
+            seq.windows(2)
+                .map(|w| {
+                    let (a, b) = (pts[w[0] as usize], pts[w[1] as usize]);
+                    (a[0] - b[0]).hypot(a[1] - b[1])
+                })
+                .sum()
+        };
+        let mut lex = inside.clone();
+        lex.sort_by(|&i, &j| lex_cmp(pts[i as usize], pts[j as usize]));
+        assert!(
+            path(&inside) < 0.25 * path(&lex),
+            "{} vs {}",
+            path(&inside),
+            path(&lex)
+        );
+        assert_eq!(pos(10) + 1, pos(300));
     }
 }
 
