@@ -101,12 +101,18 @@ fn prev(j: usize) -> usize {
 }
 
 impl<'a> Mesh<'a> {
-    /// Triangulate the distinct points `pts`, inserted in index order (callers
-    /// sort them along the Hilbert curve first, so that consecutive vertices are
-    /// close in the plane *and* in memory).
+    /// Triangulate the points `pts`, inserted in index order (callers sort them
+    /// along the Hilbert curve first, so that consecutive vertices are close in the
+    /// plane *and* in memory). The points must be finite and pairwise distinct
+    /// ([`super::Triangulation::with_duplicates`] guarantees both); duplicates
+    /// here would corrupt the mesh.
+    ///
+    /// # Errors
+    /// [`Error::TooFewPoints`], [`Error::Collinear`], [`Error::InvalidInput`] for
+    /// `2^31` points or more (the visit stamps count to `2 · 2^31`).
     pub fn build(pts: &'a [[f64; 2]]) -> Result<Self> {
         let m = pts.len();
-        if m >= GHOST as usize {
+        if m >= 1 << 31 {
             return Err(Error::InvalidInput(format!("too many points: {m}")));
         }
         if m < 3 {

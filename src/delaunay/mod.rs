@@ -17,7 +17,9 @@
 //! * [`bowyer_watson`]: the incremental construction with a ghost vertex (no
 //!   super-triangle, so no artefacts on the hull), walking point location from the
 //!   last created triangle, DFS cavity search with reusable buffers;
-//! * [`validate`]: [`Triangulation::sanity_check`], the test oracle.
+//! * `locate`: [`Triangulation::find_simplex`] and the batch
+//!   [`Triangulation::find_simplices`] (visibility walks);
+//! * `validate`: [`Triangulation::sanity_check`], the test oracle.
 //!
 //! Degenerate input is normal input: collinear subsets, points on hull edges (they
 //! become hull vertices: [`Triangulation::hull`] lists every boundary vertex) and
