@@ -99,9 +99,12 @@ def test_arrays_are_consistent():
     for i in range(len(pts)):
         row = indices[indptr[i] : indptr[i + 1]]
         np.testing.assert_array_equal(row, np.sort(si[sp[i] : sp[i + 1]]))
-    # points: a read-only copy
+    # points: a read-only copy, also of a view; the caller's array stays writeable
     assert not tri.points.flags.writeable
     np.testing.assert_array_equal(tri.points, pts)
+    assert not np.shares_memory(tri.points, pts) and pts.flags.writeable
+    view = pts[:300]
+    assert not np.shares_memory(check(view).points, pts)
     assert tri.npoints == 500 and tri.nsimplex == len(s)
 
 

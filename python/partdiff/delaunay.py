@@ -93,7 +93,8 @@ class Delaunay:
             raise ValueError(f"duplicates must be one of {_DUPLICATES}, got {duplicates!r}")
         pts = as_points(points, dims=(2,), min_points=3)
         self._tri = _core.delaunay(pts, merge_duplicates=duplicates == "merge")
-        pts = pts.copy() if np.shares_memory(pts, np.asarray(points)) else pts
+        if pts is points or not pts.flags.owndata:  # never alias the caller's array
+            pts = pts.copy()
         pts.flags.writeable = False
         self.points = pts
         self.simplices = self._tri.simplices()
