@@ -598,3 +598,64 @@ fn exactly_cocircular_points() {
     let moved: Vec<[f64; 2]> = pts.iter().map(|p| [p[0] + 1024.0, p[1] - 3.0e6]).collect();
     assert_eq!(canonical(&check(&moved)), reference);
 }
+
+/// A 100 × 100 grid with 60 % of its points removed at random and 300 duplicates
+/// added: long collinear runs, cocircular quadruples and holes of every shape.
+/// Valid, unique under shuffling, and the surviving full squares all use the
+/// same diagonal.
+#[test]
+fn decimated_grid_with_duplicates() {
+    let mut rng = SmallRng::seed_from_u64(SEED + 13);
+    let n = 100;
+    let keep: Vec<bool> = (0..n * n).map(|_| rng.random::<f64>() < 0.4).collect();
+    let mut pts: Vec<[f64; 2]> = (0..n * n)
+        .filter(|&k| keep[k])
+        .map(|k| [(k / n) as f64 * 0.125, (k % n) as f64 * 0.125])
+        .collect();
+    let m = pts.len();
+    for _ in 0..300 {
+        let i = rng.random_range(0..m);
+        pts.push(pts[i]);
+    }
+    let t = Triangulation::with_duplicates(&pts, DuplicatePolicy::Merge).unwrap();
+    t.sanity_check().unwrap();
+    let key = |tr: &Triangulation| -> BTreeSet<[[u64; 2]; 3]> {
+        tr.triangles
+            .iter()
+            .map(|v| {
+                let mut c = v.map(|x| [tr.points[x][0].to_bits(), tr.points[x][1].to_bits()]);
+                c.sort_unstable();
+                c
+            })
+            .collect()
+    };
+    let mut shuffled = pts.clone();
+    shuffled.shuffle(&mut rng);
+    let t2 = Triangulation::with_duplicates(&shuffled, DuplicatePolicy::Merge).unwrap();
+    t2.sanity_check().unwrap();
+    assert_eq!(key(&t), key(&t2));
+    // every cell whose four corners survived is cut by the anti-diagonal
+    let edges: HashSet<[[u64; 2]; 2]> = t
+        .edges()
+        .into_iter()
+        .map(|[a, b]| {
+            let mut e = [a, b].map(|x| [t.points[x][0].to_bits(), t.points[x][1].to_bits()]);
+            e.sort_unstable();
+            e
+        })
+        .collect();
+    let at = |i: usize, j: usize| [(i as f64 * 0.125).to_bits(), (j as f64 * 0.125).to_bits()];
+    let mut full = 0;
+    for i in 0..n - 1 {
+        for j in 0..n - 1 {
+            let corners = [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)];
+            if corners.iter().all(|&(a, b)| keep[a * n + b]) {
+                let mut anti = [at(i + 1, j), at(i, j + 1)];
+                anti.sort_unstable();
+                assert!(edges.contains(&anti), "cell ({i}, {j})");
+                full += 1;
+            }
+        }
+    }
+    assert!(full > 100, "{full}");
+}
