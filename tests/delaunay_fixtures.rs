@@ -132,6 +132,7 @@ fn perturbed_grid_1000x1000() {
 
 /// One timing of 10^6 uniform points (single thread), plus the sanity check.
 /// Run: `CARGO_PROFILE_DEV_OPT_LEVEL=3 cargo test --test delaunay_fixtures -- --ignored --nocapture`
+/// (wall-clock times; on a loaded machine compare with `perf stat` CPU time).
 #[test]
 #[ignore = "timing run, not part of the default suite"]
 fn time_uniform_1e6() {
@@ -144,6 +145,27 @@ fn time_uniform_1e6() {
         .num_threads(1)
         .build()
         .unwrap();
+    // Peak extra memory of one triangulation (output included), from
+    // /proc/self/status: the high-water mark after the first triangulation minus
+    // the resident size before it (Linux only; run this test alone).
+    let status = |key: &str| -> Option<f64> {
+        let s = std::fs::read_to_string("/proc/self/status").ok()?;
+        let line = s.lines().find(|l| l.starts_with(key))?;
+        line.split_whitespace()
+            .nth(1)?
+            .parse::<f64>()
+            .ok()
+            .map(|kb| kb / 1024.0)
+    };
+    if let Some(base) = status("VmRSS:") {
+        let t = pool.install(|| Triangulation::new(&pts).unwrap());
+        let peak = status("VmHWM:").unwrap_or(0.0);
+        println!(
+            "peak extra memory: {:.0} MB (baseline {base:.0} MB)",
+            peak - base
+        );
+        drop(t);
+    }
     let mut best = f64::INFINITY;
     let mut t = None;
     for _ in 0..3 {
@@ -194,4 +216,26 @@ fn circle_and_collinear_plus_one_large() {
     let t = merged_ok(&line, "collinear plus one");
     eprintln!("collinear+1 {n}: {:.3} s", start.elapsed().as_secs_f64());
     assert_eq!(t.num_triangles(), n - 1);
+}
+
+/// A dense cluster far below the Hilbert grid resolution of the bounding box:
+/// 10^5 points in a 1e-9 square plus two far corners. The insertion order must
+/// still be spatially coherent (the cell is refined recursively).
+#[test]
+fn tiny_cluster_in_a_large_box() {
+    let mut rng = SmallRng::seed_from_u64(7);
+    let mut pts: Vec<[f64; 2]> = (0..100_000)
+        .map(|_| {
+            [
+                0.5 + 1e-9 * rng.random::<f64>(),
+                0.5 + 1e-9 * rng.random::<f64>(),
+            ]
+        })
+        .collect();
+    pts.push([0.0, 0.0]);
+    pts.push([1.0, 1.0]);
+    pts.push([0.0, 1.0]);
+    let start = std::time::Instant::now();
+    merged_ok(&pts, "tiny cluster");
+    eprintln!("tiny cluster: {:.3} s", start.elapsed().as_secs_f64());
 }

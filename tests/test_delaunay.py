@@ -81,6 +81,11 @@ def test_arrays_are_consistent():
                 continue
             assert edge <= set(s[u].tolist()) and t in nb[u]
     assert (nb == -1).sum() == tri.hull.size
+    # the hull edges are exactly the edges with no neighbour, oriented as in the
+    # triangles (counter-clockwise)
+    tt, jj = np.nonzero(nb == -1)
+    boundary = {(s[t, (j + 1) % 3], s[t, (j + 2) % 3]) for t, j in zip(tt, jj, strict=True)}
+    assert boundary == {tuple(e) for e in tri.convex_hull.tolist()}
     # edges: i < j, sorted, unique, exactly the simplex edges
     e = tri.edges
     assert (e[:, 0] < e[:, 1]).all()
@@ -94,9 +99,12 @@ def test_arrays_are_consistent():
     for i in range(len(pts)):
         row = indices[indptr[i] : indptr[i + 1]]
         np.testing.assert_array_equal(row, np.sort(si[sp[i] : sp[i + 1]]))
-    # points: a read-only copy
+    # points: a read-only copy, also of a view; the caller's array stays writeable
     assert not tri.points.flags.writeable
     np.testing.assert_array_equal(tri.points, pts)
+    assert not np.shares_memory(tri.points, pts) and pts.flags.writeable
+    view = pts[:300]
+    assert not np.shares_memory(check(view).points, pts)
     assert tri.npoints == 500 and tri.nsimplex == len(s)
 
 
