@@ -104,17 +104,14 @@ impl<const D: usize> KdTree<D> {
     /// Index of the leaf whose cell contains `q` (ties to the left), in `0..2^levels`.
     #[inline]
     pub(crate) fn leaf_of(&self, q: &[f64; D]) -> usize {
+        // Branch-free descent: the direction is data-dependent and unpredictable.
         let mut p = 0;
         let mut leaf = 0;
         for level in 0..self.levels {
             let nd = self.nodes[p];
-            if q[nd.dim] <= nd.split {
-                leaf *= 2;
-                p += 1;
-            } else {
-                leaf = leaf * 2 + 1;
-                p = self.right_child(p, level);
-            }
+            let right = usize::from(q[nd.dim] > nd.split);
+            leaf = 2 * leaf + right;
+            p += 1 + right * ((1usize << (self.levels - level - 1)) - 1);
         }
         leaf
     }
