@@ -7,11 +7,12 @@ import json
 from pathlib import Path
 
 import numpy as np
-import partdiff
 import pytest
-from partdiff.delaunay import Delaunay
 from scipy.spatial import ConvexHull
 from scipy.spatial import Delaunay as ScipyDelaunay
+
+import partdiff
+from partdiff.delaunay import Delaunay
 
 FIXTURES = Path(__file__).parent / "fixtures" / "delaunator"
 SEED = 20240607

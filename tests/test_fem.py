@@ -7,10 +7,16 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.linalg import LinearOperator
+
 from partdiff import GeometryError, fem, layouts
+from partdiff.diagnostics import (
+    consistency_residuals,
+    max_symmetric_eigenvalue,
+    symmetry_defect,
+)
 from partdiff.fem import (
     FemFullLaplacian,
-    consistency_residuals,
     fem_divergence,
     fem_divgrad,
     fem_gradient,
@@ -19,10 +25,7 @@ from partdiff.fem import (
     fem_mass,
     fem_poisson,
     fem_stiffness,
-    max_symmetric_eigenvalue,
-    symmetry_defect,
 )
-from scipy.sparse.linalg import LinearOperator
 
 SEED = 20240611
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from partdiff.kdtree import KDTree, local_h
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
+
+from partdiff.kdtree import KDTree, local_h
 
 SEED = 20261212
 

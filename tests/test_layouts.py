@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from partdiff import layouts
 from partdiff.layouts import TEST_FUNCTIONS, layout, periodic_layout, test_function
 

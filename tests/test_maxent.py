@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 import scipy.optimize
 import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
 from partdiff import _core
 from partdiff.maxent import maxent_gradient, maxent_laplacian, shape_functions
-from scipy.spatial import cKDTree
 
 ConvergenceError = _core.ConvergenceError
 

@@ -8,9 +8,11 @@ closure, polynomial reproduction, integration by parts) and regular grids.
 from __future__ import annotations
 
 import numpy as np
-import partdiff
 import pytest
 import scipy.sparse as sp
+from scipy.spatial import Voronoi as ScipyVoronoi
+
+import partdiff
 from partdiff.voronoi import (
     Voronoi,
     covolume_laplacian,
@@ -18,7 +20,6 @@ from partdiff.voronoi import (
     voronoi_divgrad,
     voronoi_gradient,
 )
-from scipy.spatial import Voronoi as ScipyVoronoi
 
 SEED = 20260512
 

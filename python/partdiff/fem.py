@@ -38,7 +38,6 @@ from ._validate import as_mask, as_points, as_values
 
 __all__ = [
     "FemFullLaplacian",
-    "consistency_residuals",
     "fem_divergence",
     "fem_divgrad",
     "fem_gradient",
@@ -47,8 +46,6 @@ __all__ = [
     "fem_mass",
     "fem_poisson",
     "fem_stiffness",
-    "max_symmetric_eigenvalue",
-    "symmetry_defect",
 ]
 
 
@@ -63,8 +60,8 @@ _TIE_BREAK_SHEAR = 1e-7
 def _triangulate(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise Delaunay triangles ``(m, 3)`` intp of ``(n, 2)`` points.
 
-    The one place that chooses the triangulator (scipy's Qhull for now; the
-    coordinator swaps in ``partdiff.Delaunay``).
+    The one place that chooses the triangulator: partdiff's Bowyer–Watson
+    (:class:`partdiff.Delaunay`).
 
     Ties: on a regular grid every cell is cocircular and either diagonal is Delaunay.
     An arbitrary mix of diagonals makes the lumped mass ``m_a = (#triangles at a)·h²/6``
@@ -73,11 +70,11 @@ def _triangulate(points: np.ndarray) -> np.ndarray:
     ``x += 1e-7 (y − y_min)`` (an affine map, so a periodic set stays periodic), which
     turns every grid cell into a parallelogram with a unique, shorter diagonal: all
     cells are cut the same way and the regular layout gives the five-point stencil.
-    Configurations that are not within ~1e-7 of a tie are unaffected. Zero-area
-    simplices (Qhull's triangulated output can contain them for degenerate input) are
-    dropped.
+    Configurations that are not within ~1e-7 of a tie are unaffected. The simplices are re-oriented counter-clockwise for the
+    unsheared points (a triangle that the shear flips or flattens is dropped; none is
+    for points that are not within ~1e-7 of collinear).
     """
-    from scipy.spatial import Delaunay
+    from .delaunay import Delaunay
 
     q = np.array(points, dtype=np.float64)
     q[:, 0] += _TIE_BREAK_SHEAR * (points[:, 1] - points[:, 1].min())
@@ -128,12 +125,12 @@ def _triangulate_periodic(points: np.ndarray, box: np.ndarray):
     Returns ``(simplices, offsets)``: ``(m, 3)`` intp counter-clockwise triangles of
     node indices and ``(m, 3, 2)`` int32 image offsets (vertex ``k`` of triangle ``t``
     sits at ``points[simplices[t, k]] + offsets[t, k] * period``). Built, like
-    :func:`_triangulate`, with scipy's Qhull on the points and their images in a margin
+    :func:`_triangulate`, with partdiff's Delaunay on the points and their images in a margin
     around the cell (with the same tie-breaking shear); one representative of every
     periodic triangle is kept, and the result is checked to tile the torus (every edge
     shared by exactly two triangles, total area = cell area), widening the margin if not.
     """
-    from scipy.spatial import Delaunay
+    from .delaunay import Delaunay
 
     lo, hi = box
     period = hi - lo
@@ -692,127 +689,3 @@ def fem_poisson(
         raise ValueError("the Poisson problem needs at least one boundary (Dirichlet) node")
     fb = _boundary_values(f_boundary, b, "f_boundary")
     return mesh.poisson(gv, b, fb, mass)
-
-
-# -- diagnostics (any operator) ------------------------------------------------------
-
-_MONOMIALS_1D = {"1": (0, 0), "x": (1, 0), "x2": (2, 0)}
-_MONOMIALS_2D = {"1": (0, 0), "x": (1, 0), "y": (0, 1), "x2": (2, 0), "xy": (1, 1), "y2": (0, 2)}
-
-
-def _apply(op, f):
-    return np.asarray(op @ f, dtype=np.float64).reshape(-1)
-
-
-def consistency_residuals(op, points, *, kind: str = "laplacian", rows=None) -> dict:
-    """Largest residual of an operator on the monomials 1, x, y, x², xy, y².
-
-    Parameters
-    ----------
-    op : (n, n) matrix or LinearOperator, or a tuple of d of them
-        A Laplacian (``kind="laplacian"``) or a gradient (``kind="gradient"``, the
-        tuple of component operators).
-    points : (n,) or (n, d) array_like, d in {1, 2}
-    kind : {"laplacian", "gradient"}
-    rows : (n,) bool or index array, optional
-        Rows to check (e.g. the interior nodes). Default: all rows.
-
-    Returns
-    -------
-    residuals : dict
-        Monomial name (``"1"``, ``"x"``, ``"y"``, ``"x2"``, ``"xy"``, ``"y2"``; 1D:
-        ``"1"``, ``"x"``, ``"x2"``) → ``max |op p − exact|`` over ``rows`` (for a
-        gradient, over all components).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> x = np.linspace(0.0, 1.0, 6)
-    >>> L = fem_laplacian(x, boundary=[0, 5])
-    >>> r = consistency_residuals(L, x, rows=np.arange(1, 5))
-    >>> bool(max(r.values()) < 1e-10)
-    True
-    """
-    pts = as_points(points, dims=(1, 2))
-    n, d = pts.shape
-    sel = np.ones(n, dtype=bool) if rows is None else as_mask(rows, n, name="rows")
-    monos = _MONOMIALS_1D if d == 1 else _MONOMIALS_2D
-    x = pts[:, 0]
-    y = pts[:, 1] if d == 2 else np.zeros(n)
-    out = {}
-    for name, (i, j) in monos.items():
-        f = x**i * y**j
-        if kind == "laplacian":
-            exact = i * (i - 1) * x ** max(i - 2, 0) * y**j + j * (j - 1) * x**i * y ** max(
-                j - 2, 0
-            )
-            res = _apply(op, f) - exact
-        elif kind == "gradient":
-            if len(op) != d:
-                raise ValueError(f"a gradient needs {d} component operators, got {len(op)}")
-            grads = [i * x ** max(i - 1, 0) * y**j, j * x**i * y ** max(j - 1, 0)][:d]
-            res = np.concatenate([_apply(g, f) - e for g, e in zip(op, grads, strict=True)])
-            sel_all = np.tile(sel, d)
-            out[name] = float(np.max(np.abs(res[sel_all]), initial=0.0))
-            continue
-        else:
-            raise ValueError(f"kind must be 'laplacian' or 'gradient', got {kind!r}")
-        out[name] = float(np.max(np.abs(res[sel]), initial=0.0))
-    return out
-
-
-def _as_matrix(op, n_max: int = 4000):
-    if sp.issparse(op):
-        return sp.csr_array(op)
-    if isinstance(op, LinearOperator):
-        n = op.shape[1]
-        if n > n_max:
-            raise ValueError(
-                f"materialising a {n}×{n} LinearOperator is too costly (limit {n_max})"
-            )
-        return sp.csr_array(op @ np.eye(n))
-    return sp.csr_array(np.asarray(op, dtype=np.float64))
-
-
-def symmetry_defect(op) -> float:
-    """Relative asymmetry ``‖L − Lᵀ‖_F / ‖L‖_F`` (0 for a symmetric operator).
-
-    Parameters
-    ----------
-    op : (n, n) sparse or dense matrix, or a LinearOperator (materialised; n ≤ 4000)
-
-    Returns
-    -------
-    defect : float
-    """
-    a = _as_matrix(op)
-    norm = sp.linalg.norm(a)
-    return 0.0 if norm == 0 else float(sp.linalg.norm(a - a.T) / norm)
-
-
-def max_symmetric_eigenvalue(op, *, rows=None) -> float:
-    """Largest eigenvalue of the symmetric part ``(L + Lᵀ)/2``.
-
-    A value ≤ 0 (to round-off) means the operator is negative semi-definite, the
-    discrete "second law" of document §8.2.
-
-    Parameters
-    ----------
-    op : (n, n) sparse or dense matrix, or a LinearOperator (materialised; n ≤ 4000)
-    rows : (n,) bool or index array, optional
-        Restrict to the principal submatrix of these nodes (e.g. the interior).
-
-    Returns
-    -------
-    lam : float
-    """
-    a = _as_matrix(op)
-    if rows is not None:
-        idx = np.flatnonzero(as_mask(rows, a.shape[0], name="rows"))
-        a = a[idx][:, idx]
-    s = ((a + a.T) * 0.5).tocsr()
-    if s.shape[0] <= 2000:
-        return float(np.linalg.eigvalsh(s.toarray())[-1])
-    from scipy.sparse.linalg import eigsh
-
-    return float(eigsh(s, k=1, which="LA", return_eigenvectors=False, tol=1e-10)[0])

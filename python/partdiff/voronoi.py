@@ -46,30 +46,12 @@ _CLOSURES = ("box", "periodic")
 def _triangulate(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise Delaunay triangles ``(M, 3)`` intp of ``(N, 2)`` points.
 
-    The one place that calls a triangulator (scipy's Qhull for now; partdiff's own
-    Bowyer-Watson replaces it). Duplicate points and all-collinear input raise
-    ``partdiff.GeometryError``.
+    partdiff's own Bowyer–Watson (exact predicates, consistent cocircular ties).
+    Duplicate points and all-collinear input raise ``partdiff.GeometryError``.
     """
-    from scipy.spatial import Delaunay, QhullError
+    from .delaunay import Delaunay
 
-    order = np.lexsort((points[:, 1], points[:, 0]))
-    same = np.all(points[order[1:]] == points[order[:-1]], axis=1)
-    if same.any():
-        k = int(np.argmax(same))
-        i, j = sorted((int(order[k]), int(order[k + 1])))
-        raise _core.GeometryError(f"points {i} and {j} are duplicates (identical coordinates)")
-    try:
-        tri = Delaunay(points)
-    except QhullError as exc:
-        raise _core.GeometryError(f"cannot triangulate the points: {exc}") from None
-    s = np.ascontiguousarray(tri.simplices, dtype=np.intp)
-    p = points[s]
-    orient = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
-        p[:, 2, 0] - p[:, 0, 0]
-    )
-    cw = orient < 0
-    s[cw, 1], s[cw, 2] = s[cw, 2].copy(), s[cw, 1].copy()
-    return np.ascontiguousarray(s[orient != 0])
+    return Delaunay(points).simplices
 
 
 def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:

@@ -1,0 +1,29 @@
+"""Run the numpydoc examples of every public module as doctests (against the installed package)."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import pytest
+
+MODULES = [
+    "partdiff",
+    "partdiff.operators",
+    "partdiff.kdtree",
+    "partdiff.delaunay",
+    "partdiff.voronoi",
+    "partdiff.fem",
+    "partdiff.sph",
+    "partdiff.maxent",
+    "partdiff.layouts",
+    "partdiff.diagnostics",
+    "partdiff.convergence",
+]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_module_examples(name):
+    mod = importlib.import_module(name)
+    res = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)
+    assert res.failed == 0, f"{res.failed} doctest(s) failed in {name}"
