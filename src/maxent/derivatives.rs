@@ -59,6 +59,11 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
     if what == Output::Values {
         return;
     }
+    sc.dphi.clear();
+    for a in 0..n {
+        let y = &sc.y[a];
+        sc.dphi.push(std::array::from_fn(|i| fm.dphi(y, i)));
+    }
     let s = &sc.e;
     let theta = &sol.theta;
     // ---- first derivatives: H θ_i = −[Σ s_a φ_a (g_a^i − ḡ^i) + Σ s_a ∂_iφ_a]
@@ -67,14 +72,14 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
         // g_a^i = ∂_i f_a|_θ = θ·∂_iφ_a + ∂_i q_a
         let mut gbar = 0.0;
         for a in 0..n {
-            let g = dot(theta, &fm.dphi(&sc.y[a], i)) + fm.dprior(&sc.y[a], i);
+            let g = dot(theta, &sc.dphi[a][i]) + fm.dprior(&sc.y[a], i);
             sc.u[a][i] = g;
             gbar += s[a] * g;
         }
         let mut rhs = SVector::<f64, M>::zeros();
         for a in 0..n {
             let w = s[a] * (sc.u[a][i] - gbar);
-            let dp = fm.dphi(&sc.y[a], i);
+            let dp = &sc.dphi[a][i];
             for k in 0..M {
                 rhs[k] += w * sc.phi[a][k] + s[a] * dp[k];
             }
@@ -117,8 +122,7 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
             let mut wbar = 0.0;
             let mut cij = 0.0;
             for a in 0..n {
-                let w = dot(&theta_i[j], &fm.dphi(&sc.y[a], i))
-                    + dot(&theta_i[i], &fm.dphi(&sc.y[a], j));
+                let w = dot(&theta_i[j], &sc.dphi[a][i]) + dot(&theta_i[i], &sc.dphi[a][j]);
                 tbuf[a] = w;
                 wbar += s[a] * w;
                 cij += s[a] * sc.u[a][i] * sc.u[a][j];
@@ -128,8 +132,8 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
             for a in 0..n {
                 let ta = sc.u[a][i] * sc.u[a][j] - cij + tbuf[a] - wbar;
                 tbuf[a] = ta;
-                let dpi = fm.dphi(&sc.y[a], i);
-                let dpj = fm.dphi(&sc.y[a], j);
+                let dpi = &sc.dphi[a][i];
+                let dpj = &sc.dphi[a][j];
                 let (wi, wj) = (s[a] * sc.u[a][i], s[a] * sc.u[a][j]);
                 let wt = s[a] * ta;
                 for k in 0..M {

@@ -456,8 +456,8 @@ where
                 gap_scale: Vec::with_capacity(hi - lo),
                 gap: Vec::with_capacity((hi - lo) * D * D),
                 lens: Vec::with_capacity(hi - lo),
-                cols: Vec::new(),
-                streams: vec![Vec::new(); nstreams],
+                cols: Vec::with_capacity(nbr_indptr[hi] - nbr_indptr[lo]),
+                streams: vec![Vec::with_capacity(nbr_indptr[hi] - nbr_indptr[lo]); nstreams],
             };
             for b in lo..hi {
                 sorted.clear();

@@ -164,6 +164,8 @@ pub(crate) struct Scratch<const D: usize, const M: usize> {
     pub e_trial: Vec<f64>,
     /// Centred total first derivatives `ũ_a^i = u_a^i − ⟨u^i⟩` (see `derivatives`).
     pub u: Vec<[f64; D]>,
+    /// Feature derivatives `∂_iφ_a` (filled by `derivatives`).
+    pub dphi: Vec<[[f64; M]; D]>,
     /// Output streams, one value per neighbour each (values, gradient, hessian …).
     pub out: Vec<Vec<f64>>,
 }
@@ -177,6 +179,7 @@ impl<const D: usize, const M: usize> Scratch<D, M> {
             e: Vec::new(),
             e_trial: Vec::new(),
             u: Vec::new(),
+            dphi: Vec::new(),
             out: vec![Vec::new(); nout],
         }
     }
