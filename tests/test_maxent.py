@@ -300,3 +300,24 @@ def test_h_1d_rule_matches_brute_force():
     np.testing.assert_array_equal(_core._h_1d_rule(x), expect)
     with pytest.raises(ValueError):
         _core._h_1d_rule(np.array([1.0]))
+
+
+def test_boundary_rows_are_left_empty_and_the_operator_is_square():
+    pts = cloud_2d(300, 15)
+    boundary = np.zeros(len(pts), dtype=bool)
+    boundary[300:] = True
+    L = maxent_laplacian(pts, boundary=boundary, gap="adaptive")
+    assert L.shape == (len(pts), len(pts))
+    assert np.all(np.diff(L.indptr)[boundary] == 0)
+    np.testing.assert_array_equal(L.at, np.arange(300))
+    ref = maxent_laplacian(pts, at=np.arange(300), gap="adaptive")
+    np.testing.assert_array_equal(L[:300].toarray(), ref.toarray())
+    x, y = pts.T
+    np.testing.assert_allclose((L @ (x * x + y * y))[:300], 4.0, atol=4e-9)
+    gx, gy = maxent_gradient(pts, boundary=np.arange(300, len(pts)), gap="adaptive")
+    assert gx.shape == (len(pts), len(pts))
+    np.testing.assert_allclose((gy @ y)[:300], 1.0, atol=1e-9)
+    with pytest.raises(ValueError, match="either at or boundary"):
+        maxent_laplacian(pts, at=[0], boundary=boundary)
+    with pytest.raises(ValueError, match="closure"):
+        maxent_laplacian(pts, closure="periodic")

@@ -44,7 +44,7 @@ import scipy.sparse as sp
 from . import _core
 from ._core import ConvergenceError
 from ._sparse import csr_from_parts
-from ._validate import as_points
+from ._validate import as_mask, as_points
 
 __all__ = [
     "STATUS_NAMES",
@@ -232,6 +232,29 @@ def _check_failures(out: dict, at_idx: np.ndarray, on_failure: str, method: str)
     return failed
 
 
+def _evaluation_rows(at, boundary, closure, box, n):
+    """``at`` from ``at`` or from the complement of ``boundary``; whether to pad to N rows."""
+    if closure is not None or box is not None:
+        raise ValueError(
+            "max-ent operators need no cell closure: closure and box must be None "
+            "(periodic max-ent is not implemented)"
+        )
+    if boundary is None:
+        return at, False
+    if at is not None:
+        raise ValueError("give either at or boundary, not both")
+    return np.flatnonzero(~as_mask(boundary, n)), True
+
+
+def _pad_rows(m: sp.csr_array, rows: np.ndarray, n: int) -> sp.csr_array:
+    """Place the rows of ``m`` at ``rows`` (increasing) of an ``(n, ncols)`` matrix."""
+    counts = np.zeros(n, dtype=np.intp)
+    counts[rows] = np.diff(m.indptr)
+    indptr = np.zeros(n + 1, dtype=np.intp)
+    np.cumsum(counts, out=indptr[1:])
+    return sp.csr_array((m.data, m.indices, indptr), shape=(n, m.shape[1]), copy=False)
+
+
 def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cutoff=3.0,
                     derivatives=2, on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
                     max_gap_halvings=6) -> MaxEntShapeFunctions:
@@ -317,19 +340,28 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
     )
 
 
-def maxent_laplacian(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, cutoff=3.0,
-                     on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
-                     max_gap_halvings=6) -> sp.csr_array:
+def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=0.25, gamma=0.8,
+                     cutoff=3.0, on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
+                     max_gap_halvings=6, closure=None, box=None) -> sp.csr_array:
     """Max-ent Laplacian operator: ``(L f)_b = sum_a sum_i d2 s_a / dx_i2 (x_b) f_a``.
 
     Only the d diagonal second-derivative solves are done per node (cheaper than the
-    full Hessian). Parameters as in :func:`shape_functions`.
+    full Hessian). Parameters as in :func:`shape_functions`, plus:
+
+    Parameters
+    ----------
+    boundary : (N,) bool mask or index array, optional
+        Particles where nothing is evaluated (a boundary ring carrying known values):
+        their rows are empty and the result is ``(N, N)``. Exclusive with ``at``.
+    closure, box : None
+        Accepted for signature compatibility with the other operators; must be None.
 
     Returns
     -------
-    L : (len(at), N) scipy.sparse.csr_array
-        With extra attributes ``L.failed`` (particle indices of empty rows), ``L.status``
-        (per row), ``L.gap_scale`` and ``L.at``.
+    L : (len(at), N) scipy.sparse.csr_array, or (N, N) with ``boundary``
+        With extra attributes ``L.failed`` (particle indices of failed, empty rows),
+        ``L.at`` (the evaluated particles), ``L.status`` and ``L.gap_scale`` (one per
+        evaluated particle, in the order of ``L.at``).
 
     Examples
     --------
@@ -339,6 +371,8 @@ def maxent_laplacian(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, c
     >>> bool(np.allclose(L @ x**2, 2.0))
     True
     """
+    n = len(as_points(points, dims=(1, 2)))
+    at, pad = _evaluation_rows(at, boundary, closure, box, n)
     pts, at_idx, h, indptr, indices, kw = _prepare(
         points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, max_iter,
         max_gap_halvings,
@@ -346,6 +380,8 @@ def maxent_laplacian(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, c
     out = _core._maxent_laplacian(pts, pts[at_idx], indptr, indices, h, **kw)
     failed = _check_failures(out, at_idx, on_failure, method)
     lap = csr_from_parts(out["matrix"])
+    if pad:
+        lap = _pad_rows(lap, at_idx, n)
     lap.failed = failed
     lap.status = out["status"]
     lap.gap_scale = out["gap_scale"]
@@ -353,17 +389,19 @@ def maxent_laplacian(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, c
     return lap
 
 
-def maxent_gradient(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, cutoff=3.0,
-                    on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
-                    max_gap_halvings=6) -> tuple:
+def maxent_gradient(points, method="sme", *, at=None, boundary=None, g_star=0.25, gamma=0.8,
+                    cutoff=3.0, on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
+                    max_gap_halvings=6, closure=None, box=None) -> tuple:
     """Max-ent gradient operators ``G_i[b, a] = d s_a / d x_i (x_b)``.
 
-    Parameters as in :func:`shape_functions`.
+    Parameters as in :func:`shape_functions` and, for ``boundary``, ``closure`` and
+    ``box``, as in :func:`maxent_laplacian`.
 
     Returns
     -------
-    G : tuple of d (len(at), N) scipy.sparse.csr_array
-        ``grad f = (G[0] @ f, ..., G[d-1] @ f)``; each has ``.failed`` and ``.status``.
+    G : tuple of d (len(at), N) scipy.sparse.csr_array, or (N, N) with ``boundary``
+        ``grad f = (G[0] @ f, ..., G[d-1] @ f)``; each has ``.failed``, ``.at`` and
+        ``.status``.
 
     Examples
     --------
@@ -373,12 +411,16 @@ def maxent_gradient(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, cu
     >>> bool(np.allclose(gx @ x**2, 2 * x[5:36]))
     True
     """
+    n = len(as_points(points, dims=(1, 2)))
+    at, pad = _evaluation_rows(at, boundary, closure, box, n)
     sf = shape_functions(
         points, at, method=method, g_star=g_star, gamma=gamma, cutoff=cutoff, derivatives=1,
         on_failure=on_failure, gap=gap, tol=tol, max_iter=max_iter,
         max_gap_halvings=max_gap_halvings,
     )
-    for g in sf.gradient:
+    grads = tuple(_pad_rows(g, sf.at, n) if pad else g for g in sf.gradient)
+    for g in grads:
         g.failed = sf.failed
+        g.at = sf.at
         g.status = sf.status
-    return sf.gradient
+    return grads
