@@ -321,3 +321,53 @@ def test_boundary_rows_are_left_empty_and_the_operator_is_square():
         maxent_laplacian(pts, at=[0], boundary=boundary)
     with pytest.raises(ValueError, match="closure"):
         maxent_laplacian(pts, closure="periodic")
+
+
+def test_appendix_a_second_derivatives():
+    """Appendix A's A.10, A.26 and A.27 against FD of log Z at a converged node.
+
+    Variables as in the appendix: x_a = r_a - r, f_a = lam.x_a + mu:(x_a x_a^T - g),
+    "d/dx_i" shifts every x_a by e_i. The corrected forms hold; the printed ones do not.
+    """
+    rng = np.random.default_rng(16)
+    x = rng.normal(size=(30, 2))
+    g = np.array([[0.3, 0.05], [0.05, 0.2]])
+
+    def log_z(lam, mu, shift=0.0):
+        y = x + shift
+        f = y @ lam + np.einsum("ai,ij,aj->a", y, mu, y) - np.sum(mu * g)
+        return f.max() + np.log(np.exp(f - f.max()).sum())
+
+    def feats(y):
+        return np.column_stack(
+            [y, y[:, 0] ** 2 - g[0, 0], 2 * (y[:, 0] * y[:, 1] - g[0, 1]), y[:, 1] ** 2 - g[1, 1]]
+        )
+
+    th = np.zeros(5)
+    for _ in range(60):
+        p = feats(x)
+        s = np.exp(p @ th - (p @ th).max())
+        s /= s.sum()
+        grad = p.T @ s
+        th -= np.linalg.solve((p * s[:, None]).T @ p - np.outer(grad, grad), grad)
+    assert np.max(np.abs(grad)) < 1e-13
+    lam, mu = th[:2], np.array([[th[2], th[3]], [th[3], th[4]]])
+    eps = 1e-4
+    e = np.eye(2) * eps
+    for i in range(2):
+        fd1 = (log_z(lam, mu, e[i]) - log_z(lam, mu, -e[i])) / (2 * eps)
+        assert fd1 == pytest.approx(lam[i], abs=1e-7)  # A.10
+        for j in range(2):
+            fd = (log_z(lam, mu, e[i] + e[j]) - log_z(lam, mu, e[i] - e[j])
+                  - log_z(lam, mu, -e[i] + e[j]) + log_z(lam, mu, -e[i] - e[j])) / (4 * eps**2)
+            base = 4 * mu[i] @ g @ mu[j]
+            assert fd == pytest.approx(base + 2 * mu[i, j], abs=1e-6)  # A.27 corrected
+            assert abs(fd - (base + 2 * g[i, j])) > 0.01  # A.27 as printed
+    j4 = np.einsum("a,as,at,au,av->stuv", s, x, x, x, x)
+    for st, uv in (((0, 0), (1, 1)), ((0, 0), (0, 0)), ((0, 1), (0, 1))):
+        a, b = np.zeros((2, 2)), np.zeros((2, 2))
+        a[st], b[uv] = eps, eps
+        fd = (log_z(lam, mu + a + b) - log_z(lam, mu + a - b)
+              - log_z(lam, mu - a + b) + log_z(lam, mu - a - b)) / (4 * eps**2)
+        assert fd == pytest.approx(j4[st + uv] - g[st] * g[uv], abs=1e-6)  # A.26 corrected
+        assert abs(fd - (j4[st + uv] - g[st] - g[uv])) > 0.01  # A.26 as printed

@@ -89,6 +89,18 @@
 //! `Σ ∂_ij s_a x_{a,k} x_{a,l} = δ_ikδ_jl + δ_ilδ_jk` (Laplacian of x², xy, y² = 2, 0, 2).
 //! LME is first-order consistent only.
 //!
+//! ## Appendix A, checked
+//!
+//! Appendix A (variables `x_a = r_a − r`, `f_a = λ·x_a + μ:(x_a x_aᵀ − g)`) was
+//! checked against central differences of `log Z` at a converged 2D node
+//! (`tests/test_maxent.py::test_appendix_a_second_derivatives`). Corrections:
+//! A.10 `∂log Z/∂x_i = Σ s_a (λ_i + 2 μ_ik x_k) = λ_i` (factor 2; the end value is
+//! right); A.13 `∂f_a/∂x_i = λ_i + 2 μ_ij x_j` (it is `f`, not `s`, and `λ_i` is
+//! missing); A.26 `∂²log Z/∂μ_st∂μ_uv = (j4)_stuv − g_st g_uv` (printed
+//! `− g_st − g_uv`); A.27 `∂²log Z/∂x_i∂x_j = 4 μ_il μ_jm g_lm + 2 μ_ij` (printed
+//! `+ 2 g_ij`). None of them is used here: the feature form above needs only
+//! `H`, `∂_iφ` and `∂_ijφ`.
+//!
 //! ## Failures and the adaptive gap
 //!
 //! A node gets a [`Status`] and an empty row, never NaN: too few neighbours
@@ -258,6 +270,24 @@ impl NodeReport {
             .filter(|&i| self.status[i] != Status::Solved)
             .collect()
     }
+    /// `Ok` if every node was solved, else [`Error::Infeasible`] with the failed rows
+    /// (the first 20), their number, and the first failure's reason — for callers that
+    /// treat any failed node as an error.
+    ///
+    /// # Errors
+    /// [`Error::Infeasible`] when some node is not [`Status::Solved`].
+    pub fn check(&self) -> Result<()> {
+        let failed = self.failed();
+        match failed.first() {
+            None => Ok(()),
+            Some(&first) => Err(Error::Infeasible {
+                count: failed.len(),
+                reason: self.status[first].reason().to_string(),
+                nodes: failed.into_iter().take(20).collect(),
+            }),
+        }
+    }
+
     /// Number of solved nodes that needed a smaller gap.
     #[must_use]
     pub fn num_adapted(&self) -> usize {

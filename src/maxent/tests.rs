@@ -518,6 +518,17 @@ fn too_few_neighbours_is_reported() {
     )
     .unwrap();
     assert_eq!(sf.report.status, vec![Status::TooFewNeighbours]);
+    match sf.report.check() {
+        Err(Error::Infeasible {
+            nodes,
+            count,
+            reason,
+        }) => {
+            assert_eq!((nodes, count), (vec![0], 1));
+            assert!(reason.contains("too few neighbours"));
+        }
+        other => panic!("expected Infeasible, got {other:?}"),
+    }
     assert_eq!(sf.values.nnz(), 0);
     assert_eq!(sf.values.indptr, vec![0, 0]);
 }
