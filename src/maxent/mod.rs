@@ -35,9 +35,13 @@
 //! so at the minimum `F = 0`, i.e. `Σ s_a = 1` (by construction), `Σ s_a y_a = 0`
 //! (A.8) and, for SME, `Σ s_a (y_a y_aᵀ − g) = 0` (A.9). A minimiser exists iff `0`
 //! lies in the interior of the convex hull of the `φ_a` (the "outside the hull"
-//! failure of SPEC §3.5); [`newton`] explains how its absence is detected. The solve
-//! is a damped Newton method with backtracking on `log Z`, stopped at
-//! `‖F‖_∞ ≤ tol` (default `1e-13`, in the scaled features).
+//! failure of SPEC §3.5). The solve is a damped Newton method with backtracking on
+//! `log Z`, stopped when `‖F‖_∞ ≤ tol` (default `1e-13`, scaled features) and the
+//! Newton step is negligible. A missing minimiser is detected by (i) the certificate
+//! `log Z(θ) < min_a q_a` (at a minimiser `log Z* = Σ s_a q_a + entropy ≥ min q`),
+//! (ii) a numerically rank-deficient `H` (Cholesky pivot ratio `< 1e-13`), (iii) `F`
+//! at round-off while the Newton step stays `O(1)` for 20 iterations (infimum at
+//! infinity: the point is on the hull boundary), (iv) `max_iter` (see `newton.rs`).
 //!
 //! ## Derivatives with respect to the evaluation point
 //!
