@@ -371,3 +371,31 @@ def test_appendix_a_second_derivatives():
               - log_z(lam, mu - a + b) + log_z(lam, mu - a - b)) / (4 * eps**2)
         assert fd == pytest.approx(j4[st + uv] - g[st] * g[uv], abs=1e-6)  # A.26 corrected
         assert abs(fd - (j4[st + uv] - g[st] - g[uv])) > 0.01  # A.26 as printed
+
+
+def test_sme_galerkin_is_symmetric_negative_semidefinite_and_annihilates_constants():
+    pts = cloud_2d(300, 17)
+    boundary = np.arange(300, len(pts))
+    L = maxent_laplacian(pts, method="sme-galerkin", boundary=boundary, gap="adaptive")
+    K = L.stiffness
+    assert abs(K - K.T).max() == 0.0
+    evals = np.linalg.eigvalsh(K.toarray())
+    assert evals.max() <= 1e-12 * abs(evals).max()
+    np.testing.assert_allclose(K @ np.ones(len(pts)), 0.0, atol=1e-10 * abs(K).max())
+    assert np.all(np.diff(L.indptr)[boundary] == 0)
+    # lumped masses of the interior particles are positive and the weights sum to the area
+    assert np.all(L.mass[:300] > 0)
+    from partdiff.maxent import _pu_weights
+
+    assert _pu_weights(pts).sum() == pytest.approx(1.0, rel=1e-12)
+    with pytest.raises(ValueError, match="weights"):
+        maxent_laplacian(pts, method="sme-galerkin", weights=np.ones(3))
+    with pytest.raises(ValueError, match="only used"):
+        maxent_laplacian(pts, weights=np.ones(len(pts)))
+
+
+def test_pu_weights_1d_are_hat_integrals():
+    from partdiff.maxent import _pu_weights
+
+    x = np.array([[0.5], [0.0], [0.25], [1.0]])
+    np.testing.assert_array_equal(_pu_weights(x), [0.375, 0.125, 0.25, 0.25])

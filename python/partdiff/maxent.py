@@ -255,6 +255,82 @@ def _pad_rows(m: sp.csr_array, rows: np.ndarray, n: int) -> sp.csr_array:
     return sp.csr_array((m.data, m.indices, indptr), shape=(n, m.shape[1]), copy=False)
 
 
+def _pu_weights(pts: np.ndarray) -> np.ndarray:
+    """Integrals of the linear hat functions (a partition of unity on the hull).
+
+    1D: half the distance between the two neighbours (ends: half the only gap); 2D: one
+    third of the area of the incident Delaunay triangles (scipy's Delaunay until the
+    core's triangulation is wired in).
+    """
+    n, d = pts.shape
+    w = np.zeros(n)
+    if d == 1:
+        order = np.argsort(pts[:, 0], kind="stable")
+        gaps = np.diff(pts[order, 0])
+        w[order] = 0.5 * (np.r_[0.0, gaps] + np.r_[gaps, 0.0])
+        return w
+    from scipy.spatial import Delaunay
+
+    tri = Delaunay(pts)
+    p = pts[tri.simplices]
+    area = 0.5 * np.abs(
+        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+        - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1])
+    )
+    np.add.at(w, tri.simplices.ravel(), np.repeat(area / 3.0, 3))
+    return w
+
+
+def _galerkin_laplacian(points, at, pad, weights, **opts):
+    """The SME-Galerkin Laplacian (see :func:`maxent_laplacian`)."""
+    pts = as_points(points, dims=(1, 2), min_points=2)
+    n = len(pts)
+    if weights is None:
+        w = _pu_weights(pts)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise ValueError(f"weights must be a finite non-negative array of shape ({n},)")
+    on_failure = opts.pop("on_failure")
+    if on_failure not in ("raise", "drop"):
+        raise ValueError(f"on_failure must be 'raise' or 'drop', got {on_failure!r}")
+    # quadrature at every particle; those without a solution (the hull) are left out
+    quad = shape_functions(pts, method="sme", derivatives=1, on_failure="drop", **opts)
+    ok = quad.status == 0
+    wq = sp.diags_array(np.where(ok, w, 0.0))
+    stiff = -sum(g.T @ wq @ g for g in quad.gradient)
+    stiff = sp.csr_array(0.5 * (stiff + stiff.T))  # exact symmetry despite summation order
+    mass = quad.values.T @ np.where(ok, w, 0.0)
+    rows = np.arange(n, dtype=np.intp) if at is None else np.asarray(at, dtype=np.intp)
+    bad = rows[mass[rows] <= 0]
+    if bad.size and on_failure == "raise":
+        err = ConvergenceError(
+            f"max-ent (sme-galerkin): {bad.size} node(s) {bad[:20].tolist()} have no "
+            "quadrature support (zero lumped mass); pass on_failure='drop'"
+        )
+        err.nodes = bad
+        err.status = np.full(bad.size, 2, dtype=np.uint8)
+        raise err
+    inv = np.zeros(n)
+    good = mass > 0
+    inv[good] = 1.0 / mass[good]
+    keep = np.zeros(n, dtype=bool)
+    keep[rows] = True
+    keep[bad] = False
+    lap = sp.csr_array(sp.diags_array(np.where(keep, inv, 0.0)) @ stiff)
+    if not pad:
+        lap = sp.csr_array(lap[rows])
+    lap.eliminate_zeros()
+    lap.failed = bad
+    lap.at = rows
+    lap.status = np.where(np.isin(rows, bad), 2, 0).astype(np.uint8)
+    lap.gap_scale = quad.gap_scale[rows]
+    lap.stiffness = stiff
+    lap.mass = mass
+    lap.quadrature_failed = np.flatnonzero(~ok)
+    return lap
+
+
 def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cutoff=3.0,
                     derivatives=2, on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
                     max_gap_halvings=6) -> MaxEntShapeFunctions:
@@ -342,7 +418,7 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
 
 def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=0.25, gamma=0.8,
                      cutoff=3.0, on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
-                     max_gap_halvings=6, closure=None, box=None) -> sp.csr_array:
+                     max_gap_halvings=6, closure=None, box=None, weights=None) -> sp.csr_array:
     """Max-ent Laplacian operator: ``(L f)_b = sum_a sum_i d2 s_a / dx_i2 (x_b) f_a``.
 
     Only the d diagonal second-derivative solves are done per node (cheaper than the
@@ -350,6 +426,21 @@ def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=0.2
 
     Parameters
     ----------
+    method : {"sme", "lme", "sme-galerkin"}
+        ``"sme-galerkin"`` is the symmetric Galerkin form (beyond the document, its
+        §8.2): ``K_ab = -sum_q w_q grad s_a(x_q) . grad s_b(x_q)`` over the particles q
+        where the SME problem is solvable, lumped mass ``m_a = sum_q w_q s_a(x_q)``,
+        ``L = diag(1/m) K``. ``K`` is symmetric and negative semi-definite by
+        construction (``L.stiffness``, ``L.mass``). Measured: with this particle
+        (nodal) quadrature it does **not** converge, not even on a regular lattice
+        (``L @ x**2`` is 1.91-1.95 instead of 2 in the interior for 24-96 cells per
+        side, and the error on ``cos(2 pi x) cos(2 pi y)`` grows like 1/h); a
+        consistent quadrature (e.g. stabilised conforming nodal integration) is
+        needed and is not implemented.
+    weights : (N,) array_like, optional
+        Quadrature weights ``w_q`` for ``"sme-galerkin"`` (e.g. Voronoi cell areas).
+        Default: the integrals of the piecewise-linear hat functions on the Delaunay
+        triangulation (a partition of unity: they sum to the area of the hull).
     boundary : (N,) bool mask or index array, optional
         Particles where nothing is evaluated (a boundary ring carrying known values):
         their rows are empty and the result is ``(N, N)``. Exclusive with ``at``.
@@ -373,6 +464,14 @@ def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=0.2
     """
     n = len(as_points(points, dims=(1, 2)))
     at, pad = _evaluation_rows(at, boundary, closure, box, n)
+    if method == "sme-galerkin":
+        return _galerkin_laplacian(
+            points, at, pad, weights, g_star=g_star, gamma=gamma, cutoff=cutoff,
+            on_failure=on_failure, gap=gap, tol=tol, max_iter=max_iter,
+            max_gap_halvings=max_gap_halvings,
+        )
+    if weights is not None:
+        raise ValueError("weights is only used by method='sme-galerkin'")
     pts, at_idx, h, indptr, indices, kw = _prepare(
         points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, max_iter,
         max_gap_halvings,
