@@ -399,3 +399,26 @@ def test_pu_weights_1d_are_hat_integrals():
 
     x = np.array([[0.5], [0.0], [0.25], [1.0]])
     np.testing.assert_array_equal(_pu_weights(x), [0.375, 0.125, 0.25, 0.25])
+
+
+def test_adaptive_widens_the_neighbourhood_of_a_node_on_the_edge_of_a_cluster():
+    # a dense 5x5 cluster (spacing 0.05) between the points of a unit lattice: its corner
+    # particle is a vertex of the hull of its 3h neighbourhood (only cluster points)
+    g = np.arange(21.0)
+    lattice = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    c = 10.5 + 0.05 * (np.arange(5) - 2)
+    cluster = np.stack(np.meshgrid(c, c), axis=-1).reshape(-1, 2)
+    pts = np.vstack([lattice, cluster])
+    corner = len(lattice)  # (10.4, 10.4)
+    assert np.allclose(pts[corner], [10.4, 10.4])
+    for method in ("sme", "lme"):
+        sf = shape_functions(pts, at=[corner], method=method, on_failure="drop")
+        assert sf.status[0] == 2, method
+        sa = shape_functions(pts, at=[corner], method=method, gap="adaptive")
+        assert sa.status[0] == 0 and sa.cutoff[0] > 3.0, method
+        x = pts[:, 0]
+        np.testing.assert_allclose(sa.values @ x, x[corner], atol=1e-11)
+        np.testing.assert_allclose(sa.gradient[0] @ x, 1.0, atol=1e-9)
+    L = maxent_laplacian(pts, at=[corner], gap="adaptive")
+    np.testing.assert_allclose(L @ (pts[:, 1] - 10.4) ** 2, 2.0, rtol=1e-9)
+    assert L.cutoff[0] > 3.0

@@ -26,7 +26,9 @@ empty rows and lists them in ``.failed``. ``gap="adaptive"`` retries such SME no
 with the gap blended towards the LME second moment of the node (``C0``):
 ``g = C0 + t (g_requested - C0)``, ``t = 1/2, 1/4, ..., 2**-max_gap_halvings, 0``;
 shrinking an isotropic gap towards 0 cannot rescue nodes next to a straight
-boundary (see the Rust module documentation of ``maxent``).
+boundary (see the Rust module documentation of ``maxent``). Nodes that still fail
+(their point is on the hull of a one-sided neighbourhood next to an empty region)
+are retried with the neighbourhood widened to 1.5 and 2.25 times ``cutoff``.
 
 References
 ----------
@@ -93,6 +95,9 @@ class MaxEntShapeFunctions:
         Fraction ``t`` of the requested gap kept (1 unless ``gap="adaptive"`` changed it).
     gap : (len(at), d, d) float
         The dimensionless gap ``g / h_b**2`` used at each node (zeros for LME).
+    cutoff : (len(at),) float
+        Neighbour radius used at each node, in units of h (``gap="adaptive"`` widens it
+        for nodes that still fail).
     """
 
     values: sp.csr_array
@@ -106,6 +111,7 @@ class MaxEntShapeFunctions:
     residual: np.ndarray
     gap_scale: np.ndarray
     gap: np.ndarray
+    cutoff: np.ndarray
 
     @property
     def num_adapted(self) -> int:
@@ -207,6 +213,59 @@ def _prepare(points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, ma
         "max_gap_halvings": int(max_gap_halvings),
     }
     return pts, at_idx, h, indptr, indices, kwargs
+
+
+#: Neighbourhood widenings tried by ``gap="adaptive"`` for nodes still failing.
+_WIDEN = (1.5, 2.25)
+
+_PER_NODE = ("status", "iterations", "residual", "gap_scale")
+
+
+def _run_core(core_fn, pts, at_idx, h, indptr, indices, cutoff, kw, **extra) -> dict:
+    """Call the core; with ``gap="adaptive"``, retry failed nodes on wider neighbourhoods.
+
+    CSR results come back as ``csr_array``; ``out["cutoff"]`` is the cutoff used per node.
+    """
+    def call(at_rows, ip, ix, hh):
+        out = core_fn(pts, pts[at_rows], ip, ix, hh, **kw, **extra)
+        for key in ("values", "matrix"):
+            if key in out:
+                out[key] = csr_from_parts(out[key])
+        for key in ("gradient", "hessian"):
+            if key in out:
+                out[key] = [csr_from_parts(q) for q in out[key]]
+        return out
+
+    out = call(at_idx, indptr, indices, h)
+    out["cutoff"] = np.full(at_idx.size, float(cutoff))
+    if kw["gap"] != "adaptive":
+        return out
+    d = pts.shape[1]
+    for factor in _WIDEN:
+        bad = np.flatnonzero(out["status"] != 0)
+        if bad.size == 0:
+            break
+        ip2, ix2 = _neighbours(pts, at_idx[bad], h[bad], cutoff * factor)
+        sub = call(at_idx[bad], ip2, ix2, h[bad])
+        # failed rows are empty on both sides: add the retried rows into place
+        place = sp.csr_array(
+            (np.ones(bad.size), (bad, np.arange(bad.size))), shape=(at_idx.size, bad.size)
+        )
+        for key in ("values", "matrix"):
+            if key in out:
+                out[key] = sp.csr_array(out[key] + place @ sub[key])
+        for key in ("gradient", "hessian"):
+            if key in out:
+                out[key] = [sp.csr_array(a + place @ b) for a, b in zip(out[key], sub[key],
+                                                                           strict=True)]
+        ok = sub["status"] == 0
+        rows = bad[ok]
+        for key in _PER_NODE:
+            out[key][rows] = sub[key][ok]
+        out["cutoff"][rows] = cutoff * factor
+        gap = out["gap"].reshape(-1, d * d)
+        gap[rows] = sub["gap"].reshape(-1, d * d)[ok]
+    return out
 
 
 def _check_failures(out: dict, at_idx: np.ndarray, on_failure: str, method: str) -> np.ndarray:
@@ -357,8 +416,11 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
         Raise ``ConvergenceError`` (``.nodes``) if a node has no solution, or leave its
         rows empty and list it in ``.failed``.
     gap : {"fixed", "adaptive"}
-        SME only: keep the requested gap, or blend it towards the node's LME second
-        moment until the problem is solvable (reported in ``.gap_scale``, ``.gap``).
+        ``"adaptive"``: at a failed SME node blend the gap towards the node's LME second
+        moment until the problem is solvable (``.gap_scale``, ``.gap``); then, for SME
+        and LME nodes that still fail (no solution on a one-sided neighbourhood next to
+        an empty region), widen the neighbourhood to 1.5 and 2.25 times ``cutoff``
+        (``.cutoff``).
     tol : float
         Newton tolerance on the scaled constraint residual. Default 1e-13.
     max_iter : int
@@ -395,14 +457,15 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
         max_gap_halvings,
     )
     d = pts.shape[1]
-    out = _core._maxent_shape_functions(
-        pts, pts[at_idx], indptr, indices, h, derivatives=int(derivatives), **kw
+    out = _run_core(
+        _core._maxent_shape_functions, pts, at_idx, h, indptr, indices, cutoff, kw,
+        derivatives=int(derivatives),
     )
     failed = _check_failures(out, at_idx, on_failure, method)
-    grad = tuple(csr_from_parts(p) for p in out["gradient"]) if "gradient" in out else None
-    hess = tuple(csr_from_parts(p) for p in out["hessian"]) if "hessian" in out else None
+    grad = tuple(out["gradient"]) if "gradient" in out else None
+    hess = tuple(out["hessian"]) if "hessian" in out else None
     return MaxEntShapeFunctions(
-        values=csr_from_parts(out["values"]),
+        values=out["values"],
         gradient=grad,
         hessian=hess,
         at=at_idx,
@@ -413,6 +476,7 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
         residual=out["residual"],
         gap_scale=out["gap_scale"],
         gap=out["gap"].reshape(-1, d, d),
+        cutoff=out["cutoff"],
     )
 
 
@@ -476,14 +540,15 @@ def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=0.2
         points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, max_iter,
         max_gap_halvings,
     )
-    out = _core._maxent_laplacian(pts, pts[at_idx], indptr, indices, h, **kw)
+    out = _run_core(_core._maxent_laplacian, pts, at_idx, h, indptr, indices, cutoff, kw)
     failed = _check_failures(out, at_idx, on_failure, method)
-    lap = csr_from_parts(out["matrix"])
+    lap = out["matrix"]
     if pad:
         lap = _pad_rows(lap, at_idx, n)
     lap.failed = failed
     lap.status = out["status"]
     lap.gap_scale = out["gap_scale"]
+    lap.cutoff = out["cutoff"]
     lap.at = at_idx
     return lap
 
