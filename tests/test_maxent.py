@@ -301,3 +301,125 @@ def test_h_1d_rule_matches_brute_force():
     np.testing.assert_array_equal(_core._h_1d_rule(x), expect)
     with pytest.raises(ValueError):
         _core._h_1d_rule(np.array([1.0]))
+
+
+def test_boundary_rows_are_left_empty_and_the_operator_is_square():
+    pts = cloud_2d(300, 15)
+    boundary = np.zeros(len(pts), dtype=bool)
+    boundary[300:] = True
+    L = maxent_laplacian(pts, boundary=boundary, gap="adaptive")
+    assert L.shape == (len(pts), len(pts))
+    assert np.all(np.diff(L.indptr)[boundary] == 0)
+    np.testing.assert_array_equal(L.at, np.arange(300))
+    ref = maxent_laplacian(pts, at=np.arange(300), gap="adaptive")
+    np.testing.assert_array_equal(L[:300].toarray(), ref.toarray())
+    x, y = pts.T
+    np.testing.assert_allclose((L @ (x * x + y * y))[:300], 4.0, atol=4e-9)
+    gx, gy = maxent_gradient(pts, boundary=np.arange(300, len(pts)), gap="adaptive")
+    assert gx.shape == (len(pts), len(pts))
+    np.testing.assert_allclose((gy @ y)[:300], 1.0, atol=1e-9)
+    with pytest.raises(ValueError, match="either at or boundary"):
+        maxent_laplacian(pts, at=[0], boundary=boundary)
+    with pytest.raises(ValueError, match="closure"):
+        maxent_laplacian(pts, closure="periodic")
+
+
+def test_appendix_a_second_derivatives():
+    """Appendix A's A.10, A.26 and A.27 against FD of log Z at a converged node.
+
+    Variables as in the appendix: x_a = r_a - r, f_a = lam.x_a + mu:(x_a x_a^T - g),
+    "d/dx_i" shifts every x_a by e_i. The corrected forms hold; the printed ones do not.
+    """
+    rng = np.random.default_rng(16)
+    x = rng.normal(size=(30, 2))
+    g = np.array([[0.3, 0.05], [0.05, 0.2]])
+
+    def log_z(lam, mu, shift=0.0):
+        y = x + shift
+        f = y @ lam + np.einsum("ai,ij,aj->a", y, mu, y) - np.sum(mu * g)
+        return f.max() + np.log(np.exp(f - f.max()).sum())
+
+    def feats(y):
+        return np.column_stack(
+            [y, y[:, 0] ** 2 - g[0, 0], 2 * (y[:, 0] * y[:, 1] - g[0, 1]), y[:, 1] ** 2 - g[1, 1]]
+        )
+
+    th = np.zeros(5)
+    for _ in range(60):
+        p = feats(x)
+        s = np.exp(p @ th - (p @ th).max())
+        s /= s.sum()
+        grad = p.T @ s
+        th -= np.linalg.solve((p * s[:, None]).T @ p - np.outer(grad, grad), grad)
+    assert np.max(np.abs(grad)) < 1e-13
+    lam, mu = th[:2], np.array([[th[2], th[3]], [th[3], th[4]]])
+    eps = 1e-4
+    e = np.eye(2) * eps
+    for i in range(2):
+        fd1 = (log_z(lam, mu, e[i]) - log_z(lam, mu, -e[i])) / (2 * eps)
+        assert fd1 == pytest.approx(lam[i], abs=1e-7)  # A.10
+        for j in range(2):
+            fd = (log_z(lam, mu, e[i] + e[j]) - log_z(lam, mu, e[i] - e[j])
+                  - log_z(lam, mu, -e[i] + e[j]) + log_z(lam, mu, -e[i] - e[j])) / (4 * eps**2)
+            base = 4 * mu[i] @ g @ mu[j]
+            assert fd == pytest.approx(base + 2 * mu[i, j], abs=1e-6)  # A.27 corrected
+            assert abs(fd - (base + 2 * g[i, j])) > 0.01  # A.27 as printed
+    j4 = np.einsum("a,as,at,au,av->stuv", s, x, x, x, x)
+    for st, uv in (((0, 0), (1, 1)), ((0, 0), (0, 0)), ((0, 1), (0, 1))):
+        a, b = np.zeros((2, 2)), np.zeros((2, 2))
+        a[st], b[uv] = eps, eps
+        fd = (log_z(lam, mu + a + b) - log_z(lam, mu + a - b)
+              - log_z(lam, mu - a + b) + log_z(lam, mu - a - b)) / (4 * eps**2)
+        assert fd == pytest.approx(j4[st + uv] - g[st] * g[uv], abs=1e-6)  # A.26 corrected
+        assert abs(fd - (j4[st + uv] - g[st] - g[uv])) > 0.01  # A.26 as printed
+
+
+def test_sme_galerkin_is_symmetric_negative_semidefinite_and_annihilates_constants():
+    pts = cloud_2d(300, 17)
+    boundary = np.arange(300, len(pts))
+    L = maxent_laplacian(pts, method="sme-galerkin", boundary=boundary, gap="adaptive")
+    K = L.stiffness
+    assert abs(K - K.T).max() == 0.0
+    evals = np.linalg.eigvalsh(K.toarray())
+    assert evals.max() <= 1e-12 * abs(evals).max()
+    np.testing.assert_allclose(K @ np.ones(len(pts)), 0.0, atol=1e-10 * abs(K).max())
+    assert np.all(np.diff(L.indptr)[boundary] == 0)
+    # lumped masses of the interior particles are positive and the weights sum to the area
+    assert np.all(L.mass[:300] > 0)
+    from partdiff.maxent import _pu_weights
+
+    assert _pu_weights(pts).sum() == pytest.approx(1.0, rel=1e-12)
+    with pytest.raises(ValueError, match="weights"):
+        maxent_laplacian(pts, method="sme-galerkin", weights=np.ones(3))
+    with pytest.raises(ValueError, match="only used"):
+        maxent_laplacian(pts, weights=np.ones(len(pts)))
+
+
+def test_pu_weights_1d_are_hat_integrals():
+    from partdiff.maxent import _pu_weights
+
+    x = np.array([[0.5], [0.0], [0.25], [1.0]])
+    np.testing.assert_array_equal(_pu_weights(x), [0.375, 0.125, 0.25, 0.25])
+
+
+def test_adaptive_widens_the_neighbourhood_of_a_node_on_the_edge_of_a_cluster():
+    # a dense 5x5 cluster (spacing 0.05) between the points of a unit lattice: its corner
+    # particle is a vertex of the hull of its 3h neighbourhood (only cluster points)
+    g = np.arange(21.0)
+    lattice = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    c = 10.5 + 0.05 * (np.arange(5) - 2)
+    cluster = np.stack(np.meshgrid(c, c), axis=-1).reshape(-1, 2)
+    pts = np.vstack([lattice, cluster])
+    corner = len(lattice)  # (10.4, 10.4)
+    assert np.allclose(pts[corner], [10.4, 10.4])
+    for method in ("sme", "lme"):
+        sf = shape_functions(pts, at=[corner], method=method, on_failure="drop")
+        assert sf.status[0] == 2, method
+        sa = shape_functions(pts, at=[corner], method=method, gap="adaptive")
+        assert sa.status[0] == 0 and sa.cutoff[0] > 3.0, method
+        x = pts[:, 0]
+        np.testing.assert_allclose(sa.values @ x, x[corner], atol=1e-11)
+        np.testing.assert_allclose(sa.gradient[0] @ x, 1.0, atol=1e-9)
+    L = maxent_laplacian(pts, at=[corner], gap="adaptive")
+    np.testing.assert_allclose(L @ (pts[:, 1] - 10.4) ** 2, 2.0, rtol=1e-9)
+    assert L.cutoff[0] > 3.0

@@ -26,7 +26,9 @@ empty rows and lists them in ``.failed``. ``gap="adaptive"`` retries such SME no
 with the gap blended towards the LME second moment of the node (``C0``):
 ``g = C0 + t (g_requested - C0)``, ``t = 1/2, 1/4, ..., 2**-max_gap_halvings, 0``;
 shrinking an isotropic gap towards 0 cannot rescue nodes next to a straight
-boundary (see the Rust module documentation of ``maxent``).
+boundary (see the Rust module documentation of ``maxent``). Nodes that still fail
+(their point is on the hull of a one-sided neighbourhood next to an empty region)
+are retried with the neighbourhood widened to 1.5 and 2.25 times ``cutoff``.
 
 References
 ----------
@@ -44,7 +46,7 @@ import scipy.sparse as sp
 from . import _core
 from ._core import ConvergenceError
 from ._sparse import csr_from_parts
-from ._validate import as_points
+from ._validate import as_mask, as_points
 
 __all__ = [
     "STATUS_NAMES",
@@ -93,6 +95,9 @@ class MaxEntShapeFunctions:
         Fraction ``t`` of the requested gap kept (1 unless ``gap="adaptive"`` changed it).
     gap : (len(at), d, d) float
         The dimensionless gap ``g / h_b**2`` used at each node (zeros for LME).
+    cutoff : (len(at),) float
+        Neighbour radius used at each node, in units of h (``gap="adaptive"`` widens it
+        for nodes that still fail).
     """
 
     values: sp.csr_array
@@ -106,6 +111,7 @@ class MaxEntShapeFunctions:
     residual: np.ndarray
     gap_scale: np.ndarray
     gap: np.ndarray
+    cutoff: np.ndarray
 
     @property
     def num_adapted(self) -> int:
@@ -117,29 +123,21 @@ def _local_h(points: np.ndarray) -> np.ndarray:
     """h per particle: 2D distance to the 6th nearest other particle, 1D the h rule."""
     if points.shape[1] == 1:
         return _core._h_1d_rule(np.ascontiguousarray(points[:, 0]))
-    from scipy.spatial import cKDTree
+    from .kdtree import local_h
 
-    d, _ = cKDTree(points).query(points, k=7)
-    return np.ascontiguousarray(d[:, 6])
+    return local_h(points, k=6)
 
 
 def _neighbours(points: np.ndarray, at: np.ndarray, h: np.ndarray, cutoff: float):
     """CSR neighbour lists ``(indptr, indices)`` of ``points[at]`` within ``cutoff * h``.
 
-    ``h`` has one entry per evaluation point. The only place that searches neighbours
-    (scipy's cKDTree until the core's kd-tree is wired in).
+    ``h`` has one entry per evaluation point. The only place that searches
+    neighbours (the core's kd-tree; rows sorted by index).
     """
-    from scipy.spatial import cKDTree
+    from .kdtree import KDTree
 
-    lists = cKDTree(points).query_ball_point(points[at], r=cutoff * h, return_sorted=True)
-    lens = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
-    indptr = np.zeros(len(lists) + 1, dtype=np.intp)
-    np.cumsum(lens, out=indptr[1:])
-    if indptr[-1]:
-        indices = np.concatenate([np.asarray(x, dtype=np.intp) for x in lists if len(x)])
-    else:
-        indices = np.zeros(0, dtype=np.intp)
-    return indptr, np.ascontiguousarray(indices)
+    indptr, indices = KDTree(points).query_radius(points[at], cutoff * h)
+    return np.ascontiguousarray(indptr, dtype=np.intp), np.ascontiguousarray(indices, dtype=np.intp)
 
 
 def _prepare(points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, max_iter,
@@ -209,6 +207,59 @@ def _prepare(points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, ma
     return pts, at_idx, h, indptr, indices, kwargs
 
 
+#: Neighbourhood widenings tried by ``gap="adaptive"`` for nodes still failing.
+_WIDEN = (1.5, 2.25)
+
+_PER_NODE = ("status", "iterations", "residual", "gap_scale")
+
+
+def _run_core(core_fn, pts, at_idx, h, indptr, indices, cutoff, kw, **extra) -> dict:
+    """Call the core; with ``gap="adaptive"``, retry failed nodes on wider neighbourhoods.
+
+    CSR results come back as ``csr_array``; ``out["cutoff"]`` is the cutoff used per node.
+    """
+    def call(at_rows, ip, ix, hh):
+        out = core_fn(pts, pts[at_rows], ip, ix, hh, **kw, **extra)
+        for key in ("values", "matrix"):
+            if key in out:
+                out[key] = csr_from_parts(out[key])
+        for key in ("gradient", "hessian"):
+            if key in out:
+                out[key] = [csr_from_parts(q) for q in out[key]]
+        return out
+
+    out = call(at_idx, indptr, indices, h)
+    out["cutoff"] = np.full(at_idx.size, float(cutoff))
+    if kw["gap"] != "adaptive":
+        return out
+    d = pts.shape[1]
+    for factor in _WIDEN:
+        bad = np.flatnonzero(out["status"] != 0)
+        if bad.size == 0:
+            break
+        ip2, ix2 = _neighbours(pts, at_idx[bad], h[bad], cutoff * factor)
+        sub = call(at_idx[bad], ip2, ix2, h[bad])
+        # failed rows are empty on both sides: add the retried rows into place
+        place = sp.csr_array(
+            (np.ones(bad.size), (bad, np.arange(bad.size))), shape=(at_idx.size, bad.size)
+        )
+        for key in ("values", "matrix"):
+            if key in out:
+                out[key] = sp.csr_array(out[key] + place @ sub[key])
+        for key in ("gradient", "hessian"):
+            if key in out:
+                out[key] = [sp.csr_array(a + place @ b) for a, b in zip(out[key], sub[key],
+                                                                           strict=True)]
+        ok = sub["status"] == 0
+        rows = bad[ok]
+        for key in _PER_NODE:
+            out[key][rows] = sub[key][ok]
+        out["cutoff"][rows] = cutoff * factor
+        gap = out["gap"].reshape(-1, d * d)
+        gap[rows] = sub["gap"].reshape(-1, d * d)[ok]
+    return out
+
+
 def _check_failures(out: dict, at_idx: np.ndarray, on_failure: str, method: str) -> np.ndarray:
     """Failed particle indices; raise ConvergenceError unless ``on_failure="drop"``."""
     status = out["status"]
@@ -230,6 +281,90 @@ def _check_failures(out: dict, at_idx: np.ndarray, on_failure: str, method: str)
         err.status = status[bad]
         raise err
     return failed
+
+
+def _evaluation_rows(at, boundary, closure, box, n):
+    """``at`` from ``at`` or from the complement of ``boundary``; whether to pad to N rows."""
+    if closure is not None or box is not None:
+        raise ValueError(
+            "max-ent operators need no cell closure: closure and box must be None "
+            "(periodic max-ent is not implemented)"
+        )
+    if boundary is None:
+        return at, False
+    if at is not None:
+        raise ValueError("give either at or boundary, not both")
+    return np.flatnonzero(~as_mask(boundary, n)), True
+
+
+def _pad_rows(m: sp.csr_array, rows: np.ndarray, n: int) -> sp.csr_array:
+    """Place the rows of ``m`` at ``rows`` (increasing) of an ``(n, ncols)`` matrix."""
+    counts = np.zeros(n, dtype=np.intp)
+    counts[rows] = np.diff(m.indptr)
+    indptr = np.zeros(n + 1, dtype=np.intp)
+    np.cumsum(counts, out=indptr[1:])
+    return sp.csr_array((m.data, m.indices, indptr), shape=(n, m.shape[1]), copy=False)
+
+
+def _pu_weights(pts: np.ndarray) -> np.ndarray:
+    """Integrals of the linear hat functions (a partition of unity on the hull).
+
+    These are the FEM lumped masses on the Delaunay triangulation: 1D half the
+    distance between the two neighbours, 2D one third of the incident triangles' area.
+    """
+    from .fem import fem_mass
+
+    return fem_mass(pts, lumped=True)
+
+
+def _galerkin_laplacian(points, at, pad, weights, **opts):
+    """The SME-Galerkin Laplacian (see :func:`maxent_laplacian`)."""
+    pts = as_points(points, dims=(1, 2), min_points=2)
+    n = len(pts)
+    if weights is None:
+        w = _pu_weights(pts)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise ValueError(f"weights must be a finite non-negative array of shape ({n},)")
+    on_failure = opts.pop("on_failure")
+    if on_failure not in ("raise", "drop"):
+        raise ValueError(f"on_failure must be 'raise' or 'drop', got {on_failure!r}")
+    # quadrature at every particle; those without a solution (the hull) are left out
+    quad = shape_functions(pts, method="sme", derivatives=1, on_failure="drop", **opts)
+    ok = quad.status == 0
+    wq = sp.diags_array(np.where(ok, w, 0.0))
+    stiff = -sum(g.T @ wq @ g for g in quad.gradient)
+    stiff = sp.csr_array(0.5 * (stiff + stiff.T))  # exact symmetry despite summation order
+    mass = quad.values.T @ np.where(ok, w, 0.0)
+    rows = np.arange(n, dtype=np.intp) if at is None else np.asarray(at, dtype=np.intp)
+    bad = rows[mass[rows] <= 0]
+    if bad.size and on_failure == "raise":
+        err = ConvergenceError(
+            f"max-ent (sme-galerkin): {bad.size} node(s) {bad[:20].tolist()} have no "
+            "quadrature support (zero lumped mass); pass on_failure='drop'"
+        )
+        err.nodes = bad
+        err.status = np.full(bad.size, 2, dtype=np.uint8)
+        raise err
+    inv = np.zeros(n)
+    good = mass > 0
+    inv[good] = 1.0 / mass[good]
+    keep = np.zeros(n, dtype=bool)
+    keep[rows] = True
+    keep[bad] = False
+    lap = sp.csr_array(sp.diags_array(np.where(keep, inv, 0.0)) @ stiff)
+    if not pad:
+        lap = sp.csr_array(lap[rows])
+    lap.eliminate_zeros()
+    lap.failed = bad
+    lap.at = rows
+    lap.status = np.where(np.isin(rows, bad), 2, 0).astype(np.uint8)
+    lap.gap_scale = quad.gap_scale[rows]
+    lap.stiffness = stiff
+    lap.mass = mass
+    lap.quadrature_failed = np.flatnonzero(~ok)
+    return lap
 
 
 def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cutoff=3.0,
@@ -258,8 +393,11 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
         Raise ``ConvergenceError`` (``.nodes``) if a node has no solution, or leave its
         rows empty and list it in ``.failed``.
     gap : {"fixed", "adaptive"}
-        SME only: keep the requested gap, or blend it towards the node's LME second
-        moment until the problem is solvable (reported in ``.gap_scale``, ``.gap``).
+        ``"adaptive"``: at a failed SME node blend the gap towards the node's LME second
+        moment until the problem is solvable (``.gap_scale``, ``.gap``); then, for SME
+        and LME nodes that still fail (no solution on a one-sided neighbourhood next to
+        an empty region), widen the neighbourhood to 1.5 and 2.25 times ``cutoff``
+        (``.cutoff``).
     tol : float
         Newton tolerance on the scaled constraint residual. Default 1e-13.
     max_iter : int
@@ -296,14 +434,15 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
         max_gap_halvings,
     )
     d = pts.shape[1]
-    out = _core._maxent_shape_functions(
-        pts, pts[at_idx], indptr, indices, h, derivatives=int(derivatives), **kw
+    out = _run_core(
+        _core._maxent_shape_functions, pts, at_idx, h, indptr, indices, cutoff, kw,
+        derivatives=int(derivatives),
     )
     failed = _check_failures(out, at_idx, on_failure, method)
-    grad = tuple(csr_from_parts(p) for p in out["gradient"]) if "gradient" in out else None
-    hess = tuple(csr_from_parts(p) for p in out["hessian"]) if "hessian" in out else None
+    grad = tuple(out["gradient"]) if "gradient" in out else None
+    hess = tuple(out["hessian"]) if "hessian" in out else None
     return MaxEntShapeFunctions(
-        values=csr_from_parts(out["values"]),
+        values=out["values"],
         gradient=grad,
         hessian=hess,
         at=at_idx,
@@ -314,22 +453,47 @@ def shape_functions(points, at=None, *, method="sme", g_star=0.25, gamma=0.8, cu
         residual=out["residual"],
         gap_scale=out["gap_scale"],
         gap=out["gap"].reshape(-1, d, d),
+        cutoff=out["cutoff"],
     )
 
 
-def maxent_laplacian(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, cutoff=3.0,
-                     on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
-                     max_gap_halvings=6) -> sp.csr_array:
+def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=0.25, gamma=0.8,
+                     cutoff=3.0, on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
+                     max_gap_halvings=6, closure=None, box=None, weights=None) -> sp.csr_array:
     """Max-ent Laplacian operator: ``(L f)_b = sum_a sum_i d2 s_a / dx_i2 (x_b) f_a``.
 
     Only the d diagonal second-derivative solves are done per node (cheaper than the
-    full Hessian). Parameters as in :func:`shape_functions`.
+    full Hessian). Parameters as in :func:`shape_functions`, plus:
+
+    Parameters
+    ----------
+    method : {"sme", "lme", "sme-galerkin"}
+        ``"sme-galerkin"`` is the symmetric Galerkin form (beyond the document, its
+        §8.2): ``K_ab = -sum_q w_q grad s_a(x_q) . grad s_b(x_q)`` over the particles q
+        where the SME problem is solvable, lumped mass ``m_a = sum_q w_q s_a(x_q)``,
+        ``L = diag(1/m) K``. ``K`` is symmetric and negative semi-definite by
+        construction (``L.stiffness``, ``L.mass``). Measured: with this particle
+        (nodal) quadrature it does **not** converge, not even on a regular lattice
+        (``L @ x**2`` is 1.91-1.95 instead of 2 in the interior for 24-96 cells per
+        side, and the error on ``cos(2 pi x) cos(2 pi y)`` grows like 1/h); a
+        consistent quadrature (e.g. stabilised conforming nodal integration) is
+        needed and is not implemented.
+    weights : (N,) array_like, optional
+        Quadrature weights ``w_q`` for ``"sme-galerkin"`` (e.g. Voronoi cell areas).
+        Default: the integrals of the piecewise-linear hat functions on the Delaunay
+        triangulation (a partition of unity: they sum to the area of the hull).
+    boundary : (N,) bool mask or index array, optional
+        Particles where nothing is evaluated (a boundary ring carrying known values):
+        their rows are empty and the result is ``(N, N)``. Exclusive with ``at``.
+    closure, box : None
+        Accepted for signature compatibility with the other operators; must be None.
 
     Returns
     -------
-    L : (len(at), N) scipy.sparse.csr_array
-        With extra attributes ``L.failed`` (particle indices of empty rows), ``L.status``
-        (per row), ``L.gap_scale`` and ``L.at``.
+    L : (len(at), N) scipy.sparse.csr_array, or (N, N) with ``boundary``
+        With extra attributes ``L.failed`` (particle indices of failed, empty rows),
+        ``L.at`` (the evaluated particles), ``L.status`` and ``L.gap_scale`` (one per
+        evaluated particle, in the order of ``L.at``).
 
     Examples
     --------
@@ -339,31 +503,46 @@ def maxent_laplacian(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, c
     >>> bool(np.allclose(L @ x**2, 2.0))
     True
     """
+    n = len(as_points(points, dims=(1, 2)))
+    at, pad = _evaluation_rows(at, boundary, closure, box, n)
+    if method == "sme-galerkin":
+        return _galerkin_laplacian(
+            points, at, pad, weights, g_star=g_star, gamma=gamma, cutoff=cutoff,
+            on_failure=on_failure, gap=gap, tol=tol, max_iter=max_iter,
+            max_gap_halvings=max_gap_halvings,
+        )
+    if weights is not None:
+        raise ValueError("weights is only used by method='sme-galerkin'")
     pts, at_idx, h, indptr, indices, kw = _prepare(
         points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, max_iter,
         max_gap_halvings,
     )
-    out = _core._maxent_laplacian(pts, pts[at_idx], indptr, indices, h, **kw)
+    out = _run_core(_core._maxent_laplacian, pts, at_idx, h, indptr, indices, cutoff, kw)
     failed = _check_failures(out, at_idx, on_failure, method)
-    lap = csr_from_parts(out["matrix"])
+    lap = out["matrix"]
+    if pad:
+        lap = _pad_rows(lap, at_idx, n)
     lap.failed = failed
     lap.status = out["status"]
     lap.gap_scale = out["gap_scale"]
+    lap.cutoff = out["cutoff"]
     lap.at = at_idx
     return lap
 
 
-def maxent_gradient(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, cutoff=3.0,
-                    on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
-                    max_gap_halvings=6) -> tuple:
+def maxent_gradient(points, method="sme", *, at=None, boundary=None, g_star=0.25, gamma=0.8,
+                    cutoff=3.0, on_failure="raise", gap="fixed", tol=1e-13, max_iter=100,
+                    max_gap_halvings=6, closure=None, box=None) -> tuple:
     """Max-ent gradient operators ``G_i[b, a] = d s_a / d x_i (x_b)``.
 
-    Parameters as in :func:`shape_functions`.
+    Parameters as in :func:`shape_functions` and, for ``boundary``, ``closure`` and
+    ``box``, as in :func:`maxent_laplacian`.
 
     Returns
     -------
-    G : tuple of d (len(at), N) scipy.sparse.csr_array
-        ``grad f = (G[0] @ f, ..., G[d-1] @ f)``; each has ``.failed`` and ``.status``.
+    G : tuple of d (len(at), N) scipy.sparse.csr_array, or (N, N) with ``boundary``
+        ``grad f = (G[0] @ f, ..., G[d-1] @ f)``; each has ``.failed``, ``.at`` and
+        ``.status``.
 
     Examples
     --------
@@ -373,12 +552,16 @@ def maxent_gradient(points, method="sme", *, at=None, g_star=0.25, gamma=0.8, cu
     >>> bool(np.allclose(gx @ x**2, 2 * x[5:36]))
     True
     """
+    n = len(as_points(points, dims=(1, 2)))
+    at, pad = _evaluation_rows(at, boundary, closure, box, n)
     sf = shape_functions(
         points, at, method=method, g_star=g_star, gamma=gamma, cutoff=cutoff, derivatives=1,
         on_failure=on_failure, gap=gap, tol=tol, max_iter=max_iter,
         max_gap_halvings=max_gap_halvings,
     )
-    for g in sf.gradient:
+    grads = tuple(_pad_rows(g, sf.at, n) if pad else g for g in sf.gradient)
+    for g in grads:
         g.failed = sf.failed
+        g.at = sf.at
         g.status = sf.status
-    return sf.gradient
+    return grads

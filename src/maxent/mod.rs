@@ -35,9 +35,13 @@
 //! so at the minimum `F = 0`, i.e. `Σ s_a = 1` (by construction), `Σ s_a y_a = 0`
 //! (A.8) and, for SME, `Σ s_a (y_a y_aᵀ − g) = 0` (A.9). A minimiser exists iff `0`
 //! lies in the interior of the convex hull of the `φ_a` (the "outside the hull"
-//! failure of SPEC §3.5); [`newton`] explains how its absence is detected. The solve
-//! is a damped Newton method with backtracking on `log Z`, stopped at
-//! `‖F‖_∞ ≤ tol` (default `1e-13`, in the scaled features).
+//! failure of SPEC §3.5). The solve is a damped Newton method with backtracking on
+//! `log Z`, stopped when `‖F‖_∞ ≤ tol` (default `1e-13`, scaled features) and the
+//! Newton step is negligible. A missing minimiser is detected by (i) the certificate
+//! `log Z(θ) < min_a q_a` (at a minimiser `log Z* = Σ s_a q_a + entropy ≥ min q`),
+//! (ii) a numerically rank-deficient `H` (Cholesky pivot ratio `< 1e-13`), (iii) `F`
+//! at round-off while the Newton step stays `O(1)` for 20 iterations (infimum at
+//! infinity: the point is on the hull boundary), (iv) `max_iter` (see `newton.rs`).
 //!
 //! ## Derivatives with respect to the evaluation point
 //!
@@ -88,6 +92,18 @@
 //! `Σ ∇s_a ⊗ x_a = I`, `Σ ∇²s_a = 0`, `Σ ∇²s_a x_a = 0`, and for SME
 //! `Σ ∂_ij s_a x_{a,k} x_{a,l} = δ_ikδ_jl + δ_ilδ_jk` (Laplacian of x², xy, y² = 2, 0, 2).
 //! LME is first-order consistent only.
+//!
+//! ## Appendix A, checked
+//!
+//! Appendix A (variables `x_a = r_a − r`, `f_a = λ·x_a + μ:(x_a x_aᵀ − g)`) was
+//! checked against central differences of `log Z` at a converged 2D node
+//! (`tests/test_maxent.py::test_appendix_a_second_derivatives`). Corrections:
+//! A.10 `∂log Z/∂x_i = Σ s_a (λ_i + 2 μ_ik x_k) = λ_i` (factor 2; the end value is
+//! right); A.13 `∂f_a/∂x_i = λ_i + 2 μ_ij x_j` (it is `f`, not `s`, and `λ_i` is
+//! missing); A.26 `∂²log Z/∂μ_st∂μ_uv = (j4)_stuv − g_st g_uv` (printed
+//! `− g_st − g_uv`); A.27 `∂²log Z/∂x_i∂x_j = 4 μ_il μ_jm g_lm + 2 μ_ij` (printed
+//! `+ 2 g_ij`). None of them is used here: the feature form above needs only
+//! `H`, `∂_iφ` and `∂_ijφ`.
 //!
 //! ## Failures and the adaptive gap
 //!
@@ -258,6 +274,24 @@ impl NodeReport {
             .filter(|&i| self.status[i] != Status::Solved)
             .collect()
     }
+    /// `Ok` if every node was solved, else [`Error::Infeasible`] with the failed rows
+    /// (the first 20), their number, and the first failure's reason — for callers that
+    /// treat any failed node as an error.
+    ///
+    /// # Errors
+    /// [`Error::Infeasible`] when some node is not [`Status::Solved`].
+    pub fn check(&self) -> Result<()> {
+        let failed = self.failed();
+        match failed.first() {
+            None => Ok(()),
+            Some(&first) => Err(Error::Infeasible {
+                count: failed.len(),
+                reason: self.status[first].reason().to_string(),
+                nodes: failed.into_iter().take(20).collect(),
+            }),
+        }
+    }
+
     /// Number of solved nodes that needed a smaller gap.
     #[must_use]
     pub fn num_adapted(&self) -> usize {
@@ -456,8 +490,8 @@ where
                 gap_scale: Vec::with_capacity(hi - lo),
                 gap: Vec::with_capacity((hi - lo) * D * D),
                 lens: Vec::with_capacity(hi - lo),
-                cols: Vec::new(),
-                streams: vec![Vec::new(); nstreams],
+                cols: Vec::with_capacity(nbr_indptr[hi] - nbr_indptr[lo]),
+                streams: vec![Vec::with_capacity(nbr_indptr[hi] - nbr_indptr[lo]); nstreams],
             };
             for b in lo..hi {
                 sorted.clear();
