@@ -13,6 +13,7 @@
 pub mod error;
 pub mod kdtree;
 pub mod sparse;
+pub mod sph;
 
 #[cfg(feature = "python")]
 mod py;

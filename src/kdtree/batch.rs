@@ -7,7 +7,7 @@ use rayon::prelude::*;
 /// Queries per parallel work item; one scratch buffer per item.
 pub(crate) const CHUNK: usize = 256;
 /// Leaf size used by `local_h` and the SPH builders.
-pub(crate) const DEFAULT_LEAFSIZE: usize = 16;
+pub const DEFAULT_LEAFSIZE: usize = 16;
 /// Below this many queries the input order is kept (sorting would not pay off).
 const SORT_MIN: usize = 2048;
 

@@ -48,6 +48,7 @@ mod build;
 mod query;
 
 use crate::{Error, Result};
+pub use batch::DEFAULT_LEAFSIZE;
 use rayon::prelude::*;
 
 /// One neighbour of a query point.
@@ -128,37 +129,52 @@ impl<const D: usize> KdTree<D> {
 /// [`Error::InvalidInput`] if `k == 0`, [`Error::TooFewPoints`] if `points.len() < k + 1`,
 /// [`Error::NonFinite`] for a NaN or infinite coordinate.
 pub fn local_h<const D: usize>(points: &[[f64; D]], k: usize) -> Result<Vec<f64>> {
+    check_local_h_args(points.len(), k)?;
+    KdTree::build(points, DEFAULT_LEAFSIZE)?.local_h(k)
+}
+
+fn check_local_h_args(n: usize, k: usize) -> Result<()> {
     if k == 0 {
         return Err(Error::InvalidInput("local_h: k must be at least 1".into()));
     }
-    if points.len() < k + 1 {
+    if n < k + 1 {
         return Err(Error::TooFewPoints {
             what: "local_h (k-th nearest other point)",
-            n: points.len(),
+            n,
             need: k + 1,
         });
     }
-    let tree = KdTree::build(points, batch::DEFAULT_LEAFSIZE)?;
-    let n = tree.len();
-    // Query every point from its own bucket, in leaf order (perfect locality).
-    let mut h_leaf = vec![0.0; n];
-    h_leaf
-        .par_chunks_mut(batch::CHUNK)
-        .enumerate()
-        .for_each(|(c, out)| {
-            let mut heap = query::Heap::new(k + 1, n);
-            for (t, h) in out.iter_mut().enumerate() {
-                let j = c * batch::CHUNK + t;
-                heap.reset(f64::INFINITY);
-                tree.knn_into(&tree.pts[j], &mut heap);
-                *h = heap.items[k].distance.sqrt();
-            }
-        });
-    let mut h = vec![0.0; n];
-    for (j, &i) in tree.idx.iter().enumerate() {
-        h[i] = h_leaf[j];
+    Ok(())
+}
+
+impl<const D: usize> KdTree<D> {
+    /// [`local_h`] of the tree's own points, in their original order.
+    ///
+    /// # Errors
+    /// As [`local_h`].
+    pub fn local_h(&self, k: usize) -> Result<Vec<f64>> {
+        let n = self.len();
+        check_local_h_args(n, k)?;
+        // Query every point from its own bucket, in leaf order (perfect locality).
+        let mut h_leaf = vec![0.0; n];
+        h_leaf
+            .par_chunks_mut(batch::CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let mut heap = query::Heap::new(k + 1, n);
+                for (t, h) in out.iter_mut().enumerate() {
+                    let j = c * batch::CHUNK + t;
+                    heap.reset(f64::INFINITY);
+                    self.knn_into(&self.pts[j], &mut heap);
+                    *h = heap.items[k].distance.sqrt();
+                }
+            });
+        let mut h = vec![0.0; n];
+        for (j, &i) in self.idx.iter().enumerate() {
+            h[i] = h_leaf[j];
+        }
+        Ok(h)
     }
-    Ok(h)
 }
 
 #[cfg(test)]
