@@ -6,6 +6,7 @@
 mod convert;
 mod errors;
 mod kdtree;
+mod sph;
 
 use pyo3::prelude::*;
 
@@ -23,5 +24,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConvergenceError", py.get_type::<errors::ConvergenceError>())?;
     m.add_function(wrap_pyfunction!(_csr_identity, m)?)?;
     kdtree::register(m)?;
+    sph::register(m)?;
     Ok(())
 }
