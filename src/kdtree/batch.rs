@@ -19,11 +19,11 @@ impl<const D: usize> KdTree<D> {
         if m < SORT_MIN || self.levels == 0 {
             return (0..m).collect();
         }
-        let leaves: Vec<u32> = queries
-            .par_iter()
-            .with_min_len(CHUNK)
-            .map(|q| u32::try_from(self.leaf_of(q)).unwrap_or(u32::MAX))
-            .collect();
+        let mut leaves = vec![0u32; m];
+        leaves
+            .par_chunks_mut(CHUNK)
+            .zip(queries.par_chunks(CHUNK))
+            .for_each(|(out, qs)| self.leaves_of(qs, out));
         let nleaf = 1usize << self.levels;
         let mut start = vec![0usize; nleaf + 1];
         for &l in &leaves {
@@ -74,21 +74,47 @@ impl<const D: usize> KdTree<D> {
             f64::INFINITY
         };
         let order = self.tree_order(queries);
-        let mut rows = rows_in_order(&order, dist.chunks_mut(k).zip(ind.chunks_mut(k)));
-        rows.par_chunks_mut(CHUNK)
+        let identity = order.iter().enumerate().all(|(j, &qi)| j == qi);
+        // Results are computed in tree order (sequential writes), then gathered back into
+        // query order (random reads overlap, random writes would not).
+        let (mut tmp_d, mut tmp_i) = if identity {
+            (std::mem::take(&mut dist), std::mem::take(&mut ind))
+        } else {
+            (vec![f64::INFINITY; m * k], vec![n; m * k])
+        };
+        tmp_d
+            .par_chunks_mut(CHUNK * k)
+            .zip(tmp_i.par_chunks_mut(CHUNK * k))
             .zip(order.par_chunks(CHUNK))
-            .for_each(|(rows, qs)| {
+            .for_each(|((d, i), qs)| {
                 let mut heap = Heap::new(k, n);
-                for ((d, i), &qi) in rows.iter_mut().zip(qs) {
+                for (t, &qi) in qs.iter().enumerate() {
                     heap.reset(bound2);
                     self.knn_into(&queries[qi], &mut heap);
-                    for (t, nb) in heap.items.iter().enumerate() {
+                    for (s, nb) in heap.items.iter().enumerate() {
                         let r = nb.distance.sqrt();
                         if nb.index < n && r < max_distance {
-                            d[t] = r;
-                            i[t] = nb.index;
+                            d[t * k + s] = r;
+                            i[t * k + s] = nb.index;
                         }
                     }
+                }
+            });
+        if identity {
+            return (tmp_d, tmp_i);
+        }
+        let mut pos = vec![0usize; m];
+        for (j, &qi) in order.iter().enumerate() {
+            pos[qi] = j;
+        }
+        drop(order);
+        dist.par_chunks_mut(CHUNK * k)
+            .zip(ind.par_chunks_mut(CHUNK * k))
+            .zip(pos.par_chunks(CHUNK))
+            .for_each(|((d, i), ps)| {
+                for (t, &j) in ps.iter().enumerate() {
+                    d[t * k..(t + 1) * k].copy_from_slice(&tmp_d[j * k..(j + 1) * k]);
+                    i[t * k..(t + 1) * k].copy_from_slice(&tmp_i[j * k..(j + 1) * k]);
                 }
             });
         (dist, ind)

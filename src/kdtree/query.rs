@@ -116,6 +116,33 @@ impl<const D: usize> KdTree<D> {
         leaf
     }
 
+    /// [`Self::leaf_of`] for a batch, descending `LANES` queries in lock-step so that their
+    /// independent node loads overlap.
+    pub(crate) fn leaves_of(&self, qs: &[[f64; D]], out: &mut [u32]) {
+        const LANES: usize = 8;
+        let mut qc = qs.chunks_exact(LANES);
+        let mut oc = out.chunks_exact_mut(LANES);
+        for (q, o) in (&mut qc).zip(&mut oc) {
+            let mut p = [0usize; LANES];
+            let mut leaf = [0usize; LANES];
+            for level in 0..self.levels {
+                let step = (1usize << (self.levels - level - 1)) - 1;
+                for t in 0..LANES {
+                    let nd = self.nodes[p[t]];
+                    let right = usize::from(q[t][nd.dim] > nd.split);
+                    leaf[t] = 2 * leaf[t] + right;
+                    p[t] += 1 + right * step;
+                }
+            }
+            for t in 0..LANES {
+                o[t] = u32::try_from(leaf[t]).unwrap_or(u32::MAX);
+            }
+        }
+        for (q, o) in qc.remainder().iter().zip(oc.into_remainder()) {
+            *o = u32::try_from(self.leaf_of(q)).unwrap_or(u32::MAX);
+        }
+    }
+
     /// Fill `heap` (already `reset`) with the nearest points of `q`.
     pub(crate) fn knn_into(&self, q: &[f64; D], heap: &mut Heap) {
         let mut off = self.root_offsets(q);
