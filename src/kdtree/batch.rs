@@ -139,11 +139,7 @@ impl<const D: usize> KdTree<D> {
         let counts: Vec<usize> = order
             .par_iter()
             .with_min_len(CHUNK)
-            .map(|&qi| {
-                let mut c = 0usize;
-                self.within_visit(&queries[qi], radii[qi], &mut |_| c += 1);
-                c
-            })
+            .map(|&qi| self.count_within(&queries[qi], radii[qi]))
             .collect();
         let mut indptr = vec![0usize; m + 1];
         for (&qi, &c) in order.iter().zip(&counts) {
@@ -166,14 +162,12 @@ impl<const D: usize> KdTree<D> {
             rows.par_chunks_mut(CHUNK)
                 .zip(order.par_chunks(CHUNK))
                 .for_each(|(rows, qs)| {
+                    let mut buf = Vec::new();
                     for (row, &qi) in rows.iter_mut().zip(qs) {
-                        let mut t = 0;
-                        self.within_visit(&queries[qi], radii[qi], &mut |j| {
-                            row[t] = self.idx[j];
-                            t += 1;
-                        });
-                        debug_assert_eq!(t, row.len());
-                        row.sort_unstable();
+                        let t = self.collect_within(&queries[qi], radii[qi], &mut buf);
+                        buf[..t].sort_unstable();
+                        // same predicate as the count pass, so the lengths agree
+                        row.copy_from_slice(&buf[..t]);
                     }
                 });
         }

@@ -13,6 +13,25 @@ pub(crate) fn dist2<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
     s
 }
 
+/// The radius test `sqrt(d²) <= r`, with a fast path away from the boundary.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Radius {
+    r2_in: f64,
+    r2_out: f64,
+    r: f64,
+}
+
+impl Radius {
+    #[inline]
+    fn accept(self, d2: f64) -> bool {
+        let mut acc = d2 <= self.r2_in;
+        if !acc && d2 <= self.r2_out {
+            acc = d2.sqrt() <= self.r;
+        }
+        acc
+    }
+}
+
 /// Relative slack on `r²` that covers the rounding of `r * r`; candidates inside the
 /// slack band are decided exactly by `sqrt(d²) <= r`.
 const R2_SLACK: f64 = 1e-14;
@@ -190,14 +209,58 @@ impl<const D: usize> KdTree<D> {
     /// Call `f(j)` for every leaf-order position `j` with `sqrt(d²(q, pts[j])) <= r`.
     #[inline]
     pub(crate) fn within_visit(&self, q: &[f64; D], r: f64, f: &mut impl FnMut(usize)) {
+        self.within_leaves(q, r, &mut |lo, hi, b| {
+            for j in lo..hi {
+                if b.accept(dist2(q, &self.pts[j])) {
+                    f(j);
+                }
+            }
+        });
+    }
+
+    /// Number of points with `sqrt(d²) <= r` (branch-free leaf scan).
+    pub(crate) fn count_within(&self, q: &[f64; D], r: f64) -> usize {
+        let mut c = 0usize;
+        self.within_leaves(q, r, &mut |lo, hi, b| {
+            for j in lo..hi {
+                c += usize::from(b.accept(dist2(q, &self.pts[j])));
+            }
+        });
+        c
+    }
+
+    /// Write the original indices of the points with `sqrt(d²) <= r` to `buf[..t]`,
+    /// unsorted, and return `t`; `buf` only grows. Branch-free: every candidate is
+    /// written, the length advances only on acceptance.
+    pub(crate) fn collect_within(&self, q: &[f64; D], r: f64, buf: &mut Vec<usize>) -> usize {
+        let mut t = 0;
+        self.within_leaves(q, r, &mut |lo, hi, b| {
+            if buf.len() < t + (hi - lo) {
+                buf.resize(2 * (t + hi - lo), 0);
+            }
+            for j in lo..hi {
+                buf[t] = self.idx[j];
+                t += usize::from(b.accept(dist2(q, &self.pts[j])));
+            }
+        });
+        t
+    }
+
+    /// Call `leaf(lo, hi, bounds)` for every leaf whose cell may hold points within `r`.
+    #[inline]
+    fn within_leaves(&self, q: &[f64; D], r: f64, leaf: &mut impl FnMut(usize, usize, Radius)) {
         if r.is_nan() || r < 0.0 {
             return;
         }
         let r2 = r * r;
-        let bounds = (r2 * (1.0 - R2_SLACK), r2 * (1.0 + R2_SLACK), r);
+        let b = Radius {
+            r2_in: r2 * (1.0 - R2_SLACK),
+            r2_out: r2 * (1.0 + R2_SLACK),
+            r,
+        };
         let mut off = self.root_offsets(q);
-        if sum_sq(&off) <= bounds.1 {
-            self.within_rec(0, 0, 0, self.len(), q, &mut off, bounds, f);
+        if sum_sq(&off) <= b.r2_out {
+            self.within_rec(0, 0, 0, self.len(), q, &mut off, b, leaf);
         }
     }
 
@@ -210,16 +273,11 @@ impl<const D: usize> KdTree<D> {
         hi: usize,
         q: &[f64; D],
         off: &mut [f64; D],
-        (r2_in, r2_out, r): (f64, f64, f64),
-        f: &mut impl FnMut(usize),
+        b: Radius,
+        leaf: &mut impl FnMut(usize, usize, Radius),
     ) {
         if level == self.levels {
-            for j in lo..hi {
-                let d2 = dist2(q, &self.pts[j]);
-                if d2 <= r2_in || (d2 <= r2_out && d2.sqrt() <= r) {
-                    f(j);
-                }
-            }
+            leaf(lo, hi, b);
             return;
         }
         let nd = self.nodes[p];
@@ -231,11 +289,11 @@ impl<const D: usize> KdTree<D> {
         } else {
             (right, mid, hi, p + 1, lo, mid)
         };
-        self.within_rec(near, level + 1, nlo, nhi, q, off, (r2_in, r2_out, r), f);
+        self.within_rec(near, level + 1, nlo, nhi, q, off, b, leaf);
         let old = off[nd.dim];
         off[nd.dim] = diff.abs();
-        if sum_sq(off) <= r2_out {
-            self.within_rec(far, level + 1, flo, fhi, q, off, (r2_in, r2_out, r), f);
+        if sum_sq(off) <= b.r2_out {
+            self.within_rec(far, level + 1, flo, fhi, q, off, b, leaf);
         }
         off[nd.dim] = old;
     }
