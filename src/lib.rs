@@ -18,6 +18,7 @@ pub mod maxent;
 pub mod sparse;
 pub mod voronoi;
 pub mod voronoi_ops;
+pub mod sph;
 
 #[cfg(feature = "python")]
 mod py;

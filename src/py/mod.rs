@@ -10,6 +10,7 @@ mod fem;
 mod kdtree;
 mod maxent;
 mod voronoi;
+mod sph;
 
 use pyo3::prelude::*;
 
@@ -34,5 +35,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     delaunay::register(m)?;
     maxent::register(m)?;
     voronoi::register(m)?;
+    sph::register(m)?;
     Ok(())
 }
