@@ -16,9 +16,9 @@ pub mod fem;
 pub mod kdtree;
 pub mod maxent;
 pub mod sparse;
+pub mod sph;
 pub mod voronoi;
 pub mod voronoi_ops;
-pub mod sph;
 
 #[cfg(feature = "python")]
 mod py;

@@ -9,8 +9,8 @@ mod errors;
 mod fem;
 mod kdtree;
 mod maxent;
-mod voronoi;
 mod sph;
+mod voronoi;
 
 use pyo3::prelude::*;
 
