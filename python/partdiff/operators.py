@@ -11,7 +11,9 @@ The discretisations live one per module (``fem``, ``voronoi``, ``sph``,
 
 from __future__ import annotations
 
-from ._validate import as_points
+import numpy as np
+
+from ._validate import as_mask, as_points
 
 LAPLACIANS = (
     "fem-lumped",
@@ -77,22 +79,34 @@ def laplacian(points, method: str = "fem-lumped", *, boundary=None, **opts):
     if method == "fem-divgrad":
         from .fem import fem_divgrad
 
-        return fem_divgrad(pts, **opts)
+        return fem_divgrad(pts, boundary=boundary, **opts)
+    if method in ("lme", "sme", "sme-galerkin"):
+        from .maxent import maxent_laplacian
+
+        return maxent_laplacian(pts, method=method, boundary=boundary, **opts)
     if method == "voronoi-divgrad":
         from .voronoi import voronoi_divgrad
 
-        return voronoi_divgrad(pts, **opts)
-    if method == "covolume":
+        L = voronoi_divgrad(pts, **opts)
+    elif method == "covolume":
         from .voronoi import covolume_laplacian
 
-        return covolume_laplacian(pts, **opts)
-    if method in ("sph", "sph-direct"):
+        L = covolume_laplacian(pts, **opts)
+    else:
         from .sph import sph_laplacian
 
-        return sph_laplacian(pts, form="direct" if method == "sph-direct" else "brookshaw", **opts)
-    from .maxent import maxent_laplacian
+        L = sph_laplacian(pts, form="direct" if method == "sph-direct" else "brookshaw", **opts)
+    return _clear_rows(L, boundary)
 
-    return maxent_laplacian(pts, method=method, **opts)
+
+def _clear_rows(L, boundary):
+    """Empty the rows of the boundary nodes (nothing is evaluated on them)."""
+    if boundary is None:
+        return L
+    import scipy.sparse as sp
+
+    keep = ~as_mask(boundary, L.shape[0])
+    return sp.csr_array(sp.diags_array(keep.astype(np.float64)) @ L)
 
 
 def gradient(points, method: str = "voronoi", **opts):
