@@ -138,8 +138,10 @@ def test_divgrad_and_constant_neighbour_sph_do_not_converge_on_random_points():
         seeds=SEEDS,
         progress=False,
     )
-    assert res.exponent("fem-divgrad", "random") == pytest.approx(0.0, abs=0.2)
-    assert res.exponent("sph", "random") == pytest.approx(0.0, abs=0.2)
+    # "does not converge": the error does not fall with N (for constant-neighbour
+    # SPH it even grows, as |∇f| · disorder / h ~ N^(1/2))
+    assert res.exponent("fem-divgrad", "random") > -0.2
+    assert res.exponent("sph", "random") > -0.2
 
 
 @pytest.mark.slow
@@ -154,3 +156,12 @@ def test_fig_7_3_sme_converges_on_random_2d_points_lme_does_not():
     for fn in ("cos2d_x", "cos2d"):
         assert res.exponent("sme", "random", "med", function=fn) <= -0.4
         assert res.exponent("lme", "random", "med", function=fn) >= -0.1
+
+
+def test_result_round_trips_through_json(tmp_path):
+    res = pdf.convergence("fem1d", layouts=["regular"], sizes=[10, 20], seeds=[0], progress=False)
+    res.to_json(tmp_path / "r.json")
+    back = pdf.ConvergenceResult.from_json(tmp_path / "r.json")
+    assert back.study == res.study
+    assert back.table == res.table
+    assert back.exponent("fem-lumped", "regular") == res.exponent("fem-lumped", "regular")

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from partdiff.sph import sph_divergence, sph_gradient, sph_laplacian, sph_volumes
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
+
+from partdiff.sph import sph_divergence, sph_gradient, sph_laplacian, sph_volumes
 
 SEED = 4177
 

@@ -254,6 +254,16 @@ class ConvergenceResult:
         )
         self.exponents = self._fit()
 
+    @classmethod
+    def from_json(cls, path) -> ConvergenceResult:
+        """Reload a result written by :meth:`to_json` (to re-plot or re-fit it)."""
+        with open(path) as f:
+            doc = json.load(f)
+        st = dict(doc["study"])
+        for key in ("functions", "methods", "layouts", "sizes", "seeds"):
+            st[key] = tuple(st[key])
+        return cls(Study(**st), doc["table"])
+
     def curves(self):
         """Iterate over ``((quantity, function, method, layout), rows)``."""
         keys = []
@@ -356,9 +366,11 @@ class ConvergenceResult:
             if not ok.any():
                 continue
             p = fit_exponent(n, e)
-            label = f"{method} {layout}" + (
-                f" {q}" if quantity is None and self.study.quantity == "graddiv" else ""
-            )
+            label = f"{method} {layout}"
+            if quantity is None and self.study.quantity == "graddiv":
+                label += f" {q}"
+            if function is None and len(self.study.functions) > 1:
+                label += f" [{fn}]"
             line = ax.loglog(
                 n[ok],
                 e[ok],
