@@ -354,8 +354,12 @@ class ConvergenceResult:
             fig, ax = plt.subplots(figsize=(6.4, 4.8))
         else:
             fig = ax.figure
-        markers = "osD^vx+*<>ph"
-        for i, ((q, fn, method, layout), rows) in enumerate(self.curves()):
+        # colour per method, marker and line style per layout, filled/open per function
+        methods = list(dict.fromkeys(k[2] for k, _ in self.curves()))
+        functions = list(dict.fromkeys(k[1] for k, _ in self.curves()))
+        colours = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20")
+        style = {"regular": ("o", "-"), "perturbed": ("^", ":"), "random": ("s", "--")}
+        for (q, fn, method, layout), rows in self.curves():
             if (quantity is not None and q != quantity) or (
                 function is not None and fn != function
             ):
@@ -369,21 +373,25 @@ class ConvergenceResult:
             label = f"{method} {layout}"
             if quantity is None and self.study.quantity == "graddiv":
                 label += f" {q}"
-            if function is None and len(self.study.functions) > 1:
+            if function is None and len(functions) > 1:
                 label += f" [{fn}]"
-            line = ax.loglog(
+            colour = colours(methods.index(method) % colours.N)
+            marker, ls = style.get(layout, ("D", "-."))
+            ax.loglog(
                 n[ok],
                 e[ok],
-                markers[i % len(markers)],
+                marker,
                 ms=4,
-                alpha=0.7,
+                alpha=0.75,
+                color=colour,
+                mfc=colour if functions.index(fn) == 0 else "none",
                 label=f"{label} ({p:+.2f})",
-            )[0]
+            )
             if np.isfinite(p):
                 sizes = np.unique(n[ok])
                 logm = np.array([np.log(e[ok & (n == s)]).mean() for s in sizes])
                 a = np.polyfit(np.log(sizes), logm, 1)[1]
-                ax.loglog(sizes, np.exp(a) * sizes**p, "-", color=line.get_color(), lw=1)
+                ax.loglog(sizes, np.exp(a) * sizes**p, ls, color=colour, lw=1)
         ax.set_xlabel("N (interior particles)")
         ax.set_ylabel(
             {
@@ -397,7 +405,7 @@ class ConvergenceResult:
         )
         ax.set_title(self.study.description or self.study.name, fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
         return fig
 
 
