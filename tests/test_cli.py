@@ -15,7 +15,7 @@ def test_demo_writes_figures_tables_and_exponents(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--sizes", "100,400", "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "Fitted exponents" in text and "| sme |" not in text  # rows carry the quantity first
+    assert "Fitted exponents" in text and "| laplacian | sin2d | sme | random |" in text
     for name in ("geometry.png", "laplacians2d.png", "laplacians2d.csv", "laplacians2d.json"):
         assert (out / name).stat().st_size > 500, name
     doc = json.loads((out / "laplacians2d.json").read_text())

@@ -12,7 +12,7 @@ def test_readme_python_blocks_run():
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.DOTALL)
     assert blocks, "the README has no Python example"
     for code in blocks:
-        exec(compile(code, str(README), "exec"), {"__name__": "readme"})
+        exec(compile(code, str(README), "exec"), {"__name__": "readme"})  # noqa: S102 (running the docs is the test)
 
 
 def test_readme_starts_with_the_two_commands_ci_runs():
