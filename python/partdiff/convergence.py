@@ -33,6 +33,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .operators import LAPLACIANS
+
 __all__ = ["STUDIES", "ConvergenceResult", "Study", "convergence", "fit_exponent"]
 
 METRICS = ("L2_all", "L2_deep", "L1", "med", "p99", "max")
@@ -106,17 +108,7 @@ STUDIES: dict[str, Study] = {
             2,
             "laplacian",
             ("sin2d",),
-            (
-                "fem-lumped",
-                "fem-full",
-                "fem-divgrad",
-                "voronoi-divgrad",
-                "covolume",
-                "sph",
-                "sph-direct",
-                "lme",
-                "sme",
-            ),
+            tuple(m for m in LAPLACIANS if m != "sme-galerkin"),
             ("regular", "random"),
             _SIZES_2D,
             description="every 2D Laplacian on the same clouds",
