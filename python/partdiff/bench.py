@@ -9,7 +9,9 @@ time of partdiff and of the obvious alternative and their ratio:
 * Delaunay + Voronoi dual (areas, face lengths, midpoints) vs scipy Delaunay + a
   NumPy dual, and vs ``scipy.spatial.Voronoi``;
 * FEM lumped Laplacian (triangulation + cotangent assembly) vs scipy + NumPy;
-* SME Laplacian throughput (particles per second).
+* SME Laplacian throughput (particles per second, random interior + ring);
+* assembly time per particle of every Laplacian (``operators``), and the fitted
+  exponent of time vs N for every partdiff task (1.0 = linear).
 
 Single-thread numbers come from a worker process started with
 ``RAYON_NUM_THREADS=1``, two-thread numbers from one with 2; each worker times
@@ -156,9 +158,26 @@ def _bench_size(n, repeat, parts) -> dict:
             lambda: numpy_fem_lumped_laplacian(pts, ss.Delaunay(pts).simplices), 1
         )
     if "sme" in parts:
+        # random interior particles plus the boundary ring (SPEC §4); ring rows not built
+        cloud = pdf.layout("random", n, 2, seed=0)
         res["sme_laplacian_partdiff"] = _best(
-            lambda: pdf.laplacian(pts, method="sme", on_failure="drop"), 1
+            lambda: pdf.laplacian(
+                cloud.points, method="sme", boundary=cloud.boundary, on_failure="drop"
+            ),
+            1,
         )
+    if "operators" in parts and n <= 200_000:
+        from .operators import LAPLACIANS
+
+        cloud = pdf.layout("random", n, 2, seed=0)
+        for method in LAPLACIANS:
+            opts = {"on_failure": "drop"} if method in ("lme", "sme", "sme-galerkin") else {}
+            res[f"op_{method}"] = _best(
+                lambda m=method, o=opts: pdf.laplacian(
+                    cloud.points, method=m, boundary=cloud.boundary, **o
+                ),
+                1,
+            )
     return res
 
 
@@ -189,7 +208,9 @@ def _ratio(a, b):
     return f"{b / a:6.1f}x" if a and b and np.isfinite(a) and np.isfinite(b) else "     -"
 
 
-def main(sizes=None, repeat: int = 3, parts=("kdtree", "delaunay", "fem", "sme")) -> int:
+def main(
+    sizes=None, repeat: int = 3, parts=("kdtree", "delaunay", "fem", "sme", "operators")
+) -> int:
     """Run every benchmark and print the tables (see the module docstring)."""
     sizes = list(sizes or [10_000, 100_000, 1_000_000])
     s = ",".join(map(str, sizes))
@@ -218,6 +239,43 @@ def main(sizes=None, repeat: int = 3, parts=("kdtree", "delaunay", "fem", "sme")
                 f"{n:>9} | {'SME Laplacian (1 thread)':<34} | {r['sme_laplacian_partdiff']:10.3f} | "
                 f"{'':>9} | {n / r['sme_laplacian_partdiff']:.3g} particles/s"
             )
+    ops = [k for k in one[str(sizes[0])] if k.startswith("op_")]
+    if ops:
+        print(
+            "\nLaplacian assembly (random interior + ring, triangulation/neighbour search "
+            "included), µs per particle"
+        )
+        print(
+            f"{'method':<16} | "
+            + " | ".join(f"{'1T N=' + str(n):>12}" for n in sizes)
+            + " | "
+            + " | ".join(f"{'2T N=' + str(n):>12}" for n in sizes)
+        )
+        for k in ops:
+            cells = [
+                f"{1e6 * one[str(n)][k] / n:12.2f}" if k in one[str(n)] else f"{'-':>12}"
+                for n in sizes
+            ]
+            cells2 = [
+                f"{1e6 * two[str(n)][k] / n:12.2f}" if k in two[str(n)] else f"{'-':>12}"
+                for n in sizes
+            ]
+            print(f"{k[3:]:<16} | " + " | ".join(cells) + " | " + " | ".join(cells2))
+    print("\nscaling with N, 1 thread: fitted exponent of time vs N (1.0 = linear)")
+    for key in (
+        "knn7_partdiff",
+        "radius_partdiff",
+        "delaunay_partdiff",
+        "dual_partdiff",
+        "fem_lumped_partdiff",
+        "sme_laplacian_partdiff",
+        *ops,
+    ):
+        ns = [n for n in sizes if key in one[str(n)]]
+        if len(ns) >= 2:
+            t = [one[str(n)][key] for n in ns]
+            p_ = float(np.polyfit(np.log(ns), np.log(t), 1)[0])
+            print(f"{key:<34} | N {ns[0]:.0e} … {ns[-1]:.0e} | exponent {p_:.2f}")
     print("\nparallel speed-up, 2 threads vs 1 (same tasks)")
     for n in sizes:
         for key in (
@@ -247,7 +305,7 @@ def _cli(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m partdiff.bench")
     ap.add_argument("--sizes", default="10000,100000,1000000")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--parts", default="kdtree,delaunay,fem,sme")
+    ap.add_argument("--parts", default="kdtree,delaunay,fem,sme,operators")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--memory", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
