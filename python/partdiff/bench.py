@@ -31,6 +31,9 @@ import time
 
 import numpy as np
 
+#: Largest N at which the scipy / NumPy baselines are run (they take ~10-20 s at 1e6).
+BASELINE_MAX = 1_000_000
+
 
 def _best(f, repeat: int) -> float:
     best = np.inf
@@ -135,7 +138,8 @@ def _bench_size(n, repeat, parts) -> dict:
             ss.cKDTree(pts).query(pts, k=7, workers=1)
 
         res["knn7_partdiff"] = _best(pd_knn, repeat)
-        res["knn7_scipy"] = _best(sp_knn, repeat)
+        if n <= BASELINE_MAX:
+            res["knn7_scipy"] = _best(sp_knn, repeat)
         r = np.sqrt(50.0 / (np.pi * n))
         tree = pdf.KDTree(pts)
         res["radius_partdiff"] = _best(lambda: tree.query_radius(pts, r), repeat)
@@ -147,15 +151,26 @@ def _bench_size(n, repeat, parts) -> dict:
             res["radius_scipy"] = _best(lambda: ct.query_ball_point(pts, r, workers=1), 1)
     if "delaunay" in parts:
         res["delaunay_partdiff"] = _best(lambda: pdf.Delaunay(pts), repeat)
-        res["delaunay_scipy"] = _best(lambda: ss.Delaunay(pts), max(1, repeat - 1))
+        if n <= BASELINE_MAX:
+            res["delaunay_scipy"] = _best(lambda: ss.Delaunay(pts), max(1, repeat - 1))
         res["dual_partdiff"] = _best(lambda: pdf.Voronoi(pts, closure="box"), repeat)
-        res["dual_scipy_numpy"] = _best(lambda: numpy_dual(pts, ss.Delaunay(pts).simplices), 1)
+        if n <= BASELINE_MAX:
+            res["dual_scipy_numpy"] = _best(lambda: numpy_dual(pts, ss.Delaunay(pts).simplices), 1)
         if n <= 200_000:
             res["voronoi_scipy"] = _best(lambda: ss.Voronoi(pts), 1)
     if "fem" in parts:
         res["fem_lumped_partdiff"] = _best(lambda: pdf.laplacian(pts, method="fem-lumped"), repeat)
-        res["fem_lumped_numpy"] = _best(
-            lambda: numpy_fem_lumped_laplacian(pts, ss.Delaunay(pts).simplices), 1
+        if n <= BASELINE_MAX:
+            res["fem_lumped_numpy"] = _best(
+                lambda: numpy_fem_lumped_laplacian(pts, ss.Delaunay(pts).simplices), 1
+            )
+        # assembly alone, both on the same (partdiff) triangulation
+        from .fem import fem_laplacian
+
+        simplices = pdf.Delaunay(pts).simplices
+        res["fem_assembly_partdiff"] = _best(lambda: fem_laplacian(pts, simplices), repeat)
+        res["fem_assembly_numpy"] = _best(
+            lambda: numpy_fem_lumped_laplacian(pts, simplices), max(1, repeat - 1)
         )
     if "sme" in parts:
         # random interior particles plus the boundary ring (SPEC §4); ring rows not built
@@ -225,7 +240,8 @@ def main(
         ("Delaunay vs scipy (Qhull)", "delaunay_partdiff", "delaunay_scipy"),
         ("Delaunay+dual vs scipy+NumPy dual", "dual_partdiff", "dual_scipy_numpy"),
         ("Delaunay+dual vs scipy Voronoi", "dual_partdiff", "voronoi_scipy"),
-        ("FEM lumped Laplacian vs NumPy", "fem_lumped_partdiff", "fem_lumped_numpy"),
+        ("FEM lumped Laplacian vs scipy+NumPy", "fem_lumped_partdiff", "fem_lumped_numpy"),
+        ("FEM lumped assembly vs NumPy", "fem_assembly_partdiff", "fem_assembly_numpy"),
     ]
     for n in sizes:
         r = one[str(n)]
