@@ -284,6 +284,7 @@ def main(
         "delaunay_partdiff",
         "dual_partdiff",
         "fem_lumped_partdiff",
+        "fem_assembly_partdiff",
         "sme_laplacian_partdiff",
         *ops,
     ):
@@ -299,6 +300,7 @@ def main(
             "radius_partdiff",
             "dual_partdiff",
             "fem_lumped_partdiff",
+            "fem_assembly_partdiff",
             "sme_laplacian_partdiff",
         ):
             if key in one[str(n)]:
