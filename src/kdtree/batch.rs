@@ -1,6 +1,7 @@
 //! All-queries-at-once versions, parallel over queries (rayon), run in tree order.
 
-use super::query::Heap;
+use super::groups::Scratch;
+use super::query::{dist2, Heap, Radius};
 use super::KdTree;
 use rayon::prelude::*;
 
@@ -13,17 +14,18 @@ const SORT_MIN: usize = 2048;
 
 impl<const D: usize> KdTree<D> {
     /// A permutation of `0..queries.len()` that visits the queries leaf by leaf
-    /// (counting sort by the leaf containing each query).
-    fn tree_order(&self, queries: &[[f64; D]]) -> Vec<usize> {
+    /// (counting sort by the leaf containing each query), and the leaf of each query in
+    /// that order.
+    fn tree_order(&self, queries: &[[f64; D]]) -> (Vec<usize>, Vec<u32>) {
         let m = queries.len();
-        if m < SORT_MIN || self.levels == 0 {
-            return (0..m).collect();
-        }
         let mut leaves = vec![0u32; m];
         leaves
             .par_chunks_mut(CHUNK)
             .zip(queries.par_chunks(CHUNK))
             .for_each(|(out, qs)| self.leaves_of(qs, out));
+        if m < SORT_MIN || self.levels == 0 {
+            return ((0..m).collect(), leaves);
+        }
         let nleaf = 1usize << self.levels;
         let mut start = vec![0usize; nleaf + 1];
         for &l in &leaves {
@@ -33,12 +35,14 @@ impl<const D: usize> KdTree<D> {
             start[i + 1] += start[i];
         }
         let mut order = vec![0usize; m];
+        let mut sorted = vec![0u32; m];
         for (qi, &l) in leaves.iter().enumerate() {
             let s = &mut start[(l as usize).min(nleaf - 1)];
             order[*s] = qi;
+            sorted[*s] = l;
             *s += 1;
         }
-        order
+        (order, sorted)
     }
 
     /// k nearest neighbours of every query, in parallel: row-major `(m * k)` distances
@@ -73,7 +77,7 @@ impl<const D: usize> KdTree<D> {
         } else {
             f64::INFINITY
         };
-        let order = self.tree_order(queries);
+        let (order, leaves) = self.tree_order(queries);
         let identity = order.iter().enumerate().all(|(j, &qi)| j == qi);
         // Results are computed in tree order (sequential writes), then gathered back into
         // query order (random reads overlap, random writes would not).
@@ -85,21 +89,33 @@ impl<const D: usize> KdTree<D> {
         tmp_d
             .par_chunks_mut(CHUNK * k)
             .zip(tmp_i.par_chunks_mut(CHUNK * k))
-            .zip(order.par_chunks(CHUNK))
-            .for_each(|((d, i), qs)| {
+            .zip(order.par_chunks(CHUNK).zip(leaves.par_chunks(CHUNK)))
+            .for_each(|((d, i), (qs, ls))| {
                 let mut heap = Heap::new(k, n);
-                for (t, &qi) in qs.iter().enumerate() {
-                    heap.reset(bound2);
-                    self.knn_into(&queries[qi], &mut heap);
-                    for (s, nb) in heap.items.iter().enumerate() {
-                        let r = nb.distance.sqrt();
-                        if nb.index < n && r < max_distance {
-                            d[t * k + s] = r;
-                            i[t * k + s] = nb.index;
-                        }
-                    }
+                let mut scratch = Scratch::default();
+                for (t0, t1) in runs(ls) {
+                    let leaf = ls[t0] as usize;
+                    self.knn_run(
+                        queries,
+                        qs[t0..t1].iter().copied(),
+                        leaf,
+                        bound2,
+                        &mut heap,
+                        &mut scratch,
+                        |t, heap| {
+                            let t = t0 + t;
+                            for (s, nb) in heap.items.iter().enumerate() {
+                                let r = nb.distance.sqrt();
+                                if nb.index < n && r < max_distance {
+                                    d[t * k + s] = r;
+                                    i[t * k + s] = nb.index;
+                                }
+                            }
+                        },
+                    );
                 }
             });
+        drop(leaves);
         if identity {
             return (tmp_d, tmp_i);
         }
@@ -135,12 +151,31 @@ impl<const D: usize> KdTree<D> {
             "within_batch: one radius per query"
         );
         let m = queries.len();
-        let order = self.tree_order(queries);
-        let counts: Vec<usize> = order
-            .par_iter()
-            .with_min_len(CHUNK)
-            .map(|&qi| self.count_within(&queries[qi], radii[qi]))
-            .collect();
+        let (order, leaves) = self.tree_order(queries);
+        let mut counts = vec![0usize; m];
+        counts
+            .par_chunks_mut(CHUNK)
+            .zip(order.par_chunks(CHUNK).zip(leaves.par_chunks(CHUNK)))
+            .for_each(|(cs, (qs, ls))| {
+                let mut scratch = Scratch::default();
+                for (t0, t1) in runs(ls) {
+                    let run = &qs[t0..t1];
+                    let ok = self.within_run(queries, radii, run, &mut scratch);
+                    for (c, &qi) in cs[t0..t1].iter_mut().zip(run) {
+                        let q = &queries[qi];
+                        let mut leaf = |lo: usize, hi: usize, b: Radius| {
+                            for p in &self.pts[lo..hi] {
+                                *c += usize::from(b.accept(dist2(q, p)));
+                            }
+                        };
+                        if ok {
+                            self.within_cand(q, radii[qi], &scratch, &mut leaf);
+                        } else {
+                            self.within_leaves(q, radii[qi], &mut leaf);
+                        }
+                    }
+                }
+            });
         let mut indptr = vec![0usize; m + 1];
         for (&qi, &c) in order.iter().zip(&counts) {
             indptr[qi + 1] = c;
@@ -160,19 +195,58 @@ impl<const D: usize> KdTree<D> {
                 },
             );
             rows.par_chunks_mut(CHUNK)
-                .zip(order.par_chunks(CHUNK))
-                .for_each(|(rows, qs)| {
-                    let mut buf = Vec::new();
-                    for (row, &qi) in rows.iter_mut().zip(qs) {
-                        let t = self.collect_within(&queries[qi], radii[qi], &mut buf);
-                        buf[..t].sort_unstable();
-                        // same predicate as the count pass, so the lengths agree
-                        row.copy_from_slice(&buf[..t]);
+                .zip(order.par_chunks(CHUNK).zip(leaves.par_chunks(CHUNK)))
+                .for_each(|(rows, (qs, ls))| {
+                    let mut scratch = Scratch::default();
+                    let mut buf: Vec<usize> = Vec::new();
+                    for (t0, t1) in runs(ls) {
+                        let run = &qs[t0..t1];
+                        let ok = self.within_run(queries, radii, run, &mut scratch);
+                        for (row, &qi) in rows[t0..t1].iter_mut().zip(run) {
+                            let q = &queries[qi];
+                            let mut t = 0;
+                            // branch-free: every candidate is written, the length
+                            // advances only on acceptance
+                            let mut leaf = |lo: usize, hi: usize, b: Radius| {
+                                if buf.len() < t + (hi - lo) {
+                                    buf.resize(2 * (t + hi - lo), 0);
+                                }
+                                for (p, &i) in self.pts[lo..hi].iter().zip(&self.idx[lo..hi]) {
+                                    buf[t] = i;
+                                    t += usize::from(b.accept(dist2(q, p)));
+                                }
+                            };
+                            if ok {
+                                self.within_cand(q, radii[qi], &scratch, &mut leaf);
+                            } else {
+                                self.within_leaves(q, radii[qi], &mut leaf);
+                            }
+                            buf[..t].sort_unstable();
+                            // same predicate as the count pass, so the lengths agree
+                            row.copy_from_slice(&buf[..t]);
+                        }
                     }
                 });
         }
         (indptr, indices)
     }
+}
+
+/// The maximal runs `[t0, t1)` of equal values of `ls`.
+fn runs(ls: &[u32]) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut t0 = 0;
+    std::iter::from_fn(move || {
+        if t0 >= ls.len() {
+            return None;
+        }
+        let mut t1 = t0 + 1;
+        while t1 < ls.len() && ls[t1] == ls[t0] {
+            t1 += 1;
+        }
+        let r = (t0, t1);
+        t0 = t1;
+        Some(r)
+    })
 }
 
 /// Reorder the per-query output rows (given in query order) into `order`, so that each

@@ -50,7 +50,12 @@ impl<const D: usize> KdTree<D> {
         let mut items: Vec<([f64; D], usize)> = points.iter().copied().zip(0..).collect();
         let mut nodes = vec![Node { split: 0.0, dim: 0 }; (1usize << levels) - 1];
         build_rec(&mut items, &mut nodes, levels, lo, hi);
-        let (pts, idx) = items.into_iter().unzip();
+        let (pts, idx): (Vec<[f64; D]>, Vec<usize>) = items.into_iter().unzip();
+        let nleaf = 1usize << levels;
+        let mut boxes = vec![[[f64::INFINITY; D], [f64::NEG_INFINITY; D]]; 2 * nleaf - 1];
+        let mut leaf_start = vec![0usize; nleaf + 1];
+        leaf_start[nleaf] = n;
+        fill_boxes(&pts, &mut boxes, &mut leaf_start, levels, 0, 0, 0, n);
         Ok(Self {
             pts,
             idx,
@@ -58,6 +63,8 @@ impl<const D: usize> KdTree<D> {
             levels,
             lo,
             hi,
+            boxes,
+            leaf_start,
         })
     }
 }
@@ -105,4 +112,57 @@ fn build_rec<const D: usize>(
         build_rec(left, left_nodes, depth - 1, lo, left_hi);
         build_rec(right, right_nodes, depth - 1, right_lo, hi);
     }
+}
+
+/// Tight box of level-order node `b` (at `level`, leaf-order range `[lo, hi)`) and of its
+/// descendants, and the start of every leaf below it. Returns the node's box.
+#[allow(clippy::too_many_arguments)]
+fn fill_boxes<const D: usize>(
+    pts: &[[f64; D]],
+    boxes: &mut [[[f64; D]; 2]],
+    leaf_start: &mut [usize],
+    levels: u32,
+    level: u32,
+    b: usize,
+    lo: usize,
+    hi: usize,
+) -> [[f64; D]; 2] {
+    let mut bx = [[f64::INFINITY; D], [f64::NEG_INFINITY; D]];
+    if level == levels {
+        leaf_start[b + 1 - (1usize << levels)] = lo;
+        for p in &pts[lo..hi] {
+            for d in 0..D {
+                bx[0][d] = bx[0][d].min(p[d]);
+                bx[1][d] = bx[1][d].max(p[d]);
+            }
+        }
+    } else {
+        let mid = lo + (hi - lo) / 2;
+        let l = fill_boxes(
+            pts,
+            boxes,
+            leaf_start,
+            levels,
+            level + 1,
+            2 * b + 1,
+            lo,
+            mid,
+        );
+        let r = fill_boxes(
+            pts,
+            boxes,
+            leaf_start,
+            levels,
+            level + 1,
+            2 * b + 2,
+            mid,
+            hi,
+        );
+        for d in 0..D {
+            bx[0][d] = l[0][d].min(r[0][d]);
+            bx[1][d] = l[1][d].max(r[1][d]);
+        }
+    }
+    boxes[b] = bx;
+    bx
 }

@@ -45,6 +45,7 @@
 
 mod batch;
 mod build;
+mod groups;
 mod query;
 
 use crate::{Error, Result};
@@ -94,6 +95,12 @@ pub struct KdTree<const D: usize> {
     /// Bounding box of all points.
     lo: [f64; D],
     hi: [f64; D],
+    /// Tight bounding boxes `[lo, hi]` of the points of every node, leaves included, in
+    /// level order (children of `b` at `2b + 1`, `2b + 2`; leaf `l` at `2^levels - 1 + l`).
+    /// An empty leaf has the empty box `[+inf, -inf]`.
+    boxes: Vec<[[f64; D]; 2]>,
+    /// Leaf `l` holds the leaf-order positions `leaf_start[l]..leaf_start[l + 1]`.
+    leaf_start: Vec<usize>,
 }
 
 impl<const D: usize> KdTree<D> {
@@ -155,18 +162,35 @@ impl<const D: usize> KdTree<D> {
     pub fn local_h(&self, k: usize) -> Result<Vec<f64>> {
         let n = self.len();
         check_local_h_args(n, k)?;
-        // Query every point from its own bucket, in leaf order (perfect locality).
+        // Query every point from its own bucket, in leaf order (perfect locality), one
+        // run of queries per leaf.
         let mut h_leaf = vec![0.0; n];
         h_leaf
             .par_chunks_mut(batch::CHUNK)
             .enumerate()
             .for_each(|(c, out)| {
                 let mut heap = query::Heap::new(k + 1, n);
-                for (t, h) in out.iter_mut().enumerate() {
-                    let j = c * batch::CHUNK + t;
-                    heap.reset(f64::INFINITY);
-                    self.knn_into(&self.pts[j], &mut heap);
-                    *h = heap.items[k].distance.sqrt();
+                let mut scratch = groups::Scratch::default();
+                let j0 = c * batch::CHUNK;
+                let j1 = j0 + out.len();
+                // first leaf holding position j0
+                let mut l = self.leaf_start.partition_point(|&s| s <= j0) - 1;
+                let mut j = j0;
+                while j < j1 {
+                    let end = self.leaf_start[l + 1].min(j1);
+                    self.knn_run(
+                        &self.pts,
+                        j..end,
+                        l,
+                        f64::INFINITY,
+                        &mut heap,
+                        &mut scratch,
+                        |t, heap| {
+                            out[j - j0 + t] = heap.items[k].distance.sqrt();
+                        },
+                    );
+                    j = end;
+                    l += 1;
                 }
             });
         let mut h = vec![0.0; n];

@@ -22,8 +22,28 @@ pub(crate) struct Radius {
 }
 
 impl Radius {
+    /// The test for radius `r`; `None` for a negative or NaN `r` (no point qualifies).
     #[inline]
-    fn accept(self, d2: f64) -> bool {
+    pub(crate) fn new(r: f64) -> Option<Self> {
+        if r.is_nan() || r < 0.0 {
+            return None;
+        }
+        let r2 = r * r;
+        Some(Self {
+            r2_in: r2 * (1.0 - R2_SLACK),
+            r2_out: r2 * (1.0 + R2_SLACK),
+            r,
+        })
+    }
+
+    /// Bound on `d²` beyond which no point is accepted.
+    #[inline]
+    pub(crate) fn r2_out(self) -> f64 {
+        self.r2_out
+    }
+
+    #[inline]
+    pub(crate) fn accept(self, d2: f64) -> bool {
         let mut acc = d2 <= self.r2_in;
         if !acc && d2 <= self.r2_out {
             acc = d2.sqrt() <= self.r;
@@ -72,13 +92,13 @@ impl Heap {
     }
 
     #[inline]
-    fn worst(&self) -> f64 {
+    pub(crate) fn worst(&self) -> f64 {
         self.items[self.items.len() - 1].distance
     }
 
     /// Offer a candidate; keep it if it beats the current k-th by `(d², index)`.
     #[inline]
-    fn offer(&mut self, d2: f64, index: usize) {
+    pub(crate) fn offer(&mut self, d2: f64, index: usize) {
         let last = self.items.len() - 1;
         let w = self.items[last];
         if d2 < w.distance || (d2 == w.distance && index < w.index) {
@@ -218,45 +238,16 @@ impl<const D: usize> KdTree<D> {
         });
     }
 
-    /// Number of points with `sqrt(d²) <= r` (branch-free leaf scan).
-    pub(crate) fn count_within(&self, q: &[f64; D], r: f64) -> usize {
-        let mut c = 0usize;
-        self.within_leaves(q, r, &mut |lo, hi, b| {
-            for j in lo..hi {
-                c += usize::from(b.accept(dist2(q, &self.pts[j])));
-            }
-        });
-        c
-    }
-
-    /// Write the original indices of the points with `sqrt(d²) <= r` to `buf[..t]`,
-    /// unsorted, and return `t`; `buf` only grows. Branch-free: every candidate is
-    /// written, the length advances only on acceptance.
-    pub(crate) fn collect_within(&self, q: &[f64; D], r: f64, buf: &mut Vec<usize>) -> usize {
-        let mut t = 0;
-        self.within_leaves(q, r, &mut |lo, hi, b| {
-            if buf.len() < t + (hi - lo) {
-                buf.resize(2 * (t + hi - lo), 0);
-            }
-            for j in lo..hi {
-                buf[t] = self.idx[j];
-                t += usize::from(b.accept(dist2(q, &self.pts[j])));
-            }
-        });
-        t
-    }
-
     /// Call `leaf(lo, hi, bounds)` for every leaf whose cell may hold points within `r`.
     #[inline]
-    fn within_leaves(&self, q: &[f64; D], r: f64, leaf: &mut impl FnMut(usize, usize, Radius)) {
-        if r.is_nan() || r < 0.0 {
+    pub(crate) fn within_leaves(
+        &self,
+        q: &[f64; D],
+        r: f64,
+        leaf: &mut impl FnMut(usize, usize, Radius),
+    ) {
+        let Some(b) = Radius::new(r) else {
             return;
-        }
-        let r2 = r * r;
-        let b = Radius {
-            r2_in: r2 * (1.0 - R2_SLACK),
-            r2_out: r2 * (1.0 + R2_SLACK),
-            r,
         };
         let mut off = self.root_offsets(q);
         if sum_sq(&off) <= b.r2_out {
