@@ -163,15 +163,14 @@ impl<const D: usize> KdTree<D> {
                     let ok = self.within_run(queries, radii, run, &mut scratch);
                     for (c, &qi) in cs[t0..t1].iter_mut().zip(run) {
                         let q = &queries[qi];
-                        let mut leaf = |lo: usize, hi: usize, b: Radius| {
-                            for p in &self.pts[lo..hi] {
-                                *c += usize::from(b.accept(dist2(q, p)));
-                            }
-                        };
                         if ok {
-                            self.within_cand(q, radii[qi], &scratch, &mut leaf);
+                            *c = self.count_cand(q, radii[qi], &mut scratch);
                         } else {
-                            self.within_leaves(q, radii[qi], &mut leaf);
+                            self.within_leaves(q, radii[qi], &mut |lo, hi, b: Radius| {
+                                for p in &self.pts[lo..hi] {
+                                    *c += usize::from(b.accept(dist2(q, p)));
+                                }
+                            });
                         }
                     }
                 }
@@ -199,31 +198,35 @@ impl<const D: usize> KdTree<D> {
                 .for_each(|(rows, (qs, ls))| {
                     let mut scratch = Scratch::default();
                     let mut buf: Vec<usize> = Vec::new();
+                    let mut buf32: Vec<u32> = Vec::new();
                     for (t0, t1) in runs(ls) {
                         let run = &qs[t0..t1];
                         let ok = self.within_run(queries, radii, run, &mut scratch);
                         for (row, &qi) in rows[t0..t1].iter_mut().zip(run) {
                             let q = &queries[qi];
-                            let mut t = 0;
-                            // branch-free: every candidate is written, the length
-                            // advances only on acceptance
-                            let mut leaf = |lo: usize, hi: usize, b: Radius| {
-                                if buf.len() < t + (hi - lo) {
-                                    buf.resize(2 * (t + hi - lo), 0);
-                                }
-                                for (p, &i) in self.pts[lo..hi].iter().zip(&self.idx[lo..hi]) {
-                                    buf[t] = i;
-                                    t += usize::from(b.accept(dist2(q, p)));
-                                }
-                            };
-                            if ok {
-                                self.within_cand(q, radii[qi], &scratch, &mut leaf);
-                            } else {
-                                self.within_leaves(q, radii[qi], &mut leaf);
-                            }
-                            buf[..t].sort_unstable();
                             // same predicate as the count pass, so the lengths agree
-                            row.copy_from_slice(&buf[..t]);
+                            if ok {
+                                let t = self.collect_cand(q, radii[qi], &mut scratch, &mut buf32);
+                                buf32[..t].sort_unstable();
+                                for (o, &i) in row.iter_mut().zip(&buf32[..t]) {
+                                    *o = i as usize;
+                                }
+                            } else {
+                                let mut t = 0;
+                                // branch-free: every candidate is written, the length
+                                // advances only on acceptance
+                                self.within_leaves(q, radii[qi], &mut |lo, hi, b: Radius| {
+                                    if buf.len() < t + (hi - lo) {
+                                        buf.resize(2 * (t + hi - lo), 0);
+                                    }
+                                    for (p, &i) in self.pts[lo..hi].iter().zip(&self.idx[lo..hi]) {
+                                        buf[t] = i;
+                                        t += usize::from(b.accept(dist2(q, p)));
+                                    }
+                                });
+                                buf[..t].sort_unstable();
+                                row.copy_from_slice(&buf[..t]);
+                            }
                         }
                     }
                 });

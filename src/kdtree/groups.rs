@@ -13,7 +13,11 @@
 //!   holding at least `k` points (an upper bound of every `k`-th nearest `d²`), capped by
 //!   the distance bound. Each query ranks its candidate leaves by `gap²(q, B)` and scans
 //!   them nearest first until the gap exceeds its current `k`-th `d²`.
-//! * radius: `R²` is the largest `r²(1 + ε)` of the run.
+//! * radius: `R²` is the largest `r²(1 + ε)` of the run. The candidate points are copied
+//!   once per run into a structure-of-arrays buffer, and every query of the run scans the
+//!   whole buffer without branches (`d²` of all candidates in vectorisable loops, then a
+//!   count or a compaction); the exact `sqrt(d²) <= r` test runs only for the rare `d²`
+//!   inside the rounding band of `r²`.
 //!
 //! A run falls back to the single-query descent when a query is not finite or its
 //! candidate list would exceed [`MAX_CAND`] leaves (large radii, far-away queries).
@@ -31,6 +35,17 @@ pub(crate) struct Scratch {
     cand: Vec<u32>,
     /// `(gap², leaf)` of the candidates of one query, ascending.
     ranked: Vec<(f64, u32)>,
+    /// Radius runs: coordinate `d` of candidate point `t` at `cs[d * len + t]`.
+    cs: Vec<f64>,
+    /// Radius runs: original index of candidate point `t` (`n <= u32::MAX` for runs).
+    ci: Vec<u32>,
+    /// Radius runs: `d²` from the current query to candidate point `t` (only inside
+    /// `ranges`).
+    d2: Vec<f64>,
+    /// Radius runs: candidate leaf `c` holds the buffer positions `seg[c]..seg[c + 1]`.
+    seg: Vec<usize>,
+    /// Radius runs: merged buffer ranges of the candidate leaves near the current query.
+    ranges: Vec<(usize, usize)>,
 }
 
 /// `Σ g_d²`, `g_d` the gap between the intervals `[qlo_d, qhi_d]` and `[blo_d, bhi_d]`.
@@ -197,6 +212,9 @@ impl<const D: usize> KdTree<D> {
         qs: &[usize],
         s: &mut Scratch,
     ) -> bool {
+        if u32::try_from(self.len()).is_err() {
+            return false; // candidate indices are stored as u32
+        }
         let mut r2 = f64::NEG_INFINITY;
         let mut qlo = [f64::INFINITY; D];
         let mut qhi = [f64::NEG_INFINITY; D];
@@ -206,39 +224,131 @@ impl<const D: usize> KdTree<D> {
                 return false;
             }
             if let Some(b) = Radius::new(radii[qi]) {
-                r2 = r2.max(b.r2_out());
+                r2 = r2.max(b.r2_out);
                 for d in 0..D {
                     qlo[d] = qlo[d].min(q[d]);
                     qhi[d] = qhi[d].max(q[d]);
                 }
             }
         }
-        if r2 < 0.0 {
-            s.cand.clear();
-            return true;
+        s.cand.clear();
+        if r2 >= 0.0 && !self.gather(&qlo, &qhi, r2, &mut s.cand) {
+            return false;
         }
-        self.gather(&qlo, &qhi, r2, &mut s.cand)
+        let len: usize = s
+            .cand
+            .iter()
+            .map(|&l| self.leaf_start[l as usize + 1] - self.leaf_start[l as usize])
+            .sum();
+        s.ci.clear();
+        s.cs.clear();
+        s.cs.resize(D * len, 0.0);
+        s.seg.clear();
+        s.d2.clear();
+        s.d2.resize(len, 0.0);
+        for &l in &s.cand {
+            let t0 = s.ci.len();
+            s.seg.push(t0);
+            let (lo, hi) = (self.leaf_start[l as usize], self.leaf_start[l as usize + 1]);
+            for d in 0..D {
+                let out = &mut s.cs[d * len + t0..d * len + t0 + (hi - lo)];
+                for (o, p) in out.iter_mut().zip(&self.pts[lo..hi]) {
+                    *o = p[d];
+                }
+            }
+            // n <= u32::MAX was checked above
+            s.ci.extend(
+                self.idx[lo..hi]
+                    .iter()
+                    .map(|&i| u32::try_from(i).unwrap_or(u32::MAX)),
+            );
+        }
+        s.seg.push(len);
+        true
     }
 
-    /// Call `leaf(lo, hi, bounds)` for every leaf of the run's candidates (prepared by a
-    /// successful [`Self::within_run`] whose run holds `q`) that may hold points within
-    /// `r` of `q`: the same points as [`Self::within_leaves`] would pass.
+    /// The merged buffer ranges of the candidate leaves with `gap²(q, B) <= r²(1 + ε)`
+    /// into `s.ranges`, and the `d²` from `q` to their points into `s.d2`.
     #[inline]
-    pub(crate) fn within_cand(
+    fn cand_d2(&self, q: &[f64; D], b: Radius, s: &mut Scratch) {
+        let len = s.ci.len();
+        s.ranges.clear();
+        let nc = s.cand.len();
+        let mut c = 0;
+        while c < nc {
+            if box_gap2(q, q, self.leaf_box(s.cand[c])) <= b.r2_out {
+                let mut c1 = c + 1;
+                while c1 < nc && box_gap2(q, q, self.leaf_box(s.cand[c1])) <= b.r2_out {
+                    c1 += 1;
+                }
+                s.ranges.push((s.seg[c], s.seg[c1]));
+                c = c1 + 1;
+            } else {
+                c += 1;
+            }
+        }
+        // same sum, in the same order, as `dist2`
+        for &(t0, t1) in &s.ranges {
+            let d2 = &mut s.d2[t0..t1];
+            d2.fill(0.0);
+            for d in 0..D {
+                let xs = &s.cs[d * len + t0..d * len + t1];
+                for (a, &x) in d2.iter_mut().zip(xs) {
+                    let u = q[d] - x;
+                    *a += u * u;
+                }
+            }
+        }
+    }
+
+    /// Number of candidate points of the run (prepared by a successful
+    /// [`Self::within_run`] whose run holds `q`) with `sqrt(d²) <= r`.
+    pub(crate) fn count_cand(&self, q: &[f64; D], r: f64, s: &mut Scratch) -> usize {
+        let Some(b) = Radius::new(r) else {
+            return 0;
+        };
+        self.cand_d2(q, b, s);
+        let (mut cin, mut cout) = (0usize, 0usize);
+        for &(t0, t1) in &s.ranges {
+            for &a in &s.d2[t0..t1] {
+                cin += usize::from(a <= b.r2_in);
+                cout += usize::from(a <= b.r2_out);
+            }
+        }
+        if cin == cout {
+            return cin;
+        }
+        let mut c = 0;
+        for &(t0, t1) in &s.ranges {
+            c += s.d2[t0..t1].iter().filter(|&&a| b.accept(a)).count();
+        }
+        c
+    }
+
+    /// Write the original indices of the candidate points with `sqrt(d²) <= r` to
+    /// `buf[..t]` (unsorted) and return `t`; `buf` only grows.
+    pub(crate) fn collect_cand(
         &self,
         q: &[f64; D],
         r: f64,
-        s: &Scratch,
-        leaf: &mut impl FnMut(usize, usize, Radius),
-    ) {
+        s: &mut Scratch,
+        buf: &mut Vec<u32>,
+    ) -> usize {
         let Some(b) = Radius::new(r) else {
-            return;
+            return 0;
         };
-        for &l in &s.cand {
-            if box_gap2(q, q, self.leaf_box(l)) <= b.r2_out() {
-                let l = l as usize;
-                leaf(self.leaf_start[l], self.leaf_start[l + 1], b);
+        self.cand_d2(q, b, s);
+        if buf.len() < s.ci.len() {
+            buf.resize(s.ci.len(), 0);
+        }
+        // branch-free: every candidate is written, the length advances on acceptance
+        let mut t = 0;
+        for &(t0, t1) in &s.ranges {
+            for (&a, &i) in s.d2[t0..t1].iter().zip(&s.ci[t0..t1]) {
+                buf[t] = i;
+                t += usize::from(b.accept(a));
             }
         }
+        t
     }
 }

@@ -16,8 +16,8 @@ pub(crate) fn dist2<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
 /// The radius test `sqrt(d²) <= r`, with a fast path away from the boundary.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Radius {
-    r2_in: f64,
-    r2_out: f64,
+    pub(crate) r2_in: f64,
+    pub(crate) r2_out: f64,
     r: f64,
 }
 
@@ -34,12 +34,6 @@ impl Radius {
             r2_out: r2 * (1.0 + R2_SLACK),
             r,
         })
-    }
-
-    /// Bound on `d²` beyond which no point is accepted.
-    #[inline]
-    pub(crate) fn r2_out(self) -> f64 {
-        self.r2_out
     }
 
     #[inline]

@@ -321,3 +321,61 @@ fn local_h_rejects_bad_input() {
         Error::NonFinite { index: 2 }
     );
 }
+
+/// Runs of many queries per leaf, candidate lists over the limit (large radii, far-away
+/// queries), `k` above the leaf size, and non-finite queries, against brute force.
+#[test]
+fn batch_runs_and_fallbacks_match_brute_force() {
+    let mut rng = SmallRng::seed_from_u64(SEED + 8);
+    let n = 2000;
+    let pts = cloud::<2>(&mut rng, n);
+    let tree = KdTree::build(&pts, 2).unwrap();
+    // crowded: 2500 queries in a small square (many per leaf), a few far away
+    let mut queries: Vec<[f64; 2]> = (0..2500)
+        .map(|_| {
+            [
+                0.4 + 0.05 * rng.random::<f64>(),
+                0.4 + 0.05 * rng.random::<f64>(),
+            ]
+        })
+        .collect();
+    queries.extend([[5.0, 5.0], [-3.0, 0.5], [0.5, 40.0]]);
+    for &k in &[1usize, 5, 40] {
+        let (d, i) = tree.knn_batch(&queries, k);
+        for (a, q) in queries.iter().enumerate() {
+            let got: Vec<(usize, f64)> = (0..k).map(|t| (i[a * k + t], d[a * k + t])).collect();
+            assert_eq!(got, brute_knn(&pts, q, k), "k {k} query {a}");
+        }
+    }
+    // radii from tiny to beyond the MAX_CAND leaves of a run
+    let radii: Vec<f64> = (0..queries.len())
+        .map(|a| [0.003, 0.02, 0.3, 0.7, -1.0][a % 5])
+        .collect();
+    let (indptr, indices) = tree.within_batch(&queries, &radii);
+    for (a, q) in queries.iter().enumerate() {
+        assert_eq!(
+            &indices[indptr[a]..indptr[a + 1]],
+            brute_within(&pts, q, radii[a]).as_slice(),
+            "query {a}"
+        );
+    }
+    // a non-finite query finds nothing and does not disturb its run
+    let mut qn = pts[..3000.min(n)].to_vec();
+    qn.extend(pts.iter().take(1000));
+    qn[7] = [f64::NAN, pts[7][1]];
+    let (d, i) = tree.knn_batch(&qn, 3);
+    assert_eq!(&i[21..24], &[n, n, n]);
+    assert!(d[21..24].iter().all(|x| x.is_infinite()));
+    for a in [0usize, 6, 8, 2500] {
+        let got: Vec<(usize, f64)> = (0..3).map(|t| (i[a * 3 + t], d[a * 3 + t])).collect();
+        assert_eq!(got, brute_knn(&pts, &qn[a], 3), "query {a}");
+    }
+    let (indptr, indices) = tree.within_batch(&qn, &vec![0.05; qn.len()]);
+    assert_eq!(indptr[8] - indptr[7], 0);
+    for a in [0usize, 6, 8, 2500] {
+        assert_eq!(
+            &indices[indptr[a]..indptr[a + 1]],
+            brute_within(&pts, &qn[a], 0.05).as_slice()
+        );
+    }
+}
