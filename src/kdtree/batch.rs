@@ -18,6 +18,14 @@ impl<const D: usize> KdTree<D> {
     /// that order.
     fn tree_order(&self, queries: &[[f64; D]]) -> (Vec<usize>, Vec<u32>) {
         let m = queries.len();
+        if m >= SORT_MIN && self.levels > 0 && self.are_own_points(queries) {
+            // the common all-points query: leaf order is the tree order
+            let mut leaves = vec![0u32; m];
+            for (l, w) in self.leaf_start.windows(2).enumerate() {
+                leaves[w[0]..w[1]].fill(u32::try_from(l).unwrap_or(u32::MAX));
+            }
+            return (self.idx.clone(), leaves);
+        }
         let mut leaves = vec![0u32; m];
         leaves
             .par_chunks_mut(CHUNK)
@@ -43,6 +51,17 @@ impl<const D: usize> KdTree<D> {
             *s += 1;
         }
         (order, sorted)
+    }
+
+    /// Whether `queries` are the tree's own points, in their original order.
+    fn are_own_points(&self, queries: &[[f64; D]]) -> bool {
+        queries.len() == self.len()
+            && self
+                .pts
+                .par_iter()
+                .zip(self.idx.par_iter())
+                .with_min_len(CHUNK)
+                .all(|(p, &i)| queries[i] == *p)
     }
 
     /// k nearest neighbours of every query, in parallel: row-major `(m * k)` distances

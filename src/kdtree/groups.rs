@@ -11,8 +11,9 @@
 //! * kNN: `R²` is the largest over the run of `far²(q, A)`, the squared distance from `q`
 //!   to the farthest corner of the box `A` of the smallest subtree above the run's leaf
 //!   holding at least `k` points (an upper bound of every `k`-th nearest `d²`), capped by
-//!   the distance bound. Each query ranks its candidate leaves by `gap²(q, B)` and scans
-//!   them nearest first until the gap exceeds its current `k`-th `d²`.
+//!   the distance bound. Each query scans its candidate leaves nearest first (by
+//!   `gap²(q, B)`, a branch-free arg-min per leaf scanned) until the gap exceeds its
+//!   current `k`-th `d²`.
 //! * radius: `R²` is the largest `r²(1 + ε)` of the run. The candidate points are copied
 //!   once per run into a structure-of-arrays buffer, and every query of the run scans the
 //!   whole buffer without branches (`d²` of all candidates in vectorisable loops, then a
@@ -33,8 +34,9 @@ const MAX_CAND: usize = 256;
 pub(crate) struct Scratch {
     /// Candidate leaves of the current run.
     cand: Vec<u32>,
-    /// `(gap², leaf)` of the candidates of one query, ascending.
-    ranked: Vec<(f64, u32)>,
+    /// kNN runs: `gap²` from the current query to each candidate leaf (`inf` once
+    /// scanned).
+    gaps: Vec<f64>,
     /// Radius runs: coordinate `d` of candidate point `t` at `cs[d * len + t]`.
     cs: Vec<f64>,
     /// Radius runs: original index of candidate point `t` (`n <= u32::MAX` for runs).
@@ -173,27 +175,25 @@ impl<const D: usize> KdTree<D> {
         }
         for (t, qi) in qs.enumerate() {
             let q = &queries[qi];
-            let ranked = &mut s.ranked;
-            ranked.clear();
-            for &l in &s.cand {
-                let g = box_gap2(q, q, self.leaf_box(l));
-                if g <= r2 {
-                    // insertion into the ascending list
-                    ranked.push((g, l));
-                    let mut j = ranked.len() - 1;
-                    while j > 0 && ranked[j - 1].0 > g {
-                        ranked[j] = ranked[j - 1];
-                        j -= 1;
-                    }
-                    ranked[j] = (g, l);
-                }
-            }
+            let gaps = &mut s.gaps;
+            gaps.clear();
+            gaps.extend(s.cand.iter().map(|&l| box_gap2(q, q, self.leaf_box(l))));
             heap.reset(bound2);
-            for &(g, l) in ranked.iter() {
-                if g > heap.worst() {
+            // nearest remaining leaf first (branch-free arg-min, a few rounds), until its
+            // gap exceeds the current k-th d² or the run bound
+            loop {
+                let mut best = f64::INFINITY;
+                let mut at = 0;
+                for (c, &g) in gaps.iter().enumerate() {
+                    let lt = g < best;
+                    best = if lt { g } else { best };
+                    at = if lt { c } else { at };
+                }
+                if best == f64::INFINITY || best > r2 || best > heap.worst() {
                     break;
                 }
-                let l = l as usize;
+                gaps[at] = f64::INFINITY;
+                let l = s.cand[at] as usize;
                 let (lo, hi) = (self.leaf_start[l], self.leaf_start[l + 1]);
                 for (p, &i) in self.pts[lo..hi].iter().zip(&self.idx[lo..hi]) {
                     heap.offer(super::query::dist2(q, p), i);
