@@ -15,10 +15,16 @@
 //!   `gap²(q, B)`, a branch-free arg-min per leaf scanned) until the gap exceeds its
 //!   current `k`-th `d²`.
 //! * radius: `R²` is the largest `r²(1 + ε)` of the run. The candidate points are copied
-//!   once per run into a structure-of-arrays buffer, and every query of the run scans the
-//!   whole buffer without branches (`d²` of all candidates in vectorisable loops, then a
-//!   count or a compaction); the exact `sqrt(d²) <= r` test runs only for the rare `d²`
-//!   inside the rounding band of `r²`.
+//!   once per run into a structure-of-arrays buffer (leaf after leaf); every query keeps
+//!   the candidate leaves with `gap²(q, B) <= r²(1 + ε)`, merged into contiguous buffer
+//!   ranges, computes their `d²` in vectorisable loops and then counts (count pass) or
+//!   compacts without branches (fill pass); the exact `sqrt(d²) <= r` test runs only
+//!   for the rare `d²` inside the rounding band `r²(1 ± ε)`.
+//!
+//! Why the gap tests are exact: for `p` in `B` and `q` in `Q`, `p_d >= B.lo_d` and
+//! `q_d <= Q.hi_d` give `fl(p_d − q_d) >= fl(B.lo_d − Q.hi_d)` (rounding is monotone), and
+//! likewise on the other side, so `gap²(Q, B) <= fl(d²(q, p))` with the same summation
+//! order as `dist2`; symmetrically `fl(d²(q, p)) <= far²(q, A)` for `p` in `A`.
 //!
 //! A run falls back to the single-query descent when a query is not finite or its
 //! candidate list would exceed [`MAX_CAND`] leaves (large radii, far-away queries).

@@ -18,7 +18,10 @@
 //! what a Morton or Hilbert sort would give. Batch queries are processed in the same order:
 //! each query is first dropped to its leaf and the queries are counting-sorted by leaf
 //! (`O(m + 2^L)`), so consecutive queries touch the same nodes and buckets while the
-//! results are written back to the query's own row.
+//! results are written back to the query's own row (for the tree's own points, the common
+//! case, the leaf order is used directly). Each run of queries in one leaf then shares a
+//! single list of candidate leaves, found once from tight per-node bounding boxes, instead
+//! of descending the tree per query (`groups.rs`).
 //!
 //! # Queries and their exactness
 //!
