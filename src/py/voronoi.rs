@@ -7,6 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{as_points, csr_to_py, CsrParts};
+use crate::delaunay::Triangulation;
 use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect};
 use crate::voronoi_ops;
 
@@ -112,6 +113,21 @@ impl PyDual {
         let pts = as_points::<2>(&points)?;
         let tri = as_triangles(&triangles)?;
         Ok(Self(py.detach(|| Dual::from_box(pts, &tri, rect(r#box)))?))
+    }
+
+    /// Dual with cells clipped to `box`, triangulating `points` with partdiff's Delaunay
+    /// here (no triangle hand-over; duplicates raise `GeometryError`).
+    #[staticmethod]
+    fn from_points_box(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        r#box: (f64, f64, f64, f64),
+    ) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        Ok(Self(py.detach(|| {
+            let tri = Triangulation::new(pts)?;
+            Dual::from_triangulation(&tri, rect(r#box))
+        })?))
     }
 
     /// Periodic dual of the originals of `ext` from the triangles of `ext.points`.

@@ -59,12 +59,14 @@
 //! total area is fixed.
 
 pub(crate) mod clip;
+mod faces;
 pub mod periodic;
 pub(crate) mod stencil;
 
 use rayon::prelude::*;
 use robust::{incircle, orient2d, Coord};
 
+use crate::delaunay::Triangulation;
 use crate::error::{check_finite, Error, Result};
 use crate::sparse::Csr;
 use clip::{Polygon, WALL};
@@ -215,6 +217,7 @@ const CHUNK: usize = 512;
 
 impl Adjacency {
     /// Slot of neighbour `b` in the list of `a`.
+    #[cfg(test)]
     pub(crate) fn slot(&self, a: usize, b: usize) -> Option<usize> {
         let lo = self.ptr[a];
         self.nbr[lo..self.ptr[a + 1]]
@@ -551,6 +554,49 @@ impl Dual {
                 "point {a} belongs to no triangle"
             )));
         }
+        Ok(faces::box_dual(
+            points,
+            faces::EdgeList::from_adjacency(points, &adj),
+            rect,
+        ))
+    }
+
+    /// [`Dual::from_box`] straight from a [`Triangulation`] of points inside `rect`: the
+    /// edges come from its neighbour arrays, so no adjacency is built.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for a bad rectangle, a point outside it, or merged
+    /// duplicate points (they belong to no triangle).
+    pub fn from_triangulation(tri: &Triangulation, rect: Rect) -> Result<Dual> {
+        rect.validate()?;
+        let points = &tri.points[..];
+        if let Some(i) = points.iter().position(|p| {
+            !(p[0] >= rect.x0 && p[0] <= rect.x1 && p[1] >= rect.y0 && p[1] <= rect.y1)
+        }) {
+            return Err(Error::InvalidInput(format!(
+                "point {i} = {:?} lies outside the box {rect}",
+                points[i]
+            )));
+        }
+        if let Some(i) = tri.merged.iter().enumerate().position(|(i, &m)| m != i) {
+            return Err(Error::InvalidInput(format!(
+                "point {i} duplicates point {} and belongs to no triangle",
+                tri.merged[i]
+            )));
+        }
+        let el = faces::EdgeList::from_neighbors(points, &tri.triangles, &tri.neighbors);
+        Ok(faces::box_dual(points, el, rect))
+    }
+
+    /// The reference construction of [`Dual::from_box`]: every cell clipped as a polygon.
+    #[cfg(test)]
+    pub(crate) fn from_box_by_clipping(
+        points: &[[f64; 2]],
+        triangles: &[[usize; 3]],
+        rect: Rect,
+    ) -> Result<Dual> {
+        let n = points.len();
+        let adj = Adjacency::build(n, triangles)?;
         let cells = compute_cells(points, &adj, rect);
 
         // edges from the lower end (b > a), then the reverse slots by lookup

@@ -581,3 +581,108 @@ fn jittered_lattice_is_delaunay_and_large_duals_close() {
     assert_rel(d.areas.iter().sum(), rect.area(), 1e-12, "Σ V_a");
     check_invariants(&d);
 }
+
+/// `x` and `y` agree to `tol` relative to `scale`.
+fn assert_close(x: f64, y: f64, scale: f64, tol: f64, what: &str) {
+    assert!(
+        (x - y).abs() <= tol * scale,
+        "{what}: {x} vs {y} (scale {scale})"
+    );
+}
+
+/// Every field of `d` equals the polygon-clipping reference to round-off (`h` = length scale).
+fn assert_matches_clipping(d: &Dual, r: &Dual, h: f64) {
+    assert_eq!(d.edges, r.edges);
+    assert_eq!(d.cell_ptr, r.cell_ptr);
+    assert_eq!(d.cell_faces, r.cell_faces);
+    for a in 0..d.n {
+        assert_close(d.areas[a], r.areas[a], h * h, 1e-12, "area");
+        for k in 0..2 {
+            assert_close(d.wall_vectors[a][k], r.wall_vectors[a][k], h, 1e-12, "wall");
+        }
+    }
+    for e in 0..d.num_edges() {
+        // cocircular diagonals and faces clipped away are exactly zero in both
+        assert_eq!(
+            d.face_lengths[e] == 0.0,
+            r.face_lengths[e] == 0.0,
+            "edge {e}"
+        );
+        assert_close(d.face_lengths[e], r.face_lengths[e], h, 1e-12, "A_ab");
+        assert_eq!(d.distances[e], r.distances[e]);
+        assert_eq!(d.unit_vectors[e], r.unit_vectors[e]);
+        for k in 0..2 {
+            assert_close(
+                d.face_midpoints[e][k],
+                r.face_midpoints[e][k],
+                h,
+                1e-12,
+                "mid",
+            );
+            assert_close(d.c[e][k], r.c[e][k], h, 1e-12, "c_ab");
+        }
+    }
+}
+
+#[test]
+fn per_edge_faces_match_polygon_clipping() {
+    // random cloud (brute-force Delaunay), also far from the origin and in a loose box
+    let unit = Rect::new(0.0, 0.0, 1.0, 1.0);
+    let pts = random_points(60, SEED + 30, unit);
+    let tri = brute_delaunay(&pts, None);
+    for (o, s, pad) in [(0.0, 1.0, 0.0), (1e6, 1e-3, 0.0), (-3.0, 2.0, 0.25)] {
+        let moved: Vec<[f64; 2]> = pts.iter().map(|p| [o + s * p[0], o + s * p[1]]).collect();
+        let rect = Rect::new(o - pad * s, o - pad * s, o + s, o + (1.0 + pad) * s);
+        let d = Dual::from_box(&moved, &tri, rect).unwrap();
+        let r = Dual::from_box_by_clipping(&moved, &tri, rect).unwrap();
+        assert_matches_clipping(&d, &r, s);
+    }
+    // exactly cocircular grid squares, on and inside the box
+    let (pts, tri) = grid(9, 7, 0.125, 0.0, 0.0);
+    for rect in [
+        Rect::new(0.0, 0.0, 1.0, 0.75),
+        Rect::new(-0.5, -0.25, 1.5, 1.0),
+    ] {
+        let d = Dual::from_box(&pts, &tri, rect).unwrap();
+        let r = Dual::from_box_by_clipping(&pts, &tri, rect).unwrap();
+        assert_matches_clipping(&d, &r, 1.0);
+    }
+    // jittered lattice with thin hull triangles
+    let (pts, tri, rect) = jittered_lattice(30, SEED + 31);
+    let d = Dual::from_box(&pts, &tri, rect).unwrap();
+    let r = Dual::from_box_by_clipping(&pts, &tri, rect).unwrap();
+    assert_matches_clipping(&d, &r, 30.0);
+}
+
+#[test]
+fn from_triangulation_equals_from_box() {
+    let unit = Rect::new(0.0, 0.0, 1.0, 1.0);
+    for (n, seed) in [(5, SEED + 40), (2000, SEED + 41)] {
+        let pts = random_points(n, seed, unit);
+        let t = Triangulation::new(&pts).unwrap();
+        let d = Dual::from_triangulation(&t, unit).unwrap();
+        assert_eq!(d, Dual::from_box(&pts, &t.triangles, unit).unwrap());
+        let r = Dual::from_box_by_clipping(&pts, &t.triangles, unit).unwrap();
+        assert_matches_clipping(&d, &r, 1.0);
+    }
+    // grid with cocircular squares: partdiff's Delaunay picks the diagonals
+    let (pts, _) = grid(12, 10, 0.25, 0.0, 0.0);
+    let t = Triangulation::new(&pts).unwrap();
+    let rect = Rect::new(0.0, 0.0, 2.75, 2.25);
+    let d = Dual::from_triangulation(&t, rect).unwrap();
+    assert_eq!(d, Dual::from_box(&pts, &t.triangles, rect).unwrap());
+    assert!(d.face_lengths.contains(&0.0));
+    // points outside the box and merged duplicates are rejected
+    let small = Rect::new(0.0, 0.0, 1.0, 1.0);
+    assert!(matches!(
+        Dual::from_triangulation(&t, small),
+        Err(Error::InvalidInput(_))
+    ));
+    let mut dup = random_points(20, SEED + 42, unit);
+    dup.push(dup[3]);
+    let t = Triangulation::with_duplicates(&dup, crate::delaunay::DuplicatePolicy::Merge).unwrap();
+    assert!(matches!(
+        Dual::from_triangulation(&t, unit),
+        Err(Error::InvalidInput(_))
+    ));
+}
