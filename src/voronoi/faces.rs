@@ -42,12 +42,12 @@ const COCIRCULAR: u8 = 2;
 
 /// One Delaunay edge `a → b` (`a < b`) as seen from `a`: `d = r_b − r_a`, the parameters
 /// `t` of the right and left circumcentres (`∓∞` if missing), and whether the quad is
-/// exactly cocircular.
+/// exactly cocircular. `d` is kept: reading `r_b` again in edge order misses the cache.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct EdgeRec {
-    b: usize,
     d: [f64; 2],
     t: [f64; 2],
+    b: u32,
     cocircular: bool,
 }
 
@@ -71,9 +71,9 @@ impl EdgeRec {
             && r != NONE
             && incircle(coord(pa), coord(pb), coord(points[l]), coord(points[r])) == 0.0;
         EdgeRec {
-            b,
             d,
             t: [t_lo, t_hi],
+            b: u32::try_from(b).unwrap_or(u32::MAX),
             cocircular,
         }
     }
@@ -84,7 +84,7 @@ impl EdgeRec {
 pub(crate) struct EdgeList {
     ptr: Vec<usize>,
     recs: Vec<EdgeRec>,
-    degree: Vec<usize>,
+    degree: Vec<u32>,
 }
 
 /// Sort each vertex's few records by `b`, in parallel.
@@ -127,31 +127,34 @@ impl EdgeList {
             let u = neighbors[t][j];
             u == NONE || u > t
         };
-        let mut ptr = vec![0usize; n + 1];
-        let mut degree = vec![0usize; n];
+        let mut cnt = vec![0u32; n + 1];
+        let mut degree = vec![0u32; n];
         for (t, v) in triangles.iter().enumerate() {
             for j in 0..3 {
                 if owned(t, j) {
                     let (p, q) = (v[(j + 1) % 3], v[(j + 2) % 3]);
-                    ptr[p.min(q) + 1] += 1;
+                    cnt[p.min(q) + 1] += 1;
                     degree[p] += 1;
                     degree[q] += 1;
                 }
             }
         }
-        for a in 0..n {
-            ptr[a + 1] += ptr[a];
+        let mut ptr = Vec::with_capacity(n + 1);
+        ptr.push(0usize);
+        for c in &cnt[1..] {
+            ptr.push(ptr.last().unwrap() + *c as usize);
         }
+        drop(cnt);
         let mut recs = vec![
             EdgeRec {
-                b: 0,
                 d: [0.0; 2],
                 t: [0.0; 2],
+                b: 0,
                 cocircular: false
             };
             ptr[n]
         ];
-        let mut next = ptr[..n].to_vec();
+        let mut next: Vec<u32> = ptr[..n].iter().map(|&p| p as u32).collect();
         for (t, v) in triangles.iter().enumerate() {
             for j in 0..3 {
                 if !owned(t, j) {
@@ -167,7 +170,7 @@ impl EdgeList {
                     tu[0] ^ tu[1] ^ tu[2] ^ p ^ q
                 };
                 let (a, b, l, r) = if p < q { (p, q, c, w) } else { (q, p, w, c) };
-                recs[next[a]] = EdgeRec::new(points, a, b, l, r);
+                recs[next[a] as usize] = EdgeRec::new(points, a, b, l, r);
                 next[a] += 1;
             }
         }
@@ -179,7 +182,9 @@ impl EdgeList {
     /// From an adjacency (slots with `b > a` are already sorted).
     pub(crate) fn from_adjacency(points: &[[f64; 2]], adj: &super::Adjacency) -> Self {
         let n = adj.ptr.len() - 1;
-        let degree: Vec<usize> = (0..n).map(|a| adj.ptr[a + 1] - adj.ptr[a]).collect();
+        let degree: Vec<u32> = (0..n)
+            .map(|a| (adj.ptr[a + 1] - adj.ptr[a]) as u32)
+            .collect();
         let mut ptr = Vec::with_capacity(n + 1);
         ptr.push(0);
         let mut recs = Vec::with_capacity(adj.nbr.len() / 2);
@@ -231,7 +236,6 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
     let mut unit_vectors = vec![[0.0; 2]; ne];
     let mut distances = vec![0.0; ne];
     let mut c = vec![[0.0; 2]; ne];
-    let mut quarter = vec![0.0; ne];
     let mut flags = vec![0u8; ne];
     let bounds: Vec<usize> = (0..=n.div_ceil(CHUNK))
         .map(|ch| ptr[(ch * CHUNK).min(n)])
@@ -243,10 +247,9 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
         .zip(super::split_at_bounds(&mut unit_vectors, &bounds))
         .zip(super::split_at_bounds(&mut distances, &bounds))
         .zip(super::split_at_bounds(&mut c, &bounds))
-        .zip(super::split_at_bounds(&mut quarter, &bounds))
         .zip(super::split_at_bounds(&mut flags, &bounds))
         .enumerate()
-        .for_each(|(ch, (((((((ed, len), mid), uv), dist), cc), qu), fl))| {
+        .for_each(|(ch, ((((((ed, len), mid), uv), dist), cc), fl))| {
             let base = bounds[ch];
             for a in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
                 let pa = points[a];
@@ -255,7 +258,8 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
                 for k in ptr[a]..ptr[a + 1] {
                     let e = &recs[k];
                     let x = k - base;
-                    ed[x] = [a, e.b];
+                    let b = e.b as usize;
+                    ed[x] = [a, b];
                     let d = e.d;
                     let r2 = d[0] * d[0] + d[1] * d[1];
                     let rr = r2.sqrt();
@@ -282,7 +286,6 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
                         let tm = 0.5 * (lo + hi);
                         let cv = [tm * jd[0], tm * jd[1]];
                         len[x] = (hi - lo) * rr;
-                        qu[x] = 0.25 * (hi - lo) * r2;
                         mid[x] = [pa[0] + (half[0] + cv[0]), pa[1] + (half[1] + cv[1])];
                         cc[x] = cv;
                     }
@@ -296,7 +299,7 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
     let mut cell_ptr = Vec::with_capacity(n + 1);
     cell_ptr.push(0);
     for g in &degree {
-        cell_ptr.push(cell_ptr.last().unwrap() + g);
+        cell_ptr.push(cell_ptr.last().unwrap() + *g as usize);
     }
     drop(degree);
     let mut next = cell_ptr[..n].to_vec();
@@ -320,15 +323,16 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
             reversed: true,
         };
         next[b] += 1;
-        areas[a] += quarter[e];
-        areas[b] += quarter[e];
+        // pyramid of the face over its particle: A_ab (r_ab / 2) / 2
+        let q = 0.25 * face_lengths[e] * distances[e];
+        areas[a] += q;
+        areas[b] += q;
         if flags[e] & CLIPPED != 0 {
             boundary[a] = true;
             boundary[b] = true;
         }
     }
     drop(next);
-    drop(quarter);
 
     // cells along the box: clip the polygon for the area and the wall vector
     let clipped: Vec<usize> = (0..n).filter(|&a| boundary[a]).collect();

@@ -548,6 +548,11 @@ impl Dual {
         }
         validate_triangles(points, triangles)?;
         let n = points.len();
+        if u32::try_from(n).is_err() {
+            return Err(Error::InvalidInput(format!(
+                "the box dual supports up to 2^32 - 1 points, got {n}"
+            )));
+        }
         let adj = Adjacency::build(n, triangles)?;
         if let Some(a) = (0..n).find(|&a| adj.ptr[a] == adj.ptr[a + 1]) {
             return Err(Error::InvalidInput(format!(
