@@ -3,10 +3,13 @@
 //! Input: a triangular lattice jittered by ±10 % of the spacing, whose Delaunay
 //! triangulation is known in closed form (every opposite-angle sum stays below 180°),
 //! so the benchmark needs no triangulator. Sizes 1e4 … 1e6 particles; throughput is in
-//! particles per second.
+//! particles per second. Also the issue-2 case: uniform random points in the unit box,
+//! partdiff's Delaunay, then the box dual straight from the triangulation
+//! (`dual_from_triangulation`) and from the triangles alone (`dual_box_random`).
 
 use std::hint::black_box;
 
+use _core::delaunay::Triangulation;
 use _core::voronoi::{Dual, Rect};
 use _core::voronoi_ops;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -87,5 +90,30 @@ fn bench_dual(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_dual);
+fn bench_random(c: &mut Criterion) {
+    let mut g = c.benchmark_group("voronoi_random");
+    g.sample_size(10);
+    let unit = Rect::new(0.0, 0.0, 1.0, 1.0);
+    for n in [10_000usize, 100_000, 1_000_000] {
+        let mut rng = SmallRng::seed_from_u64(0x5eed + n as u64);
+        let pts: Vec<[f64; 2]> = (0..n)
+            .map(|_| [rng.random::<f64>(), rng.random::<f64>()])
+            .collect();
+        let tri = Triangulation::new(&pts).unwrap();
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(
+            BenchmarkId::new("dual_from_triangulation", n),
+            &n,
+            |b, _| {
+                b.iter(|| Dual::from_triangulation(black_box(&tri), unit).unwrap());
+            },
+        );
+        g.bench_with_input(BenchmarkId::new("dual_box_random", n), &n, |b, _| {
+            b.iter(|| Dual::from_box(black_box(&pts), black_box(&tri.triangles), unit).unwrap());
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_dual, bench_random);
 criterion_main!(benches);
