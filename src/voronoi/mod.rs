@@ -10,7 +10,19 @@
 //!
 //! # Construction
 //!
-//! The cell of `a` is computed by clipping a starting rectangle with the half-planes
+//! **Box closure** (module `faces`): every face is read off its Delaunay edge `a → b` (`a < b`).
+//! The face lies on the bisector `x(t) = (r_a + r_b)/2 + t J(r_b − r_a)` between the
+//! circumcentres of the two triangles of the edge, at `t(c) = e·(e − d) / (2 d × e)`
+//! (`d = r_b − r_a`, `e = r_c − r_a`, `c` the third vertex; `±∞` on the hull). The box face
+//! is that segment clipped to the box, so `A_ab = (t₁ − t₀) r_ab` and the face midpoint is
+//! at `t̄ = (t₀ + t₁)/2`. A cell with no clipped face lies inside the box and
+//! `V_a = Σ_b A_ab r_ab / 4`; the few cells along the box are clipped as polygons for their
+//! area and wall vector. [`Dual::from_triangulation`] takes the edges and both third
+//! vertices straight from the triangle/neighbour arrays; [`Dual::from_box`] (triangles
+//! only) builds a vertex adjacency first.
+//!
+//! **Periodic closure** and the reference construction of the tests: the cell of `a` is
+//! computed by clipping a starting rectangle with the half-planes
 //! `{x : (x − r_a)·(r_b − r_a) ≤ r_ab²/2}` of the bisectors with its Delaunay neighbours
 //! ([`clip`]). The Voronoi cell is exactly this intersection because every Voronoi neighbour
 //! is a Delaunay neighbour. Each polygon edge is tagged by the neighbour whose bisector made
