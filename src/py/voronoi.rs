@@ -171,8 +171,16 @@ impl PyDual {
     /// Edges `(E, 2)`.
     #[getter]
     fn edges<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<isize>>> {
-        let flat: Vec<usize> = self.0.edges.as_flattened().to_vec();
-        super::convert::usize_to_numpy(py, flat).reshape([self.0.edges.len(), 2])
+        // one pass straight to intp (no intermediate usize copy)
+        #[allow(clippy::cast_possible_wrap)]
+        let flat: Vec<isize> = self
+            .0
+            .edges
+            .as_flattened()
+            .iter()
+            .map(|&x| x as isize)
+            .collect();
+        flat.into_pyarray(py).reshape([self.0.edges.len(), 2])
     }
 
     /// Face lengths `(E,)`.

@@ -24,7 +24,7 @@
 //! **Periodic closure** and the reference construction of the tests: the cell of `a` is
 //! computed by clipping a starting rectangle with the half-planes
 //! `{x : (x − r_a)·(r_b − r_a) ≤ r_ab²/2}` of the bisectors with its Delaunay neighbours
-//! ([`clip`]). The Voronoi cell is exactly this intersection because every Voronoi neighbour
+//! (module `clip`). The Voronoi cell is exactly this intersection because every Voronoi neighbour
 //! is a Delaunay neighbour. Each polygon edge is tagged by the neighbour whose bisector made
 //! it, so `A_ab` and `x̄_ab` are read off the clipped polygon of the lower-indexed end of the
 //! edge (one side only, so `A_ab = A_ba` exactly). The work is in local coordinates
