@@ -7,6 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{as_points, csr_to_py, CsrParts};
+use crate::delaunay::Triangulation;
 use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect};
 use crate::voronoi_ops;
 
@@ -114,6 +115,21 @@ impl PyDual {
         Ok(Self(py.detach(|| Dual::from_box(pts, &tri, rect(r#box)))?))
     }
 
+    /// Dual with cells clipped to `box`, triangulating `points` with partdiff's Delaunay
+    /// here (no triangle hand-over; duplicates raise `GeometryError`).
+    #[staticmethod]
+    fn from_points_box(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        r#box: (f64, f64, f64, f64),
+    ) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        Ok(Self(py.detach(|| {
+            let tri = Triangulation::new(pts)?;
+            Dual::from_triangulation(&tri, rect(r#box))
+        })?))
+    }
+
     /// Periodic dual of the originals of `ext` from the triangles of `ext.points`.
     #[staticmethod]
     fn from_periodic(
@@ -155,8 +171,16 @@ impl PyDual {
     /// Edges `(E, 2)`.
     #[getter]
     fn edges<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<isize>>> {
-        let flat: Vec<usize> = self.0.edges.as_flattened().to_vec();
-        super::convert::usize_to_numpy(py, flat).reshape([self.0.edges.len(), 2])
+        // one pass straight to intp (no intermediate usize copy)
+        #[allow(clippy::cast_possible_wrap)]
+        let flat: Vec<isize> = self
+            .0
+            .edges
+            .as_flattened()
+            .iter()
+            .map(|&x| x as isize)
+            .collect();
+        flat.into_pyarray(py).reshape([self.0.edges.len(), 2])
     }
 
     /// Face lengths `(E,)`.

@@ -10,9 +10,21 @@
 //!
 //! # Construction
 //!
-//! The cell of `a` is computed by clipping a starting rectangle with the half-planes
+//! **Box closure** (module `faces`): every face is read off its Delaunay edge `a → b` (`a < b`).
+//! The face lies on the bisector `x(t) = (r_a + r_b)/2 + t J(r_b − r_a)` between the
+//! circumcentres of the two triangles of the edge, at `t(c) = e·(e − d) / (2 d × e)`
+//! (`d = r_b − r_a`, `e = r_c − r_a`, `c` the third vertex; `±∞` on the hull). The box face
+//! is that segment clipped to the box, so `A_ab = (t₁ − t₀) r_ab` and the face midpoint is
+//! at `t̄ = (t₀ + t₁)/2`. A cell with no clipped face lies inside the box and
+//! `V_a = Σ_b A_ab r_ab / 4`; the few cells along the box are clipped as polygons for their
+//! area and wall vector. [`Dual::from_triangulation`] takes the edges and both third
+//! vertices straight from the triangle/neighbour arrays; [`Dual::from_box`] (triangles
+//! only) builds a vertex adjacency first.
+//!
+//! **Periodic closure** and the reference construction of the tests: the cell of `a` is
+//! computed by clipping a starting rectangle with the half-planes
 //! `{x : (x − r_a)·(r_b − r_a) ≤ r_ab²/2}` of the bisectors with its Delaunay neighbours
-//! ([`clip`]). The Voronoi cell is exactly this intersection because every Voronoi neighbour
+//! (module `clip`). The Voronoi cell is exactly this intersection because every Voronoi neighbour
 //! is a Delaunay neighbour. Each polygon edge is tagged by the neighbour whose bisector made
 //! it, so `A_ab` and `x̄_ab` are read off the clipped polygon of the lower-indexed end of the
 //! edge (one side only, so `A_ab = A_ba` exactly). The work is in local coordinates
@@ -59,12 +71,14 @@
 //! total area is fixed.
 
 pub(crate) mod clip;
+mod faces;
 pub mod periodic;
 pub(crate) mod stencil;
 
 use rayon::prelude::*;
 use robust::{incircle, orient2d, Coord};
 
+use crate::delaunay::Triangulation;
 use crate::error::{check_finite, Error, Result};
 use crate::sparse::Csr;
 use clip::{Polygon, WALL};
@@ -215,6 +229,7 @@ const CHUNK: usize = 512;
 
 impl Adjacency {
     /// Slot of neighbour `b` in the list of `a`.
+    #[cfg(test)]
     pub(crate) fn slot(&self, a: usize, b: usize) -> Option<usize> {
         let lo = self.ptr[a];
         self.nbr[lo..self.ptr[a + 1]]
@@ -545,12 +560,60 @@ impl Dual {
         }
         validate_triangles(points, triangles)?;
         let n = points.len();
+        if u32::try_from(n).is_err() {
+            return Err(Error::InvalidInput(format!(
+                "the box dual supports up to 2^32 - 1 points, got {n}"
+            )));
+        }
         let adj = Adjacency::build(n, triangles)?;
         if let Some(a) = (0..n).find(|&a| adj.ptr[a] == adj.ptr[a + 1]) {
             return Err(Error::InvalidInput(format!(
                 "point {a} belongs to no triangle"
             )));
         }
+        Ok(faces::box_dual(
+            points,
+            faces::EdgeList::from_adjacency(points, &adj),
+            rect,
+        ))
+    }
+
+    /// [`Dual::from_box`] straight from a [`Triangulation`] of points inside `rect`: the
+    /// edges come from its neighbour arrays, so no adjacency is built.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for a bad rectangle, a point outside it, or merged
+    /// duplicate points (they belong to no triangle).
+    pub fn from_triangulation(tri: &Triangulation, rect: Rect) -> Result<Dual> {
+        rect.validate()?;
+        let points = &tri.points[..];
+        if let Some(i) = points.iter().position(|p| {
+            !(p[0] >= rect.x0 && p[0] <= rect.x1 && p[1] >= rect.y0 && p[1] <= rect.y1)
+        }) {
+            return Err(Error::InvalidInput(format!(
+                "point {i} = {:?} lies outside the box {rect}",
+                points[i]
+            )));
+        }
+        if let Some(i) = tri.merged.iter().enumerate().position(|(i, &m)| m != i) {
+            return Err(Error::InvalidInput(format!(
+                "point {i} duplicates point {} and belongs to no triangle",
+                tri.merged[i]
+            )));
+        }
+        let el = faces::EdgeList::from_neighbors(points, &tri.triangles, &tri.neighbors);
+        Ok(faces::box_dual(points, el, rect))
+    }
+
+    /// The reference construction of [`Dual::from_box`]: every cell clipped as a polygon.
+    #[cfg(test)]
+    pub(crate) fn from_box_by_clipping(
+        points: &[[f64; 2]],
+        triangles: &[[usize; 3]],
+        rect: Rect,
+    ) -> Result<Dual> {
+        let n = points.len();
+        let adj = Adjacency::build(n, triangles)?;
         let cells = compute_cells(points, &adj, rect);
 
         // edges from the lower end (b > a), then the reverse slots by lookup
