@@ -60,6 +60,8 @@ class PeriodicExtension:
 
 class VoronoiDual:
     @staticmethod
+    def from_points_box(points: F64, box: tuple[float, float, float, float]) -> VoronoiDual: ...
+    @staticmethod
     def from_box(
         points: F64, triangles: Intp, box: tuple[float, float, float, float]
     ) -> VoronoiDual: ...

@@ -137,7 +137,8 @@ class Voronoi:
         self.closure = closure
         self.box = b
         if closure == "box":
-            self._dual = _core.VoronoiDual.from_box(pts, _triangulate(pts), b)
+            # triangulated in Rust: no round trip of the triangles through numpy
+            self._dual = _core.VoronoiDual.from_points_box(pts, b)
         else:
             self._dual = _periodic_dual(pts, b)
         d = self._dual
