@@ -55,11 +55,21 @@ def _geometry_picture(out: str, n: int = 300, seed: int = 0) -> str:
     axs[0].set_title(
         f"Delaunay (Bowyer–Watson), {n} points, {len(tri.simplices)} triangles", fontsize=9
     )
-    sc = axs[1].scatter(pts[:, 0], pts[:, 1], c=vor.areas * n, s=8, cmap="viridis")
-    mid = vor.face_midpoints
-    axs[1].plot(mid[:, 0], mid[:, 1], "k.", ms=1)
-    fig.colorbar(sc, ax=axs[1], label="cell area × N")
-    axs[1].set_title(f"Voronoi cells (box closure), Σ V_a = {vor.areas.sum():.15f}", fontsize=9)
+    # each Voronoi face: its midpoint ± (A_ab / 2) along the normal of u_ab
+    from matplotlib.collections import LineCollection
+
+    half = (
+        0.5
+        * vor.face_lengths[:, None]
+        * np.column_stack([-vor.unit_vectors[:, 1], vor.unit_vectors[:, 0]])
+    )
+    segs = np.stack([vor.face_midpoints - half, vor.face_midpoints + half], axis=1)
+    axs[1].add_collection(LineCollection(segs, colors="k", linewidths=0.5))
+    sc = axs[1].scatter(pts[:, 0], pts[:, 1], c=vor.areas * n, s=6, cmap="viridis", zorder=3)
+    fig.colorbar(sc, ax=axs[1], label="cell area × N", fraction=0.046, pad=0.04)
+    axs[1].set_title(
+        f"Voronoi cells clipped to the box, Σ V_a = {vor.areas.sum():.12f}", fontsize=9
+    )
     for ax in axs:
         ax.set_aspect("equal")
         ax.set_xlim(-0.02, 1.02)
