@@ -158,7 +158,11 @@ impl<const D: usize> KdTree<D> {
     /// Neighbour lists of every query in CSR form `(indptr, indices)`: row `a` holds the
     /// points within distance `radii[a]` of `queries[a]`, sorted by index.
     ///
-    /// Two passes (count, then fill) so that the output is allocated exactly once.
+    /// Two passes so that the output is allocated exactly once: the count pass computes
+    /// every distance once and keeps the accepted candidates of each query as a bitmask
+    /// over its run's candidate buffer ([`Accepted`], a few words per query); the fill
+    /// pass rebuilds each run's candidate indices from the recorded leaf list and expands
+    /// the bits, without computing distances again.
     ///
     /// # Panics
     /// If `radii.len() != queries.len()` (the Python layer checks this first).
@@ -172,18 +176,20 @@ impl<const D: usize> KdTree<D> {
         let m = queries.len();
         let (order, leaves) = self.tree_order(queries);
         let mut counts = vec![0usize; m];
-        counts
+        let accepted: Vec<Accepted> = counts
             .par_chunks_mut(CHUNK)
             .zip(order.par_chunks(CHUNK).zip(leaves.par_chunks(CHUNK)))
-            .for_each(|(cs, (qs, ls))| {
+            .map(|(cs, (qs, ls))| {
                 let mut scratch = Scratch::default();
+                let mut acc = Accepted::default();
                 for (t0, t1) in runs(ls) {
                     let run = &qs[t0..t1];
                     let ok = self.within_run(queries, radii, run, &mut scratch);
+                    acc.push_run(ok, scratch.candidates());
                     for (c, &qi) in cs[t0..t1].iter_mut().zip(run) {
                         let q = &queries[qi];
                         if ok {
-                            *c = self.count_cand(q, radii[qi], &mut scratch);
+                            *c = self.mark_cand(q, radii[qi], &mut scratch, &mut acc.bits);
                         } else {
                             self.within_leaves(q, radii[qi], &mut |lo, hi, b: Radius| {
                                 for p in &self.pts[lo..hi] {
@@ -191,9 +197,12 @@ impl<const D: usize> KdTree<D> {
                                 }
                             });
                         }
+                        acc.bits_ptr.push(acc.bits.len());
                     }
                 }
-            });
+                acc
+            })
+            .collect();
         let mut indptr = vec![0usize; m + 1];
         for (&qi, &c) in order.iter().zip(&counts) {
             indptr[qi + 1] = c;
@@ -214,43 +223,96 @@ impl<const D: usize> KdTree<D> {
             );
             rows.par_chunks_mut(CHUNK)
                 .zip(order.par_chunks(CHUNK).zip(leaves.par_chunks(CHUNK)))
-                .for_each(|(rows, (qs, ls))| {
-                    let mut scratch = Scratch::default();
-                    let mut buf: Vec<usize> = Vec::new();
-                    let mut buf32: Vec<u32> = Vec::new();
-                    for (t0, t1) in runs(ls) {
+                .zip(accepted.par_iter())
+                .for_each(|((rows, (qs, ls)), acc)| {
+                    // the run's candidates as `index << 32 | buffer position` (both below
+                    // 2^32: `within_run` checked n), sorted once per run, so that every
+                    // row comes out sorted
+                    let mut sorted: Vec<u64> = Vec::new();
+                    for (r, (t0, t1)) in runs(ls).enumerate() {
                         let run = &qs[t0..t1];
-                        let ok = self.within_run(queries, radii, run, &mut scratch);
-                        for (row, &qi) in rows[t0..t1].iter_mut().zip(run) {
-                            let q = &queries[qi];
-                            // same predicate as the count pass, so the lengths agree
+                        let ok = acc.ok[r];
+                        if ok {
+                            sorted.clear();
+                            for &l in &acc.cand[acc.cand_ptr[r]..acc.cand_ptr[r + 1]] {
+                                let l = l as usize;
+                                let (lo, hi) = (self.leaf_start[l], self.leaf_start[l + 1]);
+                                let at = sorted.len();
+                                sorted.extend(
+                                    self.idx[lo..hi]
+                                        .iter()
+                                        .enumerate()
+                                        .map(|(j, &i)| ((i as u64) << 32) | (at + j) as u64),
+                                );
+                            }
+                            sorted.sort_unstable();
+                        }
+                        for (t, (row, &qi)) in (t0..t1).zip(rows[t0..t1].iter_mut().zip(run)) {
                             if ok {
-                                let t = self.collect_cand(q, radii[qi], &mut scratch, &mut buf32);
-                                buf32[..t].sort_unstable();
-                                for (o, &i) in row.iter_mut().zip(&buf32[..t]) {
-                                    *o = i as usize;
+                                let bits = &acc.bits[acc.bits_ptr[t]..acc.bits_ptr[t + 1]];
+                                if bits.is_empty() {
+                                    continue; // a negative or NaN radius
+                                }
+                                // branch-free: every candidate is written, the length
+                                // advances on an accepted one; the row holds exactly the
+                                // accepted ones (count pass)
+                                let (mut o, len) = (0, row.len());
+                                for &key in &sorted {
+                                    if o == len {
+                                        break;
+                                    }
+                                    let at = (key & 0xffff_ffff) as usize;
+                                    row[o] = (key >> 32) as usize;
+                                    o += ((bits[at >> 6] >> (at & 63)) & 1) as usize;
                                 }
                             } else {
-                                let mut t = 0;
-                                // branch-free: every candidate is written, the length
-                                // advances only on acceptance
+                                // same predicate as the count pass, so the lengths agree
+                                let q = &queries[qi];
+                                let mut o = 0;
                                 self.within_leaves(q, radii[qi], &mut |lo, hi, b: Radius| {
-                                    if buf.len() < t + (hi - lo) {
-                                        buf.resize(2 * (t + hi - lo), 0);
-                                    }
                                     for (p, &i) in self.pts[lo..hi].iter().zip(&self.idx[lo..hi]) {
-                                        buf[t] = i;
-                                        t += usize::from(b.accept(dist2(q, p)));
+                                        if b.accept(dist2(q, p)) {
+                                            row[o] = i;
+                                            o += 1;
+                                        }
                                     }
                                 });
-                                buf[..t].sort_unstable();
-                                row.copy_from_slice(&buf[..t]);
+                                row.sort_unstable();
                             }
                         }
                     }
                 });
         }
         (indptr, indices)
+    }
+}
+
+/// What the count pass of [`KdTree::within_batch`] found in one chunk of queries, for
+/// the fill pass to replay.
+#[derive(Debug, Default)]
+struct Accepted {
+    /// Whether run `r` used the candidate buffer (else the single-query descent).
+    ok: Vec<bool>,
+    /// Candidate leaves of run `r`: `cand[cand_ptr[r]..cand_ptr[r + 1]]`, in buffer order.
+    cand: Vec<u32>,
+    cand_ptr: Vec<usize>,
+    /// Query `t` of the chunk: bit `j` of `bits[bits_ptr[t]..bits_ptr[t + 1]]` is set when
+    /// candidate `j` of its run's buffer is accepted (empty for descent runs).
+    bits: Vec<u64>,
+    bits_ptr: Vec<usize>,
+}
+
+impl Accepted {
+    fn push_run(&mut self, ok: bool, cand: &[u32]) {
+        if self.cand_ptr.is_empty() {
+            self.cand_ptr.push(0);
+            self.bits_ptr.push(0);
+        }
+        self.ok.push(ok);
+        if ok {
+            self.cand.extend_from_slice(cand);
+        }
+        self.cand_ptr.push(self.cand.len());
     }
 }
 

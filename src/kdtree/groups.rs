@@ -17,9 +17,10 @@
 //! * radius: `R²` is the largest `r²(1 + ε)` of the run. The candidate points are copied
 //!   once per run into a structure-of-arrays buffer (leaf after leaf); every query keeps
 //!   the candidate leaves with `gap²(q, B) <= r²(1 + ε)`, merged into contiguous buffer
-//!   ranges, computes their `d²` in vectorisable loops and then counts (count pass) or
-//!   compacts without branches (fill pass); the exact `sqrt(d²) <= r` test runs only
-//!   for the rare `d²` inside the rounding band `r²(1 ± ε)`.
+//!   ranges, computes their `d²` in vectorisable loops, and counts and marks the accepted
+//!   ones in a per-query bitmask over the buffer (the fill pass only expands the bits);
+//!   the exact `sqrt(d²) <= r` test runs only for the rare `d²` inside the rounding band
+//!   `r²(1 ± ε)`.
 //!
 //! Why the gap tests are exact: for `p` in `B` and `q` in `Q`, `p_d >= B.lo_d` and
 //! `q_d <= Q.hi_d` give `fl(p_d − q_d) >= fl(B.lo_d − Q.hi_d)` (rounding is monotone), and
@@ -85,6 +86,14 @@ fn far2<const D: usize>(q: &[f64; D], bx: &[[f64; D]; 2]) -> f64 {
 #[inline]
 fn all_finite<const D: usize>(q: &[f64; D]) -> bool {
     q.iter().all(|x| x.is_finite())
+}
+
+impl Scratch {
+    /// Candidate leaves of the last run prepared by [`KdTree::within_run`], in buffer
+    /// order.
+    pub(crate) fn candidates(&self) -> &[u32] {
+        &self.cand
+    }
 }
 
 impl<const D: usize> KdTree<D> {
@@ -308,53 +317,46 @@ impl<const D: usize> KdTree<D> {
     }
 
     /// Number of candidate points of the run (prepared by a successful
-    /// [`Self::within_run`] whose run holds `q`) with `sqrt(d²) <= r`.
-    pub(crate) fn count_cand(&self, q: &[f64; D], r: f64, s: &mut Scratch) -> usize {
-        let Some(b) = Radius::new(r) else {
-            return 0;
-        };
-        self.cand_d2(q, b, s);
-        let (mut cin, mut cout) = (0usize, 0usize);
-        for &(t0, t1) in &s.ranges {
-            for &a in &s.d2[t0..t1] {
-                cin += usize::from(a <= b.r2_in);
-                cout += usize::from(a <= b.r2_out);
-            }
-        }
-        if cin == cout {
-            return cin;
-        }
-        let mut c = 0;
-        for &(t0, t1) in &s.ranges {
-            c += s.d2[t0..t1].iter().filter(|&&a| b.accept(a)).count();
-        }
-        c
-    }
-
-    /// Write the original indices of the candidate points with `sqrt(d²) <= r` to
-    /// `buf[..t]` (unsorted) and return `t`; `buf` only grows.
-    pub(crate) fn collect_cand(
+    /// [`Self::within_run`] whose run holds `q`) with `sqrt(d²) <= r`; their buffer
+    /// positions are appended to `bits` as a bitmask of `ceil(len / 64)` words (nothing
+    /// for a negative or NaN `r`).
+    pub(crate) fn mark_cand(
         &self,
         q: &[f64; D],
         r: f64,
         s: &mut Scratch,
-        buf: &mut Vec<u32>,
+        bits: &mut Vec<u64>,
     ) -> usize {
         let Some(b) = Radius::new(r) else {
             return 0;
         };
         self.cand_d2(q, b, s);
-        if buf.len() < s.ci.len() {
-            buf.resize(s.ci.len(), 0);
-        }
-        // branch-free: every candidate is written, the length advances on acceptance
-        let mut t = 0;
+        let w0 = bits.len();
+        bits.resize(w0 + s.ci.len().div_ceil(64), 0);
+        let words = &mut bits[w0..];
+        let (mut cin, mut cout) = (0usize, 0usize);
         for &(t0, t1) in &s.ranges {
-            for (&a, &i) in s.d2[t0..t1].iter().zip(&s.ci[t0..t1]) {
-                buf[t] = i;
-                t += usize::from(b.accept(a));
+            for (t, &a) in (t0..t1).zip(&s.d2[t0..t1]) {
+                let out = a <= b.r2_out;
+                cin += usize::from(a <= b.r2_in);
+                cout += usize::from(out);
+                words[t >> 6] |= u64::from(out) << (t & 63);
             }
         }
-        t
+        if cin == cout {
+            return cin;
+        }
+        // some d² fall inside the rounding band r²(1 ± ε): decide every one exactly
+        words.fill(0);
+        let mut c = 0;
+        for &(t0, t1) in &s.ranges {
+            for (t, &a) in (t0..t1).zip(&s.d2[t0..t1]) {
+                if b.accept(a) {
+                    words[t >> 6] |= 1 << (t & 63);
+                    c += 1;
+                }
+            }
+        }
+        c
     }
 }

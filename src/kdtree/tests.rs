@@ -379,3 +379,27 @@ fn batch_runs_and_fallbacks_match_brute_force() {
         );
     }
 }
+
+/// Batch radius queries on an integer grid with radii equal to grid distances: many `d²`
+/// fall inside the rounding band `r²(1 ± ε)`, where the count pass decides exactly and
+/// the fill pass must reproduce its choice from the bitmask.
+#[test]
+fn batch_radius_on_grid_ties_matches_brute_force() {
+    let m = 60;
+    let pts: Vec<[f64; 2]> = (0..m * m)
+        .map(|k| [(k % m) as f64, (k / m) as f64])
+        .collect();
+    let tree = KdTree::build(&pts, 16).unwrap();
+    let radii: Vec<f64> = (0..pts.len())
+        .map(|a| [1.0, 2f64.sqrt(), 5f64.sqrt(), 2.0, 0.0][a % 5])
+        .collect();
+    let (indptr, indices) = tree.within_batch(&pts, &radii);
+    for (a, q) in pts.iter().enumerate() {
+        assert_eq!(
+            &indices[indptr[a]..indptr[a + 1]],
+            brute_within(&pts, q, radii[a]).as_slice(),
+            "query {a} r {}",
+            radii[a]
+        );
+    }
+}
