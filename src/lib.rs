@@ -6,6 +6,7 @@
 //! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
 //! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
 //! * [`sparse`]: the CSR operator type every discretisation returns.
+//! * [`reorder`]: spatial relabelling of nodes for cache locality.
 //! * [`fem`], [`voronoi_ops`], [`sph`], [`maxent`]: the discretisations.
 //!
 //! The Python bindings live in `py` (feature `python`) and nowhere else.
@@ -15,6 +16,7 @@ pub mod error;
 pub mod fem;
 pub mod kdtree;
 pub mod maxent;
+pub mod reorder;
 pub mod sparse;
 pub mod sph;
 pub mod voronoi;

@@ -52,45 +52,19 @@ __all__ = [
 # -- meshes --------------------------------------------------------------------------
 
 
-#: Relative shear applied to the coordinates given to the triangulator (not to the FEM
-#: geometry); see :func:`_triangulate`.
-_TIE_BREAK_SHEAR = 1e-7
-
-
 def _triangulate(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise Delaunay triangles ``(m, 3)`` intp of ``(n, 2)`` points.
 
-    The one place that chooses the triangulator: partdiff's Bowyer–Watson
-    (:class:`partdiff.Delaunay`).
-
-    Ties: on a regular grid every cell is cocircular and either diagonal is Delaunay.
-    An arbitrary mix of diagonals makes the lumped mass ``m_a = (#triangles at a)·h²/6``
-    fluctuate by up to ±33 %, and the 2D FEM Laplacian then does not converge even on
-    the regular layout. The points are therefore triangulated after a tiny shear
-    ``x += 1e-7 (y − y_min)`` (an affine map, so a periodic set stays periodic), which
-    turns every grid cell into a parallelogram with a unique, shorter diagonal: all
-    cells are cut the same way and the regular layout gives the five-point stencil.
-    Configurations that are not within ~1e-7 of a tie are unaffected. The simplices are re-oriented counter-clockwise for the
-    unsheared points (a triangle that the shear flips or flattens is dropped; none is
-    for points that are not within ~1e-7 of collinear).
+    The one place that chooses the triangulator: partdiff's Bowyer–Watson, run by
+    ``fem::delaunay_triangles`` in the Rust core. Ties: on a regular grid every cell is
+    cocircular and either diagonal is Delaunay, and an arbitrary mix of diagonals makes
+    the 2D FEM Laplacian fail to converge even on the regular layout. The points are
+    therefore triangulated after a tiny shear ``x += 1e-7 (y − y_min)`` (an affine map,
+    so a periodic set stays periodic), which cuts every grid cell along the same
+    diagonal; the triangles are then oriented counter-clockwise for the unsheared points
+    by the exact orientation test (one that the shear flattens is dropped).
     """
-    from .delaunay import Delaunay
-
-    q = np.array(points, dtype=np.float64)
-    q[:, 0] += _TIE_BREAK_SHEAR * (points[:, 1] - points[:, 1].min())
-    s = np.array(Delaunay(q).simplices, dtype=np.intp, order="C")
-    return _orient_ccw(points, s)
-
-
-def _orient_ccw(points: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Make ``(m, 3)`` simplices counter-clockwise; drop zero-area ones."""
-    p = points[s]
-    cross = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
-        p[:, 2, 0] - p[:, 0, 0]
-    )
-    cw = cross < 0
-    s[cw] = s[cw][:, [0, 2, 1]]
-    return np.ascontiguousarray(s[cross != 0])
+    return _core.fem_delaunay_triangles(np.ascontiguousarray(points, dtype=np.float64))
 
 
 def _as_simplices(simplices, n: int) -> np.ndarray:
@@ -130,8 +104,6 @@ def _triangulate_periodic(points: np.ndarray, box: np.ndarray):
     periodic triangle is kept, and the result is checked to tile the torus (every edge
     shared by exactly two triangles, total area = cell area), widening the margin if not.
     """
-    from .delaunay import Delaunay
-
     lo, hi = box
     period = hi - lo
     n = len(points)
@@ -147,10 +119,7 @@ def _triangulate_periodic(points: np.ndarray, box: np.ndarray):
             owner.append(np.flatnonzero(keep))
             off.append(np.broadcast_to(sh, (int(keep.sum()), 2)))
         ext, owner, off = np.vstack(ext), np.concatenate(owner), np.vstack(off)
-        q = ext.copy()
-        q[:, 0] += _TIE_BREAK_SHEAR * (ext[:, 1] - ext[:, 1].min())
-        s = np.array(Delaunay(q).simplices, dtype=np.intp)
-        s = _orient_ccw(ext, s)
+        s = _triangulate(ext)
         cen = ext[s].mean(axis=1)
         s = s[np.all((cen >= 0.0) & (cen < 1.0), axis=1)]
         tris, offs = owner[s], off[s].astype(np.int32)
@@ -246,8 +215,10 @@ def _mesh(points, simplices=None, closure=None, box=None):
         return _core.FemMesh.from_periodic_triangles(
             pts, tris, offs, (float(per[0]), float(per[1]))
         ), pts
-    tris = _triangulate(pts) if simplices is None else _as_simplices(simplices, len(pts))
-    return _core.FemMesh.from_triangles(pts, tris), pts
+    if simplices is None:
+        # triangulated and relabelled along the Hilbert curve in Rust (cache locality)
+        return _core.FemMesh.delaunay(pts), pts
+    return _core.FemMesh.from_triangles(pts, _as_simplices(simplices, len(pts))), pts
 
 
 def _mask(boundary, n):

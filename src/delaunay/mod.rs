@@ -113,6 +113,33 @@ impl Triangulation {
     /// As [`Triangulation::new`]; [`Error::Duplicate`] only under
     /// [`DuplicatePolicy::Reject`].
     pub fn with_duplicates(points: &[[f64; 2]], policy: DuplicatePolicy) -> Result<Self> {
+        let (distinct, merged, slots) = Self::slots_along_curve(points, policy)?;
+        Ok(Self::from_slots(points, &slots, &distinct, merged))
+    }
+
+    /// The triangles in *curve labels*: vertex `k` is `points[order[k]]`, `order` the
+    /// Hilbert order of the points (which are checked as by [`Triangulation::new`];
+    /// duplicates are an error). Counter-clockwise, in no particular order. For builders
+    /// that store their nodes along the curve anyway ([`crate::fem::Mesh::delaunay`]).
+    ///
+    /// # Errors
+    /// As [`Triangulation::new`].
+    pub(crate) fn along_curve(points: &[[f64; 2]]) -> Result<(Vec<u32>, Vec<[usize; 3]>)> {
+        let (order, _, slots) = Self::slots_along_curve(points, DuplicatePolicy::Reject)?;
+        let triangles = slots
+            .par_iter()
+            .filter(|s| !s.v.contains(&GHOST))
+            .map(|s| s.v.map(|x| x as usize))
+            .collect();
+        Ok((order, triangles))
+    }
+
+    /// Checked input, the distinct points along the curve, the merge map and the
+    /// ghost-closed mesh on the distinct points (mesh vertex `k` is `points[distinct[k]]`).
+    fn slots_along_curve(
+        points: &[[f64; 2]],
+        policy: DuplicatePolicy,
+    ) -> Result<(Vec<u32>, Vec<usize>, Vec<Slot>)> {
         let n = points.len();
         if n < 3 {
             return Err(Error::TooFewPoints {
@@ -142,8 +169,7 @@ impl Triangulation {
         // mesh are neighbours in memory.
         let sorted: Vec<[f64; 2]> = distinct.iter().map(|&i| points[i as usize]).collect();
         let slots = Mesh::build(&sorted)?.into_slots();
-        drop(sorted);
-        Ok(Self::from_slots(points, &slots, &distinct, merged))
+        Ok((distinct, merged, slots))
     }
 
     /// Flat output arrays from the ghost-closed mesh; mesh vertex `k` is

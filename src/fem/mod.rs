@@ -72,9 +72,13 @@
 //! and columns are the nodes. On the torus there is no boundary: `Λ` has zero row and
 //! column sums and the divergence equals the direct form `m₀⁻¹ G·v` on every row.
 
+use std::borrow::Cow;
+
 use rayon::prelude::*;
 
+use crate::delaunay::Triangulation;
 use crate::error::{Error, Result};
+use crate::reorder::Relabel;
 use crate::sparse::Csr;
 
 mod solve;
@@ -118,6 +122,74 @@ pub struct Mesh {
     /// holds `3 e + local`.
     vert_ptr: Vec<usize>,
     vert_slots: Vec<usize>,
+    /// Node labels along the Hilbert curve ([`Mesh::delaunay`]): the fields above use
+    /// internal labels, every public method takes and returns user labels.
+    relabel: Option<Relabel>,
+}
+
+/// Relative shear `x += ε (y − y_min)` of the coordinates given to the triangulator by
+/// [`delaunay_triangles`] (the FEM geometry itself is not sheared).
+pub const TIE_BREAK_SHEAR: f64 = 1e-7;
+
+/// Counter-clockwise Delaunay triangles of `points` for a FEM mesh, in the points'
+/// labels.
+///
+/// Ties: on a regular grid every cell is cocircular and either diagonal is Delaunay. An
+/// arbitrary mix of diagonals makes the lumped mass `m_a = (#triangles at a)·h²/6`
+/// fluctuate by up to ±33 %, and the 2D FEM Laplacian then does not converge even on the
+/// regular layout (layouts built from `k/(L+1)` are not exactly cocircular after rounding,
+/// so the exact triangulation alone cuts them either way). The points are therefore
+/// triangulated after the shear [`TIE_BREAK_SHEAR`] (an affine map, so a periodic set
+/// stays periodic), which turns every grid cell into a parallelogram with a unique,
+/// shorter diagonal: all cells are cut the same way and the regular layout gives the
+/// five-point stencil. Configurations that are not within ~1e-7 of a tie are unaffected.
+/// The triangles are re-oriented counter-clockwise for the unsheared points by the exact
+/// orientation test; a triangle that the shear flattens is dropped (none is, for points
+/// that are not within ~1e-7 of collinear).
+///
+/// # Errors
+/// As [`Triangulation::new`] (too few, non-finite, collinear or duplicate points).
+pub fn delaunay_triangles(points: &[[f64; 2]]) -> Result<Vec<[usize; 3]>> {
+    let (order, _, triangles) = delaunay_along_curve(points)?;
+    Ok(triangles
+        .into_par_iter()
+        .map(|t| t.map(|k| order[k] as usize))
+        .collect())
+}
+
+/// [`delaunay_triangles`] in curve labels: the Hilbert order of the (sheared) points, the
+/// points in that order, and the triangles on those labels.
+type AlongCurve = (Vec<u32>, Vec<[f64; 2]>, Vec<[usize; 3]>);
+
+/// See [`AlongCurve`].
+fn delaunay_along_curve(points: &[[f64; 2]]) -> Result<AlongCurve> {
+    crate::error::check_finite(points)?;
+    let ymin = points.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+    let sheared: Vec<[f64; 2]> = points
+        .par_iter()
+        .map(|p| [p[0] + TIE_BREAK_SHEAR * (p[1] - ymin), p[1]])
+        .collect();
+    let (order, triangles) = Triangulation::along_curve(&sheared)?;
+    drop(sheared);
+    let inner: Vec<[f64; 2]> = order.par_iter().map(|&i| points[i as usize]).collect();
+    let c = |v: usize| robust::Coord {
+        x: inner[v][0],
+        y: inner[v][1],
+    };
+    let triangles = triangles
+        .into_par_iter()
+        .filter_map(|t| {
+            let o = robust::orient2d(c(t[0]), c(t[1]), c(t[2]));
+            if o > 0.0 {
+                Some(t)
+            } else if o < 0.0 {
+                Some([t[0], t[2], t[1]])
+            } else {
+                None
+            }
+        })
+        .collect();
+    Ok((order, inner, triangles))
 }
 
 /// Index range, distinct vertices and positive orientation (exact predicate) of triangle
@@ -249,7 +321,23 @@ impl Mesh {
 
     /// A 2D mesh from `points` and counter-clockwise `triangles`.
     pub fn from_triangles(points: &[[f64; 2]], triangles: &[[usize; 3]]) -> Result<Self> {
-        Self::triangles_2d(points, triangles, None)
+        Self::triangles_2d(Cow::Borrowed(points), Cow::Borrowed(triangles), None, true)
+    }
+
+    /// A 2D mesh of the Delaunay triangulation of `points` ([`delaunay_triangles`]),
+    /// stored with node labels along the Hilbert curve so that assembly reads neighbouring
+    /// data from neighbouring memory (see [`crate::reorder`]); inputs and outputs are in
+    /// the labels of `points`, as for every mesh.
+    ///
+    /// # Errors
+    /// As [`delaunay_triangles`].
+    pub fn delaunay(points: &[[f64; 2]]) -> Result<Self> {
+        let (order, inner, triangles) = delaunay_along_curve(points)?;
+        let mut mesh = Self::triangles_2d(Cow::Owned(inner), Cow::Owned(triangles), None, false)?;
+        mesh.relabel = Some(Relabel::from_order(
+            order.into_iter().map(|i| i as usize).collect(),
+        ));
+        Ok(mesh)
     }
 
     /// A periodic 2D mesh on the torus of size `period`: vertex `k` of triangle `t` sits
@@ -275,13 +363,20 @@ impl Mesh {
                 "the period must be finite and positive, got {period:?}"
             )));
         }
-        Self::triangles_2d(points, triangles, Some((offsets, period)))
+        Self::triangles_2d(
+            Cow::Borrowed(points),
+            Cow::Borrowed(triangles),
+            Some((offsets, period)),
+            true,
+        )
     }
 
+    /// `check`: validate the triangles (off only for [`delaunay_triangles`]' own output).
     fn triangles_2d(
-        points: &[[f64; 2]],
-        triangles: &[[usize; 3]],
+        points: Cow<'_, [[f64; 2]]>,
+        triangles: Cow<'_, [[usize; 3]]>,
         images: Images<'_>,
+        check: bool,
     ) -> Result<Self> {
         let n = points.len();
         if n < 3 {
@@ -291,7 +386,7 @@ impl Mesh {
                 need: 3,
             });
         }
-        crate::error::check_finite(points)?;
+        crate::error::check_finite(&points)?;
         if triangles.is_empty() {
             return Err(Error::InvalidInput(
                 "a 2D FEM mesh needs at least one triangle".into(),
@@ -314,31 +409,33 @@ impl Mesh {
         };
         // Validate in parallel, reporting the first bad triangle; then compute the
         // per-triangle data in parallel.
-        if let Some(err) = triangles
-            .par_iter()
-            .enumerate()
-            .find_map_first(|(t, tri)| check_triangle(n, t, tri, position(t, tri)).err())
-        {
-            return Err(err);
+        if check {
+            if let Some(err) = triangles
+                .par_iter()
+                .enumerate()
+                .find_map_first(|(t, tri)| check_triangle(n, t, tri, position(t, tri)).err())
+            {
+                return Err(err);
+            }
         }
-        let data: Vec<(f64, [[f64; 2]; 3], [f64; 3])> = triangles
-            .par_iter()
+        let m = triangles.len();
+        let mut measure = vec![0.0; m];
+        let mut grads = vec![[[0.0; 2]; 3]; m];
+        let mut cot = vec![[0.0; 3]; m];
+        measure
+            .par_iter_mut()
+            .zip(grads.par_iter_mut())
+            .zip(cot.par_iter_mut())
+            .zip(triangles.par_iter())
             .enumerate()
-            .map(|(t, tri)| triangle_data(position(t, tri)))
-            .collect();
-        let mut measure = Vec::with_capacity(data.len());
-        let mut grads = Vec::with_capacity(data.len());
-        let mut cot = Vec::with_capacity(data.len());
-        for (m, g, c) in data {
-            measure.push(m);
-            grads.push(g);
-            cot.push(c);
-        }
+            .for_each(|(t, (((ms, g), c), tri))| {
+                (*ms, *g, *c) = triangle_data(position(t, tri));
+            });
         Ok(Self::with_vertex_map(
             n,
             2,
-            points.to_vec(),
-            triangles.to_vec(),
+            points.into_owned(),
+            triangles.into_owned(),
             measure,
             grads,
             cot,
@@ -382,7 +479,37 @@ impl Mesh {
             cot,
             vert_ptr,
             vert_slots,
+            relabel: None,
         }
+    }
+
+    /// Internal label of user node `u`.
+    #[inline]
+    fn internal(&self, u: usize) -> usize {
+        self.relabel.as_ref().map_or(u, |r| r.internal(u))
+    }
+
+    /// User label of internal node `i`.
+    #[inline]
+    fn user(&self, i: usize) -> usize {
+        self.relabel.as_ref().map_or(i, |r| r.user(i))
+    }
+
+    /// An assembled matrix in user labels.
+    fn to_user(&self, a: Csr) -> Csr {
+        match &self.relabel {
+            Some(r) => r.csr_to_user(&a),
+            None => a,
+        }
+    }
+
+    /// A checked user-labelled boundary mask in internal labels.
+    fn mask_in<'a>(&self, boundary: Option<&'a [bool]>) -> Result<Option<Cow<'a, [bool]>>> {
+        self.check_mask(boundary)?;
+        Ok(boundary.map(|b| match &self.relabel {
+            Some(r) => Cow::Owned(r.gather(b)),
+            None => Cow::Borrowed(b),
+        }))
     }
 
     /// Number of nodes.
@@ -400,7 +527,7 @@ impl Mesh {
     /// Coordinates of node `a` (`d` components).
     #[must_use]
     pub fn node(&self, a: usize) -> &[f64] {
-        &self.coords[a][..self.dim]
+        &self.coords[self.internal(a)][..self.dim]
     }
 
     /// Number of elements.
@@ -417,8 +544,11 @@ impl Mesh {
 
     /// Vertices of element `e` (two in 1D, three in 2D).
     #[must_use]
-    pub fn element(&self, e: usize) -> &[usize] {
-        &self.elements[e][..=self.dim]
+    pub fn element(&self, e: usize) -> Vec<usize> {
+        self.elements[e][..=self.dim]
+            .iter()
+            .map(|&i| self.user(i))
+            .collect()
     }
 
     /// Constant gradient of the local basis function `local` on element `e`
@@ -428,10 +558,35 @@ impl Mesh {
         &self.grads[e][local][..self.dim]
     }
 
-    /// Assemble a node-by-node matrix in parallel: row `a` collects
+    /// Assemble a node-by-node matrix in parallel, in user labels: row `a` collects
     /// `value(e, local_a, local_b)` for every element `e ∋ a` and every vertex `b` of `e`.
-    /// Rows with `skip[a]` are left empty.
+    /// Rows with `skip[a]` (a mask in internal labels) are left empty.
+    ///
+    /// The rows are built in internal (spatially ordered) labels, where a row's data are
+    /// neighbours in memory, and relabelled in one pass; that is faster than building
+    /// them in user order, which would read each node's star from a random place.
     fn assemble<F>(&self, skip: Option<&[bool]>, value: F) -> Csr
+    where
+        F: Fn(usize, usize, usize) -> f64 + Sync,
+    {
+        self.assemble_rows(skip, true, value)
+    }
+
+    /// [`Mesh::assemble`] in user (`user_labels`) or internal labels.
+    fn assemble_rows<F>(&self, skip: Option<&[bool]>, user_labels: bool, value: F) -> Csr
+    where
+        F: Fn(usize, usize, usize) -> f64 + Sync,
+    {
+        let a = self.assemble_in(skip, value);
+        if user_labels {
+            self.to_user(a)
+        } else {
+            a
+        }
+    }
+
+    /// [`Mesh::assemble`] in internal labels (rows and columns).
+    fn assemble_in<F>(&self, skip: Option<&[bool]>, value: F) -> Csr
     where
         F: Fn(usize, usize, usize) -> f64 + Sync,
     {
@@ -502,6 +657,15 @@ impl Mesh {
     /// Lumped mass `m_a = Σ_b m_ab = ∫ s_a`, length `n`.
     #[must_use]
     pub fn lumped_mass(&self) -> Vec<f64> {
+        let m0 = self.lumped_mass_in();
+        match &self.relabel {
+            Some(r) => r.scatter(&m0),
+            None => m0,
+        }
+    }
+
+    /// [`Mesh::lumped_mass`] in internal labels.
+    fn lumped_mass_in(&self) -> Vec<f64> {
         let den = (self.dim + 1) as f64;
         (0..self.n)
             .into_par_iter()
@@ -528,19 +692,20 @@ impl Mesh {
             .collect()
     }
 
-    /// Check the boundary mask and return `1/m_a` for every node in an element (0 for a
-    /// boundary node in none); a non-boundary node in no element is an error.
+    /// `1/m_a` for every node in an element (0 for a boundary node in none), with the
+    /// boundary mask and the result in internal labels; a non-boundary node in no element
+    /// is an error.
     fn inverse_lumped_mass(&self, boundary: Option<&[bool]>) -> Result<Vec<f64>> {
-        self.check_mask(boundary)?;
-        let m0 = self.lumped_mass();
+        let m0 = self.lumped_mass_in();
         let mut inv = vec![0.0; self.n];
         for a in 0..self.n {
             if m0[a] > 0.0 {
                 inv[a] = 1.0 / m0[a];
             } else if !boundary.is_some_and(|b| b[a]) {
                 return Err(Error::InvalidInput(format!(
-                    "node {a} belongs to no element, so its FEM rows are undefined; remove it \
-                     or mark it as a boundary node"
+                    "node {} belongs to no element, so its FEM rows are undefined; remove it \
+                     or mark it as a boundary node",
+                    self.user(a)
                 )));
             }
         }
@@ -561,8 +726,10 @@ impl Mesh {
     /// Lumped-mass Laplacian `g = m₀⁻¹ Λ f` (`fem-lumped`). Rows of `boundary` nodes are
     /// empty.
     pub fn laplacian_lumped(&self, boundary: Option<&[bool]>) -> Result<Csr> {
-        let inv = self.inverse_lumped_mass(boundary)?;
-        Ok(self.assemble(boundary, |e, la, lb| {
+        let b = self.mask_in(boundary)?;
+        let b = b.as_deref();
+        let inv = self.inverse_lumped_mass(b)?;
+        Ok(self.assemble(b, |e, la, lb| {
             inv[self.elements[e][la]] * self.local_stiffness(e, la, lb)
         }))
     }
@@ -570,11 +737,13 @@ impl Mesh {
     /// Gradient operators `(∇f)_a = (1/m_a) Σ_b G_ab f_b`, one [`Csr`] per component.
     /// Rows of `boundary` nodes are empty.
     pub fn gradient(&self, boundary: Option<&[bool]>) -> Result<Vec<Csr>> {
-        let inv = self.inverse_lumped_mass(boundary)?;
+        let b = self.mask_in(boundary)?;
+        let b = b.as_deref();
+        let inv = self.inverse_lumped_mass(b)?;
         let den = (self.dim + 1) as f64;
         Ok((0..self.dim)
             .map(|i| {
-                self.assemble(boundary, |e, la, lb| {
+                self.assemble(b, |e, la, lb| {
                     inv[self.elements[e][la]] * self.measure[e] / den * self.grads[e][lb][i]
                 })
             })
@@ -584,12 +753,19 @@ impl Mesh {
     /// Divergence operators `D_i = −m₀⁻¹ G_iᵀ` (the adjoint of [`Mesh::gradient`], §4.3.1):
     /// `(∇·v)_a = Σ_i (D_i v_i)_a`. Rows of `boundary` nodes are empty.
     pub fn divergence(&self, boundary: Option<&[bool]>) -> Result<Vec<Csr>> {
+        let b = self.mask_in(boundary)?;
+        self.divergence_rows(b.as_deref(), true)
+    }
+
+    /// [`Mesh::divergence`] with the mask in internal labels and the result in user
+    /// (`user_labels`) or internal labels.
+    fn divergence_rows(&self, boundary: Option<&[bool]>, user_labels: bool) -> Result<Vec<Csr>> {
         let inv = self.inverse_lumped_mass(boundary)?;
         let den = (self.dim + 1) as f64;
         // (G_iᵀ)_ab = G_ba = Σ_{e ∋ a, b} |e|/(d+1) ∂_i s_a|_e.
         Ok((0..self.dim)
             .map(|i| {
-                self.assemble(boundary, |e, la, _lb| {
+                self.assemble_rows(boundary, user_labels, |e, la, _lb| {
                     -inv[self.elements[e][la]] * self.measure[e] / den * self.grads[e][la][i]
                 })
             })
@@ -599,19 +775,22 @@ impl Mesh {
     /// The div∘grad Laplacian `Σ_i D_i (m₀⁻¹ G_i)` (`fem-divgrad`). The inner gradient is
     /// taken at every node; the rows of `boundary` nodes of the result are empty.
     pub fn divgrad(&self, boundary: Option<&[bool]>) -> Result<Csr> {
-        let inv = self.inverse_lumped_mass(boundary)?;
+        let b = self.mask_in(boundary)?;
+        let b = b.as_deref();
+        let inv = self.inverse_lumped_mass(b)?;
         let den = (self.dim + 1) as f64;
         let grad: Vec<Csr> = (0..self.dim)
             .map(|i| {
-                self.assemble(None, |e, la, lb| {
+                self.assemble_in(None, |e, la, lb| {
                     inv[self.elements[e][la]] * self.measure[e] / den * self.grads[e][lb][i]
                 })
             })
             .collect();
-        let div = self.divergence(boundary)?;
+        // the product in internal labels (neighbouring rows in neighbouring memory)
+        let div = self.divergence_rows(b, false)?;
         // Σ_i D_i G_i row by row (Gustavson), merging the few distinct columns of a row
         // (the two-ring of the node) on the stack; equal to `Csr::matmul` + `Csr::add`.
-        Ok(Csr::from_row_fn(self.n, self.n, |a, row| {
+        Ok(self.to_user(Csr::from_row_fn(self.n, self.n, |a, row| {
             let mut buf = [(0usize, 0.0f64); PRODUCT_BUF];
             let mut len = 0;
             for (d, g) in div.iter().zip(&grad) {
@@ -634,6 +813,6 @@ impl Mesh {
             for &(b, v) in &buf[..len] {
                 row.push(b, v);
             }
-        }))
+        })))
     }
 }

@@ -829,3 +829,137 @@ fn periodic_1d_mesh_closes_the_loop() {
     assert!(Mesh::from_periodic_triangles(&pts, &tris, &zero, [1.0, 1.0]).is_err());
     // folded
 }
+
+/// Seeded random points in the unit square, in random order.
+fn random_points_2d(n: usize, seed: u64) -> Vec<[f64; 2]> {
+    let mut rng = SmallRng::seed_from_u64(seed);
+    (0..n).map(|_| [rng.random(), rng.random()]).collect()
+}
+
+/// Entries of two matrices with the same sparsity pattern agree to `tol · max |a|`.
+fn assert_same_csr(a: &Csr, b: &Csr, tol: f64) {
+    assert_eq!((a.nrows, a.ncols), (b.nrows, b.ncols));
+    assert_eq!(a.indptr, b.indptr);
+    assert_eq!(a.indices, b.indices);
+    let scale = max_abs(a.data.iter().copied());
+    let err = max_abs(a.data.iter().zip(&b.data).map(|(x, y)| x - y));
+    assert!(
+        err <= tol * scale,
+        "entries differ by {err} (scale {scale})"
+    );
+}
+
+#[test]
+fn relabelled_delaunay_mesh_equals_the_mesh_in_user_labels() {
+    // Mesh::delaunay works on Hilbert labels internally; every public output must be
+    // the one of the same triangles in the caller's labels (up to summation order).
+    let pts = random_points_2d(3000, SEED);
+    let tris = delaunay_triangles(&pts).unwrap();
+    let plain = Mesh::from_triangles(&pts, &tris).unwrap();
+    let relab = Mesh::delaunay(&pts).unwrap();
+    assert!(relab.relabel.is_some());
+    assert_eq!(relab.num_elements(), plain.num_elements());
+    let hull = crate::delaunay::Triangulation::new(&pts).unwrap().hull;
+    let mut boundary = vec![false; pts.len()];
+    for &h in &hull {
+        boundary[h] = true;
+    }
+    let b = Some(boundary.as_slice());
+    assert_same_csr(&plain.stiffness(), &relab.stiffness(), 1e-14);
+    assert_same_csr(&plain.mass(), &relab.mass(), 1e-14);
+    assert_same_csr(
+        &plain.laplacian_lumped(b).unwrap(),
+        &relab.laplacian_lumped(b).unwrap(),
+        1e-14,
+    );
+    assert_same_csr(
+        &plain.divgrad(b).unwrap(),
+        &relab.divgrad(b).unwrap(),
+        1e-13,
+    );
+    for (g, h) in plain
+        .gradient(b)
+        .unwrap()
+        .iter()
+        .zip(&relab.gradient(b).unwrap())
+    {
+        assert_same_csr(g, h, 1e-14);
+    }
+    for (g, h) in plain
+        .divergence(b)
+        .unwrap()
+        .iter()
+        .zip(&relab.divergence(b).unwrap())
+    {
+        assert_same_csr(g, h, 1e-14);
+    }
+    for (g, h) in plain
+        .gradient_matrices()
+        .iter()
+        .zip(&relab.gradient_matrices())
+    {
+        assert_same_csr(g, h, 1e-14);
+    }
+    let (m0, m1) = (plain.lumped_mass(), relab.lumped_mass());
+    assert!(max_abs(m0.iter().zip(&m1).map(|(x, y)| x - y)) <= 1e-15);
+    for a in [0, 17, 2999] {
+        assert_eq!(plain.node(a), relab.node(a));
+    }
+    // elements in the same order, with user labels
+    for e in [0, 100, relab.num_elements() - 1] {
+        assert_eq!(plain.element(e), relab.element(e));
+    }
+    // the full Laplacian and the Poisson solve see the user-labelled matrices
+    let f: Vec<f64> = pts.iter().map(|p| p[0] * p[0] + p[1]).collect();
+    let lp = plain
+        .full_laplacian(b, MassBoundaryRule::Extrapolate)
+        .unwrap()
+        .apply(&f)
+        .unwrap();
+    let lr = relab
+        .full_laplacian(b, MassBoundaryRule::Extrapolate)
+        .unwrap()
+        .apply(&f)
+        .unwrap();
+    assert!(max_abs(lp.iter().zip(&lr).map(|(x, y)| x - y)) <= 1e-9 * max_abs(lp.clone()));
+    // a wrong mask length is still reported
+    assert!(relab.laplacian_lumped(Some(&[true; 5])).is_err());
+}
+
+#[test]
+fn delaunay_triangles_are_counter_clockwise_and_cut_a_grid_one_way() {
+    // a 20 × 20 grid from k/(L+1), shuffled: the shear cuts every cell along the same
+    // diagonal, and every triangle is positively oriented in the unsheared coordinates
+    let m = 20;
+    let mut pts: Vec<[f64; 2]> = (0..m * m)
+        .map(|k| {
+            [
+                (k % m + 1) as f64 / (m + 1) as f64,
+                (k / m + 1) as f64 / (m + 1) as f64,
+            ]
+        })
+        .collect();
+    let mut rng = SmallRng::seed_from_u64(SEED);
+    for i in (1..pts.len()).rev() {
+        pts.swap(i, rng.random_range(0..=i));
+    }
+    let tris = delaunay_triangles(&pts).unwrap();
+    assert_eq!(tris.len(), 2 * (m - 1) * (m - 1));
+    let c = |v: usize| robust::Coord {
+        x: pts[v][0],
+        y: pts[v][1],
+    };
+    let mut diag = std::collections::HashSet::new();
+    for t in &tris {
+        assert!(robust::orient2d(c(t[0]), c(t[1]), c(t[2])) > 0.0);
+        // the hypotenuse of each right triangle: the edge whose ends differ in x and y
+        for k in 0..3 {
+            let (p, q) = (pts[t[k]], pts[t[(k + 1) % 3]]);
+            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+            if dx.abs() > 1e-9 && dy.abs() > 1e-9 {
+                diag.insert((dx * dy).signum() as i32);
+            }
+        }
+    }
+    assert_eq!(diag.len(), 1, "cells cut along both diagonals");
+}

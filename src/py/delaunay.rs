@@ -22,7 +22,7 @@ fn to_intp(x: usize) -> isize {
 }
 
 /// `(m, K)` intp array from rows of indices.
-fn rows_to_numpy<'py, const K: usize>(
+pub(super) fn rows_to_numpy<'py, const K: usize>(
     py: Python<'py>,
     rows: &[[usize; K]],
 ) -> Bound<'py, PyArray2<isize>> {

@@ -3,11 +3,12 @@
 //! layer `partdiff.fem` coerces and validates the arrays before calling these.
 
 use numpy::prelude::*;
-use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{as_points, as_slice, csr_to_py, CsrParts};
+use super::delaunay::rows_to_numpy;
 use crate::fem::{FullLaplacian, MassBoundaryRule, MassKind, Mesh};
 
 /// A 1D or 2D mesh of linear elements (see `crate::fem::Mesh`).
@@ -138,6 +139,14 @@ impl PyFemMesh {
         let pts = as_points::<2>(&points)?;
         let tris = triangles_from(&triangles)?;
         Ok(Self(py.detach(|| Mesh::from_triangles(pts, &tris))?))
+    }
+
+    /// 2D mesh of the Delaunay triangulation of `(n, 2)` points, tie-broken by a tiny
+    /// shear and relabelled along the Hilbert curve inside (`crate::fem::Mesh::delaunay`).
+    #[staticmethod]
+    fn delaunay(py: Python<'_>, points: PyReadonlyArray2<'_, f64>) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        Ok(Self(py.detach(|| Mesh::delaunay(pts))?))
     }
 
     /// Number of nodes.
@@ -310,8 +319,21 @@ impl PyFemFullLaplacian {
     }
 }
 
-/// Register the FEM classes.
+/// Counter-clockwise FEM Delaunay triangles `(m, 3)` intp of `(n, 2)` points
+/// (`crate::fem::delaunay_triangles`).
+#[pyfunction]
+fn fem_delaunay_triangles<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+) -> PyResult<Bound<'py, PyArray2<isize>>> {
+    let pts = as_points::<2>(&points)?;
+    let tris = py.detach(|| crate::fem::delaunay_triangles(pts))?;
+    Ok(rows_to_numpy(py, &tris))
+}
+
+/// Register the FEM classes and functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(fem_delaunay_triangles, m)?)?;
     m.add_class::<PyFemMesh>()?;
     m.add_class::<PyFemFullLaplacian>()?;
     Ok(())
