@@ -7,6 +7,7 @@
 //! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
 //! * [`sparse`]: the CSR operator type every discretisation returns.
 //! * [`reorder`]: spatial relabelling of nodes for cache locality.
+//! * [`krylov`]: Jacobi-preconditioned CG and BiCGSTAB (the FEM mass solves).
 //! * [`fem`], [`voronoi_ops`], [`sph`], [`maxent`]: the discretisations.
 //!
 //! The Python bindings live in `py` (feature `python`) and nowhere else.
@@ -15,6 +16,7 @@ pub mod delaunay;
 pub mod error;
 pub mod fem;
 pub mod kdtree;
+pub mod krylov;
 pub mod maxent;
 pub mod reorder;
 pub mod sparse;

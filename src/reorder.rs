@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 
-use crate::sparse::Csr;
+use crate::sparse::{split_at_bounds, Csr};
 
 /// Rows per parallel work item of [`Relabel::csr_to_user`].
 const ROW_CHUNK: usize = 4096;
@@ -101,80 +101,112 @@ impl Relabel {
     /// If `a` is not `n × n` for the `n` nodes of the relabelling.
     #[must_use]
     pub fn csr_to_user(&self, a: &Csr) -> Csr {
+        assert!(a.ncols == self.len(), "csr_to_user: shape mismatch");
+        self.parts_to_user(&a.indptr, &a.indices, &a.data, None)
+    }
+
+    /// [`Relabel::csr_to_user`] of the square matrix `(indptr, indices, data)`, with the
+    /// user rows where `empty[u]` is true left empty.
+    ///
+    /// # Panics
+    /// If the matrix or the mask does not have one row per node.
+    #[must_use]
+    pub fn parts_to_user(
+        &self,
+        indptr: &[usize],
+        indices: &[usize],
+        data: &[f64],
+        empty: Option<&[bool]>,
+    ) -> Csr {
         let n = self.len();
-        assert!(a.nrows == n && a.ncols == n, "csr_to_user: shape mismatch");
+        assert_eq!(indptr.len(), n + 1, "parts_to_user: shape mismatch");
+        assert!(empty.is_none_or(|e| e.len() == n), "parts_to_user: mask length");
         // Source range of every user row: independent random reads, so many are in
         // flight at once; the copy below then reads each source row without a dependent
         // lookup first.
         let src: Vec<(usize, usize)> = self
             .rank
             .par_iter()
-            .map(|&i| (a.indptr[i], a.indptr[i + 1]))
+            .enumerate()
+            .map(|(u, &i)| {
+                if empty.is_some_and(|e| e[u]) {
+                    (indptr[i], indptr[i])
+                } else {
+                    (indptr[i], indptr[i + 1])
+                }
+            })
             .collect();
-        let mut indptr = Vec::with_capacity(n + 1);
-        indptr.push(0usize);
+        let mut out_ptr = Vec::with_capacity(n + 1);
+        out_ptr.push(0usize);
         let mut acc = 0;
         for &(s, e) in &src {
             acc += e - s;
-            indptr.push(acc);
+            out_ptr.push(acc);
         }
-        let nnz = acc;
-        let mut indices = vec![0usize; nnz];
-        let mut data = vec![0.0f64; nnz];
-        // disjoint output slices of ROW_CHUNK rows each
-        let mut parts = Vec::with_capacity(n.div_ceil(ROW_CHUNK));
-        let (mut ri, mut rd) = (indices.as_mut_slice(), data.as_mut_slice());
-        for u0 in (0..n).step_by(ROW_CHUNK) {
-            let u1 = (u0 + ROW_CHUNK).min(n);
-            let len = indptr[u1] - indptr[u0];
-            let (ci, rest_i) = std::mem::take(&mut ri).split_at_mut(len);
-            let (cd, rest_d) = std::mem::take(&mut rd).split_at_mut(len);
-            ri = rest_i;
-            rd = rest_d;
-            parts.push((u0, u1, ci, cd));
-        }
-        parts.into_par_iter().for_each(|(u0, u1, ci, cd)| {
-            let base = indptr[u0];
-            for b0 in (u0..u1).step_by(TOUCH) {
-                let b1 = (b0 + TOUCH).min(u1);
-                // Load the first entry of the next rows first: the loads are independent,
-                // so their cache misses overlap instead of queueing behind each row's work.
-                let mut touch = 0usize;
-                for &(s, e) in &src[b0..b1] {
-                    if s < e {
-                        touch ^= self.order[a.indices[s]] ^ a.data[s].to_bits() as usize;
+        let mut out_idx = vec![0usize; acc];
+        let mut out_val = vec![0.0f64; acc];
+        let bounds: Vec<usize> = (0..=n.div_ceil(ROW_CHUNK))
+            .map(|c| out_ptr[(c * ROW_CHUNK).min(n)])
+            .collect();
+        split_at_bounds(&mut out_idx, &bounds)
+            .into_par_iter()
+            .zip(split_at_bounds(&mut out_val, &bounds))
+            .enumerate()
+            .for_each(|(c, (ci, cd))| {
+                let (u0, u1) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(n));
+                let base = bounds[c];
+                let mut scratch: Vec<(usize, f64)> = Vec::new();
+                for b0 in (u0..u1).step_by(TOUCH) {
+                    let b1 = (b0 + TOUCH).min(u1);
+                    // Load the first entry of the next rows first: the loads are
+                    // independent, so their cache misses overlap instead of queueing
+                    // behind each row's work.
+                    let mut touch = 0usize;
+                    for &(s, e) in &src[b0..b1] {
+                        if s < e {
+                            touch ^= self.order[indices[s]] ^ data[s].to_bits() as usize;
+                        }
+                    }
+                    std::hint::black_box(touch);
+                    for u in b0..b1 {
+                        let (s, e) = src[u];
+                        let o = out_ptr[u] - base;
+                        let (cols, vals) = (&mut ci[o..o + e - s], &mut cd[o..o + e - s]);
+                        for ((c, v), (&sc, &sv)) in cols
+                            .iter_mut()
+                            .zip(vals.iter_mut())
+                            .zip(indices[s..e].iter().zip(&data[s..e]))
+                        {
+                            *c = self.order[sc];
+                            *v = sv;
+                        }
+                        sort_pairs(cols, vals, &mut scratch);
                     }
                 }
-                std::hint::black_box(touch);
-                for u in b0..b1 {
-                    let (s, e) = src[u];
-                    let o = indptr[u] - base;
-                    let (cols, vals) = (&mut ci[o..o + e - s], &mut cd[o..o + e - s]);
-                    for ((c, v), (&sc, &sv)) in cols
-                        .iter_mut()
-                        .zip(vals.iter_mut())
-                        .zip(a.indices[s..e].iter().zip(&a.data[s..e]))
-                    {
-                        *c = self.order[sc];
-                        *v = sv;
-                    }
-                    sort_pairs(cols, vals);
-                }
-            }
-        });
+            });
         Csr {
             nrows: n,
             ncols: n,
-            indptr,
-            indices,
-            data,
+            indptr: out_ptr,
+            indices: out_idx,
+            data: out_val,
         }
     }
 }
 
-/// Sort a short row by column, moving the values along (insertion sort: rows hold a few
-/// dozen entries, mostly in runs that the relabelling left ordered).
-fn sort_pairs(cols: &mut [usize], vals: &mut [f64]) {
+/// Sort a row by column, moving the values along: insertion sort for short rows (mostly
+/// in runs the relabelling left ordered), a pair sort through `scratch` for long ones.
+fn sort_pairs(cols: &mut [usize], vals: &mut [f64], scratch: &mut Vec<(usize, f64)>) {
+    if cols.len() > 16 {
+        scratch.clear();
+        scratch.extend(cols.iter().copied().zip(vals.iter().copied()));
+        scratch.sort_unstable_by_key(|e| e.0);
+        for ((c, v), &(sc, sv)) in cols.iter_mut().zip(vals.iter_mut()).zip(scratch.iter()) {
+            *c = sc;
+            *v = sv;
+        }
+        return;
+    }
     for k in 1..cols.len() {
         let (c, v) = (cols[k], vals[k]);
         let mut j = k;
@@ -211,6 +243,26 @@ mod tests {
         for u in 0..4 {
             let (cols, _) = b.row(u);
             assert!(cols.windows(2).all(|w| w[0] < w[1]));
+        }
+    }
+
+    #[test]
+    fn csr_to_user_sorts_long_rows() {
+        // a dense 40 x 40 matrix under a scrambling permutation: rows longer than the
+        // insertion-sort limit
+        let n = 40;
+        let trip: Vec<(usize, usize, f64)> = (0..n * n)
+            .map(|k| (k / n, k % n, (k as f64).sin()))
+            .collect();
+        let a = Csr::from_triplets(n, n, &trip);
+        let r = Relabel::from_order((0..n).map(|i| (i * 17 + 5) % n).collect());
+        let b = r.csr_to_user(&a);
+        let (da, db) = (a.to_dense(), b.to_dense());
+        for i in 0..n {
+            for j in 0..n {
+                assert_eq!(db[r.user(i) * n + r.user(j)], da[i * n + j]);
+            }
+            assert!(b.row(i).0.windows(2).all(|w| w[0] < w[1]));
         }
     }
 

@@ -59,7 +59,8 @@
 use rayon::prelude::*;
 
 use crate::kdtree::{KdTree, DEFAULT_LEAFSIZE};
-use crate::sparse::Csr;
+use crate::reorder::Relabel;
+use crate::sparse::{fill_rows, Csr};
 use crate::{Error, Result};
 
 /// erf(3), for the normalisation of the truncated Gaussian.
@@ -247,15 +248,22 @@ pub enum LaplacianForm {
 /// let f: Vec<f64> = pts.iter().map(|p| 3.0).collect();
 /// assert!(lap.matvec(&f).iter().all(|v| v.abs() < 1e-9)); // constants are in the kernel
 /// ```
+///
+/// Internally the particles are relabelled in the kd-tree's leaf order (see
+/// [`crate::reorder`]): every field below uses those labels, every public method takes
+/// and returns the caller's.
 #[derive(Debug, Clone)]
-pub struct Sph<'a, const D: usize> {
-    points: &'a [[f64; D]],
+pub struct Sph<const D: usize> {
+    points: Vec<[f64; D]>,
     kernel: Kernel,
     h: Vec<f64>,
     /// Neighbour lists (CSR pattern), `a` included, sorted.
     nb_ptr: Vec<usize>,
     nb_idx: Vec<usize>,
     volume: Vec<f64>,
+    relabel: Relabel,
+    /// User rows that every operator leaves empty ([`Sph::set_empty_rows`]).
+    empty: Option<Vec<bool>>,
 }
 
 /// Pair geometry: `x_a − x_b`, `r_ab`, `h_ab`.
@@ -270,7 +278,7 @@ fn pair<const D: usize>(pa: &[f64; D], pb: &[f64; D], ha: f64, hb: f64) -> ([f64
     (dx, r2.sqrt(), 0.5 * (ha + hb))
 }
 
-impl<'a, const D: usize> Sph<'a, D> {
+impl<const D: usize> Sph<D> {
     /// Smoothing lengths, neighbour lists and volumes for `points`.
     ///
     /// # Errors
@@ -278,8 +286,13 @@ impl<'a, const D: usize> Sph<'a, D> {
     /// [`Error::TooFewPoints`] if there are not `k + 1` points for the adaptive `h` (or none);
     /// [`Error::NonFinite`] for a bad coordinate; [`Error::Duplicate`] if duplicate points
     /// make a local spacing zero.
-    pub fn new(points: &'a [[f64; D]], kernel: Kernel, smoothing: Smoothing) -> Result<Self> {
-        let tree = KdTree::build(points, DEFAULT_LEAFSIZE)?;
+    pub fn new(points: &[[f64; D]], kernel: Kernel, smoothing: Smoothing) -> Result<Self> {
+        // relabel in leaf order: the queries below then walk the tree in memory order, and
+        // every row reads its neighbours from nearby memory
+        let (tree, order) = KdTree::build(points, DEFAULT_LEAFSIZE)?.into_leaf_labels();
+        let relabel = Relabel::from_order(order);
+        let owned = tree.leaf_points().to_vec();
+        let points = owned.as_slice();
         let n = points.len();
         let h = match smoothing {
             Smoothing::Fixed(h) => {
@@ -298,13 +311,16 @@ impl<'a, const D: usize> Sph<'a, D> {
                 }
                 let mut h = tree.local_h(k)?;
                 if let Some(a) = h.iter().position(|&v| v <= 0.0) {
-                    // k + 1 coincident points: find one duplicate of `a` to name it.
-                    let second = (0..n)
-                        .find(|&b| b != a && points[b] == points[a])
-                        .unwrap_or(a);
+                    // k + 1 coincident points: name the two smallest (user) labels of
+                    // the point
+                    let mut same: Vec<usize> = (0..n)
+                        .filter(|&b| points[b] == points[a])
+                        .map(|b| relabel.user(b))
+                        .collect();
+                    same.sort_unstable();
                     return Err(Error::Duplicate {
-                        first: a.min(second),
-                        second: a.max(second),
+                        first: same[0],
+                        second: *same.get(1).unwrap_or(&same[0]),
                     });
                 }
                 h.iter_mut().for_each(|v| *v *= eta);
@@ -324,34 +340,60 @@ impl<'a, const D: usize> Sph<'a, D> {
                 indices: nb_idx,
             };
             let t = pattern.transpose();
+            // both rows are sorted: merge them (each column once), keeping the pairs
+            // inside the support of h_ab
             let sym = Csr::from_row_fn(n, n, |a, row| {
-                for m in [&pattern, &t] {
-                    for &b in m.row(a).0 {
-                        let (_, r, hab) = pair(&points[a], &points[b], h[a], h[b]);
-                        if b == a || r < s * hab {
-                            row.push(b, 0.0);
+                let (p, q) = (pattern.row(a).0, t.row(a).0);
+                let (mut i, mut j) = (0, 0);
+                while i < p.len() || j < q.len() {
+                    let b = match (p.get(i), q.get(j)) {
+                        (Some(&x), Some(&y)) if x == y => {
+                            i += 1;
+                            j += 1;
+                            x
                         }
+                        (Some(&x), Some(&y)) if x < y => {
+                            i += 1;
+                            x
+                        }
+                        (Some(&x), None) => {
+                            i += 1;
+                            x
+                        }
+                        (_, Some(&y)) => {
+                            j += 1;
+                            y
+                        }
+                        (None, None) => break,
+                    };
+                    let (_, r, hab) = pair(&points[a], &points[b], h[a], h[b]);
+                    if b == a || r < s * hab {
+                        row.push(b, 0.0);
                     }
                 }
             });
             nb_ptr = sym.indptr;
             nb_idx = sym.indices;
         }
+        drop(tree);
         let mut sph = Self {
-            points,
+            points: owned,
             kernel,
             h,
             nb_ptr,
             nb_idx,
             volume: Vec::new(),
+            relabel,
+            empty: None,
         };
         sph.volume = (0..n)
             .into_par_iter()
             .with_min_len(256)
             .map(|a| {
                 let mut sum = 0.0;
-                for &b in sph.neighbours(a) {
-                    let (_, r, hab) = pair(&points[a], &points[b], sph.h[a], sph.h[b]);
+                for &b in sph.nb(a) {
+                    let p = &sph.points;
+                    let (_, r, hab) = pair(&p[a], &p[b], sph.h[a], sph.h[b]);
                     sum += kernel.w(r, hab, D);
                 }
                 1.0 / sum
@@ -362,26 +404,54 @@ impl<'a, const D: usize> Sph<'a, D> {
 
     /// Smoothing lengths `h_a`.
     #[must_use]
-    pub fn h(&self) -> &[f64] {
-        &self.h
+    pub fn h(&self) -> Vec<f64> {
+        self.relabel.scatter(&self.h)
     }
 
     /// SPH volumes `V_a = 1 / Σ_b W_ab`.
     #[must_use]
-    pub fn volumes(&self) -> &[f64] {
-        &self.volume
+    pub fn volumes(&self) -> Vec<f64> {
+        self.relabel.scatter(&self.volume)
     }
 
     /// Neighbours of `a` (itself included), sorted.
     #[must_use]
-    pub fn neighbours(&self, a: usize) -> &[usize] {
-        &self.nb_idx[self.nb_ptr[a]..self.nb_ptr[a + 1]]
+    pub fn neighbours(&self, a: usize) -> Vec<usize> {
+        let mut nb: Vec<usize> = self
+            .nb(self.relabel.internal(a))
+            .iter()
+            .map(|&b| self.relabel.user(b))
+            .collect();
+        nb.sort_unstable();
+        nb
     }
 
-    /// Neighbour lists as CSR `(indptr, indices)`.
-    #[must_use]
-    pub fn neighbour_lists(&self) -> (&[usize], &[usize]) {
-        (&self.nb_ptr, &self.nb_idx)
+    /// Leave the rows where `rows[a]` is true empty in every operator built from now on
+    /// (boundary particles: they are neighbours, but nothing is evaluated on them).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] if `rows` does not have one entry per particle.
+    pub fn set_empty_rows(&mut self, rows: &[bool]) -> Result<()> {
+        if rows.len() != self.points.len() {
+            return Err(Error::InvalidInput(format!(
+                "boundary mask has length {}, expected one entry per particle ({})",
+                rows.len(),
+                self.points.len()
+            )));
+        }
+        self.empty = Some(rows.to_vec());
+        Ok(())
+    }
+
+    /// An operator filled into the neighbour pattern (internal labels), in user labels.
+    fn to_user(&self, data: &[f64]) -> Csr {
+        self.relabel
+            .parts_to_user(&self.nb_ptr, &self.nb_idx, data, self.empty.as_deref())
+    }
+
+    /// Neighbours of internal particle `a`, in internal labels.
+    fn nb(&self, a: usize) -> &[usize] {
+        &self.nb_idx[self.nb_ptr[a]..self.nb_ptr[a + 1]]
     }
 
     /// Build one operator row by row; `term(a, b, dx, r, h_ab)` is called for each
@@ -390,20 +460,22 @@ impl<'a, const D: usize> Sph<'a, D> {
         &self,
         term: impl Fn(usize, usize, &[f64; D], f64, f64) -> (f64, f64) + Sync,
     ) -> Csr {
-        let n = self.points.len();
-        Csr::from_row_fn(n, n, |a, row| {
-            let mut diag = 0.0;
-            for &b in self.neighbours(a) {
+        // the neighbour pattern (with `a` itself) is the operator's pattern
+        let data = fill_rows(&self.nb_ptr, &self.nb_idx, |a, cols, vals| {
+            let (mut diag, mut at) = (0.0, 0);
+            for (k, &b) in cols.iter().enumerate() {
                 if b == a {
+                    at = k;
                     continue;
                 }
                 let (dx, r, hab) = pair(&self.points[a], &self.points[b], self.h[a], self.h[b]);
                 let (off, d) = term(a, b, &dx, r, hab);
-                row.push(b, off);
+                vals[k] = off;
                 diag += d;
             }
-            row.push(a, diag);
-        })
+            vals[at] = diag;
+        });
+        self.to_user(&data)
     }
 
     /// Gradient operators `[G_x, G_y, …]`: `(∇f)_i ≈ G_i f`.
@@ -449,14 +521,14 @@ impl<'a, const D: usize> Sph<'a, D> {
             }),
             // Σ_b V_b f_b ∇²W_ab, b = a included
             LaplacianForm::Direct => {
-                let n = self.points.len();
-                Csr::from_row_fn(n, n, |a, row| {
-                    for &b in self.neighbours(a) {
+                let data = fill_rows(&self.nb_ptr, &self.nb_idx, |a, cols, vals| {
+                    for (val, &b) in vals.iter_mut().zip(cols) {
                         let (_, r, hab) =
                             pair(&self.points[a], &self.points[b], self.h[a], self.h[b]);
-                        row.push(b, v[b] * k.laplacian(r, hab, D));
+                        *val = v[b] * k.laplacian(r, hab, D);
                     }
-                })
+                });
+                self.to_user(&data)
             }
         }
     }

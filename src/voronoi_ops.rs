@@ -30,45 +30,142 @@
 //! Faces of zero length contribute nothing and are not stored. All operators of one dual
 //! share one sparsity pattern (row `a`: `a` and its face neighbours), filled in parallel.
 
+use crate::delaunay::Triangulation;
+use crate::error::Result;
+use crate::reorder::Relabel;
 use crate::sparse::Csr;
 use crate::voronoi::stencil::Stencil;
-use crate::voronoi::{Dual, FaceView};
+use crate::voronoi::{Dual, FaceView, Rect};
 
 /// `[x, y]` operators whose row `a` is `(1/V_a) Σ_b w_b (f_b − f_a)`, where
 /// `weight(face, comp)` gives `w_b` for one face seen from `a`.
-fn difference_pair<W>(dual: &Dual, weight: W) -> [Csr; 2]
+fn difference_pair<W>(st: &Stencil, dual: &Dual, weight: W) -> [Csr; 2]
 where
     W: Fn(&FaceView, usize) -> f64 + Sync,
 {
-    let st = Stencil::new(dual);
     let w = &weight;
     [0, 1].map(|k| st.difference(dual, |a, f| w(f, k) / dual.areas[a]))
+}
+
+fn gradient_on(st: &Stencil, dual: &Dual) -> [Csr; 2] {
+    difference_pair(st, dual, |f, k| f.length * (0.5 * f.u[k] + f.c[k] / f.r))
+}
+
+fn divergence_on(st: &Stencil, dual: &Dual) -> [Csr; 2] {
+    difference_pair(st, dual, |f, k| f.length * (0.5 * f.u[k] - f.c[k] / f.r))
 }
 
 /// Gradient operators `[Gx, Gy]` (eq. 5.2, difference form): `∇p ≈ (Gx p, Gy p)`.
 #[must_use]
 pub fn gradient(dual: &Dual) -> [Csr; 2] {
-    difference_pair(dual, |f, k| f.length * (0.5 * f.u[k] + f.c[k] / f.r))
+    gradient_on(&Stencil::new(dual), dual)
 }
 
 /// Divergence operators `[Dx, Dy]` (eq. 5.1): `∇·v ≈ Dx vx + Dy vy`.
 #[must_use]
 pub fn divergence(dual: &Dual) -> [Csr; 2] {
-    difference_pair(dual, |f, k| f.length * (0.5 * f.u[k] - f.c[k] / f.r))
+    divergence_on(&Stencil::new(dual), dual)
 }
 
 /// The div∘grad Laplacian `Dx Gx + Dy Gy` (`voronoi-divgrad`).
 #[must_use]
 pub fn divgrad(dual: &Dual) -> Csr {
-    let [gx, gy] = gradient(dual);
-    let [dx, dy] = divergence(dual);
-    dx.matmul(&gx).add(1.0, &dy.matmul(&gy), 1.0)
+    let st = Stencil::new(dual);
+    let [gx, gy] = gradient_on(&st, dual);
+    let [dx, dy] = divergence_on(&st, dual);
+    Csr::sum_of_products(&[(&dx, &gx), (&dy, &gy)])
 }
 
 /// The covolume Laplacian `(1/V_a) Σ_b (A_ab/r_ab)(f_b − f_a)` (SPEC §3 item 2, §9 sign).
 #[must_use]
 pub fn covolume_laplacian(dual: &Dual) -> Csr {
     Stencil::new(dual).difference(dual, |a, f| f.length / (f.r * dual.areas[a]))
+}
+
+/// The operators of the box-closed dual of a point cloud, built on the particles
+/// relabelled along the Hilbert curve (cache locality, see [`crate::reorder`]; at 1e6
+/// random points this halves the time of `divgrad`). Every operator is returned in the
+/// caller's labels.
+#[derive(Debug, Clone)]
+pub struct BoxOperators {
+    relabel: Relabel,
+    dual: Dual,
+    /// User rows that every operator leaves empty ([`BoxOperators::set_empty_rows`]).
+    empty: Option<Vec<bool>>,
+}
+
+impl BoxOperators {
+    /// Triangulate `points` (inside `rect`) and build their box-closed dual.
+    ///
+    /// # Errors
+    /// As [`Triangulation::new`] and [`Dual::from_triangulation`], with the indices of
+    /// `points`.
+    pub fn new(points: &[[f64; 2]], rect: Rect) -> Result<Self> {
+        rect.validate()?;
+        crate::error::check_finite(points)?;
+        crate::voronoi::check_inside(points, rect)?;
+        let relabel = Relabel::hilbert(points);
+        let inner = relabel.gather(points);
+        // an error names internal indices: report the one of the caller's points instead
+        let tri = Triangulation::new(&inner)
+            .map_err(|e| Triangulation::new(points).err().unwrap_or(e))?;
+        let dual = Dual::from_triangulation(&tri, rect)?;
+        Ok(Self {
+            relabel,
+            dual,
+            empty: None,
+        })
+    }
+
+    /// Leave the rows where `rows[a]` is true empty in every operator built from now on
+    /// (boundary particles: they are neighbours, but nothing is evaluated on them).
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidInput`] if `rows` does not have one entry per particle.
+    pub fn set_empty_rows(&mut self, rows: &[bool]) -> Result<()> {
+        if rows.len() != self.relabel.len() {
+            return Err(crate::Error::InvalidInput(format!(
+                "boundary mask has length {}, expected one entry per particle ({})",
+                rows.len(),
+                self.relabel.len()
+            )));
+        }
+        self.empty = Some(rows.to_vec());
+        Ok(())
+    }
+
+    fn out<const K: usize>(&self, m: [Csr; K]) -> [Csr; K] {
+        m.map(|a| {
+            self.relabel
+                .parts_to_user(&a.indptr, &a.indices, &a.data, self.empty.as_deref())
+        })
+    }
+
+    /// See [`gradient`].
+    #[must_use]
+    pub fn gradient(&self) -> [Csr; 2] {
+        self.out(gradient(&self.dual))
+    }
+
+    /// See [`divergence`].
+    #[must_use]
+    pub fn divergence(&self) -> [Csr; 2] {
+        self.out(divergence(&self.dual))
+    }
+
+    /// See [`divgrad`].
+    #[must_use]
+    pub fn divgrad(&self) -> Csr {
+        let [m] = self.out([divgrad(&self.dual)]);
+        m
+    }
+
+    /// See [`covolume_laplacian`].
+    #[must_use]
+    pub fn covolume_laplacian(&self) -> Csr {
+        let [m] = self.out([covolume_laplacian(&self.dual)]);
+        m
+    }
 }
 
 #[cfg(test)]

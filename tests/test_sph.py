@@ -153,3 +153,22 @@ def test_bad_input():
         sph_volumes(np.zeros((3, 4)), h=0.1)
     with pytest.raises(ValueError, match="duplicates"):
         sph_volumes(np.zeros((8, 2)))
+
+
+def test_boundary_rows_are_empty_and_the_rest_unchanged():
+    # the mask only empties rows; the boundary particles still act as neighbours
+    rng = np.random.default_rng(11)
+    pts = rng.random((3000, 2))
+    mask = rng.random(3000) < 0.1
+    for build in (
+        lambda **kw: sph_laplacian(pts, **kw),
+        lambda **kw: sph_laplacian(pts, form="direct", **kw),
+        lambda **kw: sph_gradient(pts, **kw)[1],
+        lambda **kw: sph_divergence(pts, **kw)[0],
+    ):
+        full, cut = build(), build(boundary=mask)
+        assert cut[np.flatnonzero(mask)].nnz == 0
+        keep = np.flatnonzero(~mask)
+        np.testing.assert_array_equal(cut[keep].toarray(), full[keep].toarray())
+    with pytest.raises(ValueError, match="shape"):
+        sph_laplacian(pts, boundary=mask[:10])

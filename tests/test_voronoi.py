@@ -425,3 +425,52 @@ def test_bad_input():
         Voronoi(np.vstack([pts, pts[4:5]]))
     with pytest.raises(partdiff.GeometryError):
         Voronoi(np.column_stack([np.linspace(0.1, 0.9, 5), np.full(5, 0.5)]))
+
+
+def test_operator_functions_equal_the_dual_object_operators():
+    # voronoi_gradient & co. build the box dual on particles relabelled along the Hilbert
+    # curve (Rust); the Voronoi object builds it in the caller's labels. Same matrices.
+    pts = random_cloud(5000, SEED + 16)
+    vor = Voronoi(pts)
+    pairs = [
+        (voronoi_gradient(pts), vor.gradient()),
+        (voronoi_divergence(pts), vor.divergence()),
+        ((voronoi_divgrad(pts),), (vor.divgrad(),)),
+        ((covolume_laplacian(pts),), (vor.covolume_laplacian(),)),
+    ]
+    for got, want in pairs:
+        for g, w in zip(got, want, strict=True):
+            assert isinstance(g, sp.csr_array) and g.has_sorted_indices
+            np.testing.assert_array_equal(g.indptr, w.indptr)
+            np.testing.assert_array_equal(g.indices, w.indices)
+            np.testing.assert_allclose(g.data, w.data, rtol=0, atol=1e-12 * abs(w.data).max())
+
+
+def test_operator_functions_report_the_callers_indices():
+    pts = random_cloud(3000, SEED + 17)
+    dup = np.vstack([pts, pts[1234:1235]])
+    with pytest.raises(partdiff.GeometryError, match="1234") as got:
+        voronoi_divgrad(dup)
+    with pytest.raises(partdiff.GeometryError) as want:
+        Voronoi(dup)
+    assert str(got.value) == str(want.value)
+    out = pts.copy()
+    out[2001] = (1.5, 0.5)
+    with pytest.raises(ValueError, match="point 2001 .* outside the box"):
+        covolume_laplacian(out)
+
+
+@pytest.mark.parametrize("closure", ["box", "periodic"])
+def test_boundary_rows_are_empty_and_the_rest_unchanged(closure):
+    pts = random_cloud(2000, SEED + 18)
+    mask = np.random.default_rng(SEED).random(2000) < 0.1
+    keep = np.flatnonzero(~mask)
+    for f in (voronoi_divgrad, covolume_laplacian):
+        full, cut = f(pts, closure=closure), f(pts, closure=closure, boundary=mask)
+        assert cut[np.flatnonzero(mask)].nnz == 0
+        np.testing.assert_array_equal(cut[keep].toarray(), full[keep].toarray())
+    for f in (voronoi_gradient, voronoi_divergence):
+        both = zip(f(pts, closure=closure), f(pts, closure=closure, boundary=mask), strict=True)
+        for full, cut in both:
+            assert cut[np.flatnonzero(mask)].nnz == 0
+            np.testing.assert_array_equal(cut[keep].toarray(), full[keep].toarray())

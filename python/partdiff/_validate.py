@@ -64,6 +64,11 @@ def as_mask(mask, n: int, *, name: str = "boundary") -> np.ndarray:
     return out
 
 
+def as_optional_mask(mask, n: int, *, name: str = "boundary"):
+    """``None``, or :func:`as_mask` of ``mask``."""
+    return None if mask is None else as_mask(mask, n, name=name)
+
+
 def positive(x, name: str) -> float:
     """Return ``x`` as a float, raising if it is not finite and > 0."""
     x = float(x)

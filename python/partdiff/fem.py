@@ -34,7 +34,7 @@ from scipy.sparse.linalg import LinearOperator
 
 from . import _core
 from ._sparse import csr_from_parts
-from ._validate import as_mask, as_points, as_values
+from ._validate import as_mask, as_optional_mask, as_points, as_values
 
 __all__ = [
     "FemFullLaplacian",
@@ -219,10 +219,6 @@ def _mesh(points, simplices=None, closure=None, box=None):
         # triangulated and relabelled along the Hilbert curve in Rust (cache locality)
         return _core.FemMesh.delaunay(pts), pts
     return _core.FemMesh.from_triangles(pts, _as_simplices(simplices, len(pts))), pts
-
-
-def _mask(boundary, n):
-    return None if boundary is None else as_mask(boundary, n)
 
 
 # -- matrices ------------------------------------------------------------------------
@@ -498,7 +494,7 @@ def fem_laplacian(
             f"boundary_rule must be 'extrapolate', 'lump' or 'exclude', got {boundary_rule!r}"
         )
     mesh, pts = _mesh(points, simplices, closure, box)
-    b = _mask(boundary, len(pts))
+    b = as_optional_mask(boundary, len(pts))
     if variant == "lumped":
         return csr_from_parts(mesh.laplacian_lumped(b))
     core = mesh.full_laplacian(b, boundary_rule)
@@ -539,7 +535,7 @@ def fem_gradient(
     array([2., 2., 2.])
     """
     mesh, pts = _mesh(points, simplices, closure, box)
-    return tuple(csr_from_parts(p) for p in mesh.gradient(_mask(boundary, len(pts))))
+    return tuple(csr_from_parts(p) for p in mesh.gradient(as_optional_mask(boundary, len(pts))))
 
 
 def fem_divergence(
@@ -574,7 +570,7 @@ def fem_divergence(
         ``∇·v ≈ D[0] @ v_x + D[1] @ v_y``.
     """
     mesh, pts = _mesh(points, simplices, closure, box)
-    return tuple(csr_from_parts(p) for p in mesh.divergence(_mask(boundary, len(pts))))
+    return tuple(csr_from_parts(p) for p in mesh.divergence(as_optional_mask(boundary, len(pts))))
 
 
 def fem_divgrad(points, simplices=None, *, boundary=None, closure=None, box=None) -> sp.csr_array:
@@ -602,7 +598,7 @@ def fem_divgrad(points, simplices=None, *, boundary=None, closure=None, box=None
     L : (n, n) scipy.sparse.csr_array
     """
     mesh, pts = _mesh(points, simplices, closure, box)
-    return csr_from_parts(mesh.divgrad(_mask(boundary, len(pts))))
+    return csr_from_parts(mesh.divgrad(as_optional_mask(boundary, len(pts))))
 
 
 def fem_poisson(

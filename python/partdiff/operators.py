@@ -11,9 +11,7 @@ The discretisations live one per module (``fem``, ``voronoi``, ``sph``,
 
 from __future__ import annotations
 
-import numpy as np
-
-from ._validate import as_mask, as_points
+from ._validate import as_points
 
 LAPLACIANS = (
     "fem-lumped",
@@ -87,26 +85,15 @@ def laplacian(points, method: str = "fem-lumped", *, boundary=None, **opts):
     if method == "voronoi-divgrad":
         from .voronoi import voronoi_divgrad
 
-        L = voronoi_divgrad(pts, **opts)
-    elif method == "covolume":
+        return voronoi_divgrad(pts, boundary=boundary, **opts)
+    if method == "covolume":
         from .voronoi import covolume_laplacian
 
-        L = covolume_laplacian(pts, **opts)
-    else:
-        from .sph import sph_laplacian
+        return covolume_laplacian(pts, boundary=boundary, **opts)
+    from .sph import sph_laplacian
 
-        L = sph_laplacian(pts, form="direct" if method == "sph-direct" else "brookshaw", **opts)
-    return _clear_rows(L, boundary)
-
-
-def _clear_rows(L, boundary):
-    """Empty the rows of the boundary nodes (nothing is evaluated on them)."""
-    if boundary is None:
-        return L
-    import scipy.sparse as sp
-
-    keep = ~as_mask(boundary, L.shape[0])
-    return sp.csr_array(sp.diags_array(keep.astype(np.float64)) @ L)
+    form = "direct" if method == "sph-direct" else "brookshaw"
+    return sph_laplacian(pts, form=form, boundary=boundary, **opts)
 
 
 def gradient(points, method: str = "voronoi", **opts):

@@ -37,7 +37,7 @@ import operator
 
 from . import _core
 from ._sparse import csr_from_parts
-from ._validate import as_points, positive
+from ._validate import as_optional_mask, as_points, positive
 
 __all__ = ["sph_divergence", "sph_gradient", "sph_laplacian", "sph_volumes"]
 
@@ -118,7 +118,14 @@ def sph_volumes(
 
 
 def sph_gradient(
-    points, *, form: str = "symmetric", kernel: str = "wendland", h=None, eta=1.3, k=None
+    points,
+    *,
+    form: str = "symmetric",
+    kernel: str = "wendland",
+    h=None,
+    eta=1.3,
+    k=None,
+    boundary=None,
 ):
     """SPH gradient operators, one per dimension: ``∂f/∂x_i ≈ G[i] @ f``.
 
@@ -132,6 +139,9 @@ def sph_gradient(
         "difference" is ``Σ_b V_b (f_b - f_a) ∇_a W_ab``, exactly zero on constants.
     kernel, h, eta, k
         As in :func:`sph_volumes`.
+    boundary : (n,) bool or index array, optional
+        Particles on which nothing is evaluated (the boundary ring): their rows are
+        empty; they still enter as neighbours.
 
     Returns
     -------
@@ -149,10 +159,15 @@ def sph_gradient(
     if form not in ("symmetric", "difference"):
         raise ValueError(f'form must be "symmetric" or "difference", got {form!r}')
     pts, kernel, h, eta, k = _setup(points, kernel, h, eta, k)
-    return tuple(csr_from_parts(p) for p in _core.sph_gradient(pts, kernel, h, eta, k, form))
+    b = as_optional_mask(boundary, len(pts))
+    return tuple(
+        csr_from_parts(p) for p in _core.sph_gradient(pts, kernel, h, eta, k, form, b)
+    )
 
 
-def sph_divergence(points, *, kernel: str = "wendland", h=None, eta: float = 1.3, k=None):
+def sph_divergence(
+    points, *, kernel: str = "wendland", h=None, eta: float = 1.3, k=None, boundary=None
+):
     """SPH divergence operators: ``∇·v ≈ Σ_i D[i] @ v[:, i]``.
 
     ``(∇·v)_a = -V_a Σ_b ∇_a W_ab · (v_a - v_b)``, the generic eq. 4.7 with the SPH volume
@@ -165,6 +180,9 @@ def sph_divergence(points, *, kernel: str = "wendland", h=None, eta: float = 1.3
         Particle positions.
     kernel, h, eta, k
         As in :func:`sph_volumes`.
+    boundary : (n,) bool or index array, optional
+        Particles on which nothing is evaluated (the boundary ring): their rows are
+        empty; they still enter as neighbours.
 
     Returns
     -------
@@ -182,11 +200,19 @@ def sph_divergence(points, *, kernel: str = "wendland", h=None, eta: float = 1.3
     True
     """
     pts, kernel, h, eta, k = _setup(points, kernel, h, eta, k)
-    return tuple(csr_from_parts(p) for p in _core.sph_divergence(pts, kernel, h, eta, k))
+    b = as_optional_mask(boundary, len(pts))
+    return tuple(csr_from_parts(p) for p in _core.sph_divergence(pts, kernel, h, eta, k, b))
 
 
 def sph_laplacian(
-    points, *, form: str = "brookshaw", kernel: str = "wendland", h=None, eta=1.3, k=None
+    points,
+    *,
+    form: str = "brookshaw",
+    kernel: str = "wendland",
+    h=None,
+    eta=1.3,
+    k=None,
+    boundary=None,
 ):
     """SPH Laplacian operator: ``∇²f ≈ L @ f``.
 
@@ -200,6 +226,9 @@ def sph_laplacian(
         "direct" (``method="sph-direct"``): eq. 5.4, ``Σ_b V_b f_b ∇²W_ab``.
     kernel, h, eta, k
         As in :func:`sph_volumes`.
+    boundary : (n,) bool or index array, optional
+        Particles on which nothing is evaluated (the boundary ring): their rows are
+        empty; they still enter as neighbours.
 
     Returns
     -------
@@ -219,4 +248,5 @@ def sph_laplacian(
     if form not in ("brookshaw", "direct"):
         raise ValueError(f'form must be "brookshaw" or "direct", got {form!r}')
     pts, kernel, h, eta, k = _setup(points, kernel, h, eta, k)
-    return csr_from_parts(_core.sph_laplacian(pts, kernel, h, eta, k, form))
+    b = as_optional_mask(boundary, len(pts))
+    return csr_from_parts(_core.sph_laplacian(pts, kernel, h, eta, k, form, b))

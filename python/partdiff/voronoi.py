@@ -29,8 +29,8 @@ from functools import cached_property
 import numpy as np
 
 from . import _core
-from ._sparse import csr_from_parts
-from ._validate import as_points
+from ._sparse import clear_rows, csr_from_parts
+from ._validate import as_mask, as_optional_mask, as_points
 
 __all__ = [
     "Voronoi",
@@ -64,6 +64,31 @@ def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:
             f"{name} must be finite (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {box!r}"
         )
     return b
+
+
+def _operators(points, closure, box, which: str, boundary=None):
+    """The operator matrices ``which`` of :class:`Voronoi` (a list of csr_array), with
+    the rows of the ``boundary`` particles empty.
+
+    With the box closure they are built in Rust on the particles relabelled along the
+    Hilbert curve (cache locality) without materialising the dual's arrays in numpy;
+    the periodic closure goes through :class:`Voronoi`.
+    """
+    closure = "box" if closure is None else closure
+    if closure == "box":
+        b = _as_box(box)
+        pts = as_points(points, dims=(2,), min_points=3)
+        mask = as_optional_mask(boundary, len(pts))
+        return [csr_from_parts(m) for m in _core.voronoi_box_operators(pts, b, which, mask)]
+    vor = Voronoi(points, closure=closure, box=box)
+    method = {"divgrad": vor.divgrad, "covolume": vor.covolume_laplacian}.get(which)
+    ops = [method()] if method is not None else list(
+        vor.gradient() if which == "gradient" else vor.divergence()
+    )
+    if boundary is None:
+        return ops
+    mask = as_mask(boundary, vor.n)
+    return [clear_rows(m, mask) for m in ops]
 
 
 def _periodic_dual(points: np.ndarray, period) -> _core.VoronoiDual:
@@ -201,7 +226,7 @@ class Voronoi:
         return f"Voronoi(n={self.n}, closure={self.closure!r}, box={self.box})"
 
 
-def voronoi_gradient(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def voronoi_gradient(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None):
     """Voronoi-particle gradient (document eq. 5.2, difference form).
 
     Parameters
@@ -212,6 +237,8 @@ def voronoi_gradient(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.
         Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
+    boundary : (N,) bool or index array, optional
+        Particles on which nothing is evaluated: their rows are empty.
 
     Returns
     -------
@@ -219,10 +246,12 @@ def voronoi_gradient(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.
         ``(grad p)_a ~ (Gx @ p, Gy @ p)``; exact for linear ``p`` on cells closed by
         their faces, zero for constants everywhere.
     """
-    return Voronoi(points, closure=closure, box=box).gradient()
+    return tuple(_operators(points, closure, box, "gradient", boundary))
 
 
-def voronoi_divergence(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def voronoi_divergence(
+    points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None
+):
     """Voronoi-particle divergence (document eq. 5.1).
 
     Parameters
@@ -233,16 +262,18 @@ def voronoi_divergence(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 
         Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
+    boundary : (N,) bool or index array, optional
+        Particles on which nothing is evaluated: their rows are empty.
 
     Returns
     -------
     Dx, Dy : (N, N) scipy.sparse.csr_array
         ``(div v)_a ~ Dx @ vx + Dy @ vy``.
     """
-    return Voronoi(points, closure=closure, box=box).divergence()
+    return tuple(_operators(points, closure, box, "divergence", boundary))
 
 
-def voronoi_divgrad(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def voronoi_divgrad(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None):
     """Laplacian as divergence of gradient, ``Dx @ Gx + Dy @ Gy`` (``voronoi-divgrad``).
 
     Parameters
@@ -253,15 +284,19 @@ def voronoi_divgrad(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0
         Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
+    boundary : (N,) bool or index array, optional
+        Particles on which nothing is evaluated: their rows are empty.
 
     Returns
     -------
     L : (N, N) scipy.sparse.csr_array
     """
-    return Voronoi(points, closure=closure, box=box).divgrad()
+    return _operators(points, closure, box, "divgrad", boundary)[0]
 
 
-def covolume_laplacian(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
+def covolume_laplacian(
+    points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None
+):
     """Covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)`` (SPEC §3 item 2, §9).
 
     Parameters
@@ -272,6 +307,8 @@ def covolume_laplacian(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 
         Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``, the clipping box or the period.
+    boundary : (N,) bool or index array, optional
+        Particles on which nothing is evaluated: their rows are empty.
 
     Returns
     -------
@@ -279,4 +316,4 @@ def covolume_laplacian(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 
         Zero on linear functions at cells closed by their faces; exact on quadratics
         on a regular grid.
     """
-    return Voronoi(points, closure=closure, box=box).covolume_laplacian()
+    return _operators(points, closure, box, "covolume", boundary)[0]

@@ -46,7 +46,7 @@
 //!   boundary rows, which carry the boundary flux.
 //! * **div∘grad** (`fem-divgrad`): `Σ_i D_i (m₀⁻¹ G_i) = −m₀⁻¹ Σ_i G_iᵀ m₀⁻¹ G_i`, a
 //!   symmetric negative semi-definite matrix scaled by `m₀⁻¹` (computed with
-//!   [`Csr::matmul`]). The gradient inside is evaluated at every node, boundary nodes
+//!   [`Csr::sum_of_products`]). The gradient inside is evaluated at every node, boundary nodes
 //!   included (their rows are consistent), and only the output rows of boundary nodes
 //!   are cleared.
 //! * **Poisson (inverse) problem**: see [`Mesh::poisson`].
@@ -85,13 +85,11 @@ mod solve;
 #[cfg(test)]
 mod tests;
 
-pub use solve::{FullLaplacian, MassBoundaryRule, MassKind};
+pub use solve::{FullLaplacian, MassBoundaryRule, MassKind, MassSolver, ITERATIVE_MIN};
 
 /// Distinct columns merged on the stack per assembled row (a Delaunay vertex has ~6).
 const ROW_BUF: usize = 32;
 
-/// Distinct columns merged on the stack per row of div∘grad (a two-ring has ~19).
-const PRODUCT_BUF: usize = 64;
 
 /// A mesh of linear simplices (segments in 1D, triangles in 2D) with the per-element
 /// data every FEM matrix needs: measure, constant basis gradients and (2D) the
@@ -788,31 +786,7 @@ impl Mesh {
             .collect();
         // the product in internal labels (neighbouring rows in neighbouring memory)
         let div = self.divergence_rows(b, false)?;
-        // Σ_i D_i G_i row by row (Gustavson), merging the few distinct columns of a row
-        // (the two-ring of the node) on the stack; equal to `Csr::matmul` + `Csr::add`.
-        Ok(self.to_user(Csr::from_row_fn(self.n, self.n, |a, row| {
-            let mut buf = [(0usize, 0.0f64); PRODUCT_BUF];
-            let mut len = 0;
-            for (d, g) in div.iter().zip(&grad) {
-                let (dc, dv) = d.row(a);
-                for (&c, &dac) in dc.iter().zip(dv) {
-                    let (gc, gv) = g.row(c);
-                    for (&b, &gcb) in gc.iter().zip(gv) {
-                        let v = dac * gcb;
-                        if let Some(entry) = buf[..len].iter_mut().find(|x| x.0 == b) {
-                            entry.1 += v;
-                        } else if len < PRODUCT_BUF {
-                            buf[len] = (b, v);
-                            len += 1;
-                        } else {
-                            row.push(b, v);
-                        }
-                    }
-                }
-            }
-            for &(b, v) in &buf[..len] {
-                row.push(b, v);
-            }
-        })))
+        let pairs: Vec<(&Csr, &Csr)> = div.iter().zip(&grad).collect();
+        Ok(self.to_user(Csr::sum_of_products(&pairs)))
     }
 }

@@ -1,8 +1,17 @@
 //! Sparse solves with the consistent mass matrix and the stiffness matrix: the full-mass
 //! Laplacian `g = m⁻¹ Λ f` and the inverse (Poisson) problem `Λ f = m g`.
 //!
-//! Both factor a symmetric positive definite principal submatrix once with faer's sparse
-//! Cholesky (`m_II`, resp. `−Λ_II`, over the non-boundary nodes `I`).
+//! The Poisson problem factors the symmetric positive definite `−Λ_II` (over the
+//! non-boundary nodes `I`) once with faer's sparse Cholesky. The mass system of the full
+//! Laplacian (`m_II`, or its boundary-rule variant) is factorised the same way (Cholesky,
+//! or LU for the non-symmetric `Extrapolate` system) below [`ITERATIVE_MIN`] interior
+//! nodes; above, it is solved per application by Jacobi-preconditioned conjugate
+//! gradients or BiCGSTAB ([`crate::krylov`]: the mass matrix is spectrally equivalent to
+//! its diagonal, so ~30 iterations reach round-off for any `N`, while a 2D factorisation
+//! grows like `N^1.5`: 60 s at 1e6 nodes). Should the iterations not converge, the
+//! direct factor is made then and used instead.
+
+use std::sync::OnceLock;
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, Lu};
@@ -119,15 +128,75 @@ fn solve_in_place(llt: &Llt<usize, f64>, rhs: &mut [f64]) {
     llt.solve_in_place(faer::ColMut::from_slice_mut(rhs));
 }
 
-/// A factorised square system: Cholesky when symmetric, LU otherwise.
+/// Interior nodes from which [`MassSolver::Auto`] solves the mass system iteratively.
+pub const ITERATIVE_MIN: usize = 20_000;
+
+/// Relative residual `‖b − A x‖₂ / ‖b‖₂` at which the mass iterations stop.
+const KRYLOV_TOL: f64 = 1e-13;
+
+/// Iterations after which the mass iterations give up (and the direct factor is used).
+const KRYLOV_MAX_ITER: usize = 300;
+
+/// How [`Mesh::full_laplacian_with`] solves the mass system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MassSolver {
+    /// Direct below [`ITERATIVE_MIN`] interior nodes, iterative from there on.
+    #[default]
+    Auto,
+    /// Sparse Cholesky (symmetric rules) or LU (`Extrapolate`), factorised once.
+    Direct,
+    /// Jacobi-preconditioned CG or BiCGSTAB per application ([`crate::krylov`]).
+    Iterative,
+}
+
+/// A square system ready to solve: Cholesky when symmetric, LU otherwise, or Krylov
+/// iterations with a direct fallback.
 #[derive(Debug, Clone)]
 enum Factor {
     Llt(Llt<usize, f64>),
     /// LU of `Aᵀ` (the CSR arrays of `A` read as CSC); solves use the transpose.
     LuOfTranspose(Box<Lu<usize, f64>>),
+    /// Jacobi-preconditioned iterations on `a`; the direct factor is made on the first
+    /// solve that does not converge.
+    Krylov {
+        a: Csr,
+        inv_diag: Vec<f64>,
+        symmetric: bool,
+        what: &'static str,
+        fallback: OnceLock<std::result::Result<Box<Factor>, Error>>,
+    },
 }
 
 impl Factor {
+    /// The solver of `a` (symmetric positive definite if `symmetric`) chosen by `solver`.
+    fn new(a: Csr, symmetric: bool, solver: MassSolver, what: &'static str) -> Result<Self> {
+        let iterative = match solver {
+            MassSolver::Auto => a.nrows >= ITERATIVE_MIN,
+            MassSolver::Direct => false,
+            MassSolver::Iterative => true,
+        };
+        if iterative {
+            if let Some(inv_diag) = crate::krylov::inverse_diagonal(&a) {
+                return Ok(Factor::Krylov {
+                    a,
+                    inv_diag,
+                    symmetric,
+                    what,
+                    fallback: OnceLock::new(),
+                });
+            }
+        }
+        Self::direct(&a, symmetric, what)
+    }
+
+    fn direct(a: &Csr, symmetric: bool, what: &str) -> Result<Self> {
+        if symmetric {
+            Ok(Factor::Llt(cholesky(a, what)?))
+        } else {
+            Self::lu(a, what)
+        }
+    }
+
     fn lu(a: &Csr, what: &str) -> Result<Self> {
         let sym =
             SymbolicSparseColMatRef::new_checked(a.nrows, a.ncols, &a.indptr, None, &a.indices);
@@ -137,13 +206,38 @@ impl Factor {
             .map_err(|e| Error::Singular(format!("{what} is singular ({e:?})")))
     }
 
-    fn solve_in_place(&self, rhs: &mut [f64]) {
+    fn solve_in_place(&self, rhs: &mut [f64]) -> Result<()> {
         match self {
             Factor::Llt(l) => solve_in_place(l, rhs),
             Factor::LuOfTranspose(lu) => {
                 lu.solve_transpose_in_place(faer::ColMut::from_slice_mut(rhs));
             }
+            Factor::Krylov {
+                a,
+                inv_diag,
+                symmetric,
+                what,
+                fallback,
+            } => {
+                let solve = if *symmetric {
+                    crate::krylov::pcg
+                } else {
+                    crate::krylov::bicgstab
+                };
+                match solve(a, inv_diag, rhs, KRYLOV_TOL, KRYLOV_MAX_ITER) {
+                    Some((x, _)) => rhs.copy_from_slice(&x),
+                    None => {
+                        let f = fallback
+                            .get_or_init(|| Self::direct(a, *symmetric, what).map(Box::new));
+                        match f {
+                            Ok(f) => f.solve_in_place(rhs)?,
+                            Err(e) => return Err(e.clone()),
+                        }
+                    }
+                }
+            }
         }
+        Ok(())
     }
 }
 
@@ -237,8 +331,9 @@ fn check_values(v: &[f64], n: usize, what: &str) -> Result<()> {
     Ok(())
 }
 
-/// The full-mass FEM Laplacian `g = m⁻¹ Λ f` (`fem-full`), with the mass matrix
-/// factorised once (sparse Cholesky of `m_II`).
+/// The full-mass FEM Laplacian `g = m⁻¹ Λ f` (`fem-full`), with the mass system
+/// factorised once, or solved iteratively per application on large meshes (see the module
+/// docs and [`MassSolver`]).
 ///
 /// Without a boundary mask every node is evaluated: `m g = Λ f` over all nodes. With a
 /// mask, the interior equations are solved as described by [`MassBoundaryRule`], and the
@@ -266,11 +361,21 @@ pub struct FullLaplacian {
 }
 
 impl Mesh {
-    /// Factorise the full-mass Laplacian; see [`FullLaplacian`].
+    /// Prepare the full-mass Laplacian; see [`FullLaplacian`].
     pub fn full_laplacian(
         &self,
         boundary: Option<&[bool]>,
         rule: MassBoundaryRule,
+    ) -> Result<FullLaplacian> {
+        self.full_laplacian_with(boundary, rule, MassSolver::Auto)
+    }
+
+    /// [`Mesh::full_laplacian`] with the solver of the mass system chosen explicitly.
+    pub fn full_laplacian_with(
+        &self,
+        boundary: Option<&[bool]>,
+        rule: MassBoundaryRule,
+        solver: MassSolver,
     ) -> Result<FullLaplacian> {
         self.check_mask(boundary)?;
         let stiffness = self.stiffness();
@@ -301,7 +406,7 @@ impl Mesh {
                     })
                     .collect();
                 let m = split.submatrix(&mass, 1.0, Some(&extra));
-                Factor::Llt(cholesky(&m, "the interior mass matrix")?)
+                Factor::new(m, true, solver, "the interior mass matrix")?
             }
             (MassBoundaryRule::Extrapolate, Some(b)) if b.iter().any(|&x| x) => {
                 let w = extrapolation_weights(self, &mass, &split, b);
@@ -333,11 +438,11 @@ impl Mesh {
                         }
                     }
                 });
-                Factor::lu(&m, "the extrapolated interior mass matrix")?
+                Factor::new(m, false, solver, "the extrapolated interior mass matrix")?
             }
             _ => {
                 let m = split.submatrix(&mass, 1.0, None);
-                Factor::Llt(cholesky(&m, "the interior mass matrix")?)
+                Factor::new(m, true, solver, "the interior mass matrix")?
             }
         };
         Ok(FullLaplacian {
@@ -527,7 +632,7 @@ impl FullLaplacian {
                 r
             })
             .collect();
-        self.factor.solve_in_place(&mut rhs);
+        self.factor.solve_in_place(&mut rhs)?;
         if rhs.iter().any(|v| !v.is_finite()) {
             return Err(Error::Singular(
                 "the interior mass system produced non-finite values (singular factor)".into(),

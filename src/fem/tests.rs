@@ -963,3 +963,45 @@ fn delaunay_triangles_are_counter_clockwise_and_cut_a_grid_one_way() {
     }
     assert_eq!(diag.len(), 1, "cells cut along both diagonals");
 }
+
+#[test]
+fn iterative_mass_solves_equal_the_direct_factorisation() {
+    // every boundary rule, 2D (random Delaunay mesh) and 1D (random nodes): the Krylov
+    // solves of large meshes give the factorised answer to ~round-off
+    let pts = random_points_2d(4000, SEED + 1);
+    let mesh2 = Mesh::delaunay(&pts).unwrap();
+    let hull = crate::delaunay::Triangulation::new(&pts).unwrap().hull;
+    let mut b2 = vec![false; pts.len()];
+    for &h in &hull {
+        b2[h] = true;
+    }
+    let f2: Vec<f64> = pts
+        .iter()
+        .map(|p| (3.0 * p[0]).sin() * (2.0 * p[1]).cos())
+        .collect();
+    let (x1, b1) = random_nodes_1d(3000, SEED + 2);
+    let mesh1 = Mesh::from_nodes_1d(&x1).unwrap();
+    let f1: Vec<f64> = x1.iter().map(|x| (5.0 * x).sin()).collect();
+    for (mesh, b, f) in [(&mesh2, &b2, &f2), (&mesh1, &b1, &f1)] {
+        for (rule, mask) in [
+            (MassBoundaryRule::Extrapolate, Some(b.as_slice())),
+            (MassBoundaryRule::Lump, Some(b.as_slice())),
+            (MassBoundaryRule::Exclude, Some(b.as_slice())),
+            (MassBoundaryRule::Extrapolate, None),
+        ] {
+            let direct = mesh
+                .full_laplacian_with(mask, rule, MassSolver::Direct)
+                .unwrap()
+                .apply(f)
+                .unwrap();
+            let iter = mesh
+                .full_laplacian_with(mask, rule, MassSolver::Iterative)
+                .unwrap()
+                .apply(f)
+                .unwrap();
+            let scale = max_abs(direct.iter().copied());
+            let err = max_abs(direct.iter().zip(&iter).map(|(x, y)| x - y));
+            assert!(err <= 1e-10 * scale, "{rule:?}: {err} (scale {scale})");
+        }
+    }
+}

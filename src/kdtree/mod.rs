@@ -119,6 +119,22 @@ impl<const D: usize> KdTree<D> {
         self.pts.is_empty()
     }
 
+    /// The same tree with its points relabelled in leaf order (new label `j` is the `j`-th
+    /// point in the leaves, a spatially coherent order in any dimension), and the old
+    /// label of each new one. Queries by the tree's own points then run in memory order.
+    #[must_use]
+    pub fn into_leaf_labels(mut self) -> (Self, Vec<usize>) {
+        let n = self.len();
+        let order = std::mem::replace(&mut self.idx, (0..n).collect());
+        (self, order)
+    }
+
+    /// The points in leaf order (their labels after [`KdTree::into_leaf_labels`]).
+    #[must_use]
+    pub fn leaf_points(&self) -> &[[f64; D]] {
+        &self.pts
+    }
+
     /// The points in their original order (a copy).
     #[must_use]
     pub fn points(&self) -> Vec<[f64; D]> {

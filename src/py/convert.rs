@@ -28,6 +28,16 @@ pub fn as_slice<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
         .map_err(|_| PyValueError::new_err("array must be C-contiguous float64"))
 }
 
+/// Borrow an optional contiguous bool mask (the `boundary` arguments).
+pub fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option<&'a [bool]>> {
+    m.as_ref()
+        .map(|a| {
+            a.as_slice()
+                .map_err(|_| PyValueError::new_err("boundary mask must be a contiguous bool array"))
+        })
+        .transpose()
+}
+
 /// Move a `Vec<usize>` into a numpy intp array (the allocation is reused in place).
 pub fn usize_to_numpy(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<isize>> {
     #[allow(clippy::cast_possible_wrap)]

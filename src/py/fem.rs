@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::{as_points, as_slice, csr_to_py, CsrParts};
+use super::convert::{as_mask, as_points, as_slice, csr_to_py, CsrParts};
 use super::delaunay::rows_to_numpy;
 use crate::fem::{FullLaplacian, MassBoundaryRule, MassKind, Mesh};
 
@@ -19,14 +19,6 @@ pub struct PyFemMesh(Mesh);
 #[pyclass(name = "FemFullLaplacian", module = "partdiff._core", frozen)]
 pub struct PyFemFullLaplacian(FullLaplacian);
 
-fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option<&'a [bool]>> {
-    m.as_ref()
-        .map(|a| {
-            a.as_slice()
-                .map_err(|_| PyValueError::new_err("boundary mask must be a contiguous bool array"))
-        })
-        .transpose()
-}
 
 /// `(m, 3)` intp triangles as `Vec<[usize; 3]>` (negative indices rejected).
 fn triangles_from(triangles: &PyReadonlyArray2<'_, isize>) -> PyResult<Vec<[usize; 3]>> {

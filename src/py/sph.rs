@@ -1,11 +1,11 @@
 //! Bindings of the SPH operators (`partdiff.sph`).
 
 use numpy::prelude::*;
-use numpy::{PyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::{as_points, csr_to_py, CsrParts};
+use super::convert::{as_mask, as_points, csr_to_py, CsrParts};
 use crate::sparse::Csr;
 use crate::sph::{GradientForm, Kernel, LaplacianForm, Smoothing, Sph};
 
@@ -37,10 +37,14 @@ fn build<const D: usize>(
     kernel: Kernel,
     sm: Smoothing,
     want: Want,
+    boundary: Option<&[bool]>,
 ) -> crate::Result<Built> {
-    let sph = Sph::new(pts, kernel, sm)?;
+    let mut sph = Sph::new(pts, kernel, sm)?;
+    if let Some(b) = boundary {
+        sph.set_empty_rows(b)?;
+    }
     Ok(match want {
-        Want::Volumes => Built::Volumes(sph.volumes().to_vec(), sph.h().to_vec()),
+        Want::Volumes => Built::Volumes(sph.volumes(), sph.h()),
         Want::Gradient(form) => Built::Ops(sph.gradient(form).into()),
         Want::Divergence => Built::Ops(sph.divergence().into()),
         Want::Laplacian(form) => Built::Ops(vec![sph.laplacian(form)]),
@@ -55,21 +59,23 @@ fn run(
     eta: f64,
     k: usize,
     want: Want,
+    boundary: &Option<PyReadonlyArray1<'_, bool>>,
 ) -> PyResult<Built> {
     let kernel = Kernel::from_name(kernel)?;
+    let b = as_mask(boundary)?;
     let sm = smoothing(h, eta, k);
     let built = match points.shape()[1] {
         1 => {
             let p = as_points::<1>(points)?;
-            py.detach(|| build(p, kernel, sm, want))?
+            py.detach(|| build(p, kernel, sm, want, b))?
         }
         2 => {
             let p = as_points::<2>(points)?;
-            py.detach(|| build(p, kernel, sm, want))?
+            py.detach(|| build(p, kernel, sm, want, b))?
         }
         3 => {
             let p = as_points::<3>(points)?;
-            py.detach(|| build(p, kernel, sm, want))?
+            py.detach(|| build(p, kernel, sm, want, b))?
         }
         d => {
             return Err(PyValueError::new_err(format!(
@@ -102,15 +108,17 @@ fn sph_volumes<'py>(
     eta: f64,
     k: usize,
 ) -> PyResult<(F64Array<'py>, F64Array<'py>)> {
-    match run(py, &points, kernel, h, eta, k, Want::Volumes)? {
+    match run(py, &points, kernel, h, eta, k, Want::Volumes, &None)? {
         Built::Volumes(v, h) => Ok((v.into_pyarray(py), h.into_pyarray(py))),
         Built::Ops(_) => Err(internal("volumes")),
     }
 }
 
 /// Gradient operators, one CSR per dimension; `form` is "symmetric" or "difference".
+/// Rows of `boundary` particles are empty.
 #[pyfunction]
-#[pyo3(signature = (points, kernel, h, eta, k, form))]
+#[pyo3(signature = (points, kernel, h, eta, k, form, boundary = None))]
+#[allow(clippy::too_many_arguments)]
 fn sph_gradient<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
@@ -119,6 +127,7 @@ fn sph_gradient<'py>(
     eta: f64,
     k: usize,
     form: &str,
+    boundary: Option<PyReadonlyArray1<'py, bool>>,
 ) -> PyResult<Vec<CsrParts<'py>>> {
     let form = match form {
         "symmetric" => GradientForm::Symmetric,
@@ -129,13 +138,13 @@ fn sph_gradient<'py>(
             )))
         }
     };
-    let b = run(py, &points, kernel, h, eta, k, Want::Gradient(form))?;
+    let b = run(py, &points, kernel, h, eta, k, Want::Gradient(form), &boundary)?;
     Ok(ops(py, b))
 }
 
-/// Divergence operators, one CSR per dimension.
+/// Divergence operators, one CSR per dimension. Rows of `boundary` particles are empty.
 #[pyfunction]
-#[pyo3(signature = (points, kernel, h, eta, k))]
+#[pyo3(signature = (points, kernel, h, eta, k, boundary = None))]
 fn sph_divergence<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
@@ -143,14 +152,17 @@ fn sph_divergence<'py>(
     h: Option<f64>,
     eta: f64,
     k: usize,
+    boundary: Option<PyReadonlyArray1<'py, bool>>,
 ) -> PyResult<Vec<CsrParts<'py>>> {
-    let b = run(py, &points, kernel, h, eta, k, Want::Divergence)?;
+    let b = run(py, &points, kernel, h, eta, k, Want::Divergence, &boundary)?;
     Ok(ops(py, b))
 }
 
-/// Laplacian operator; `form` is "brookshaw" or "direct".
+/// Laplacian operator; `form` is "brookshaw" or "direct". Rows of `boundary` particles
+/// are empty.
 #[pyfunction]
-#[pyo3(signature = (points, kernel, h, eta, k, form))]
+#[pyo3(signature = (points, kernel, h, eta, k, form, boundary = None))]
+#[allow(clippy::too_many_arguments)]
 fn sph_laplacian<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
@@ -159,6 +171,7 @@ fn sph_laplacian<'py>(
     eta: f64,
     k: usize,
     form: &str,
+    boundary: Option<PyReadonlyArray1<'py, bool>>,
 ) -> PyResult<CsrParts<'py>> {
     let form = match form {
         "brookshaw" => LaplacianForm::Brookshaw,
@@ -169,7 +182,7 @@ fn sph_laplacian<'py>(
             )))
         }
     };
-    let b = run(py, &points, kernel, h, eta, k, Want::Laplacian(form))?;
+    let b = run(py, &points, kernel, h, eta, k, Want::Laplacian(form), &boundary)?;
     ops(py, b).pop().ok_or_else(|| internal("Laplacian"))
 }
 

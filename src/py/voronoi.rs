@@ -2,11 +2,11 @@
 //! (`crate::voronoi_ops`). The triangulation is an input: the Python layer triangulates.
 
 use numpy::prelude::*;
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::{as_points, csr_to_py, CsrParts};
+use super::convert::{as_mask, as_points, csr_to_py, CsrParts};
 use crate::delaunay::Triangulation;
 use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect};
 use crate::voronoi_ops;
@@ -248,8 +248,44 @@ impl PyDual {
     }
 }
 
-/// Register the classes.
+/// Voronoi-particle operators of the box-closed dual of `points`, built on Hilbert
+/// labels inside (`crate::voronoi_ops::BoxOperators`) and returned in the caller's:
+/// `which` is `"gradient"` or `"divergence"` (two matrices), `"divgrad"` or
+/// `"covolume"` (one). Rows of `boundary` particles are empty.
+#[pyfunction]
+#[pyo3(signature = (points, r#box, which, boundary = None))]
+fn voronoi_box_operators<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+    r#box: (f64, f64, f64, f64),
+    which: &str,
+    boundary: Option<PyReadonlyArray1<'_, bool>>,
+) -> PyResult<Vec<CsrParts<'py>>> {
+    let pts = as_points::<2>(&points)?;
+    let mask = as_mask(&boundary)?;
+    if !matches!(which, "gradient" | "divergence" | "divgrad" | "covolume") {
+        return Err(PyValueError::new_err(format!(
+            "unknown Voronoi operator {which:?}"
+        )));
+    }
+    let ops = py.detach(|| -> crate::Result<Vec<crate::sparse::Csr>> {
+        let mut ops = voronoi_ops::BoxOperators::new(pts, rect(r#box))?;
+        if let Some(m) = mask {
+            ops.set_empty_rows(m)?;
+        }
+        Ok(match which {
+            "gradient" => ops.gradient().into(),
+            "divergence" => ops.divergence().into(),
+            "divgrad" => vec![ops.divgrad()],
+            _ => vec![ops.covolume_laplacian()],
+        })
+    })?;
+    Ok(ops.into_iter().map(|m| csr_to_py(py, m)).collect())
+}
+
+/// Register the classes and functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(voronoi_box_operators, m)?)?;
     m.add_class::<PyDual>()?;
     m.add_class::<PyPeriodicExtension>()?;
     Ok(())

@@ -203,10 +203,11 @@ fn oracle_suite<const D: usize>(n: usize, seed: u64) {
             Smoothing::Fixed(0.11),
         ] {
             let sph = Sph::new(&pts, k, smoothing).unwrap();
-            let d = dense_oracle(&pts, sph.h(), k);
+            let d = dense_oracle(&pts, &sph.h(), k);
+            let vol = sph.volumes();
             for a in 0..n {
                 assert!(
-                    (sph.volumes()[a] - d.v[a]).abs() <= 1e-13 * d.v[a],
+                    (vol[a] - d.v[a]).abs() <= 1e-13 * d.v[a],
                     "{k:?} V[{a}]"
                 );
                 let nb = sph.neighbours(a);
@@ -469,6 +470,20 @@ fn bad_parameters_are_rejected() {
         Err(Error::Duplicate {
             first: 0,
             second: 1
+        })
+    ));
+    // the same with the copies among many points (the internal relabelling must not leak
+    // into the indices named)
+    let mut many: Vec<[f64; 2]> = (0..3000)
+        .map(|i| [f64::from(i % 60) * 0.1, f64::from(i / 60) * 0.1])
+        .collect();
+    many[2999] = many[1234];
+    many[17] = many[1234];
+    assert!(matches!(
+        Sph::new(&many, k, Smoothing::Adaptive { eta: 1.3, k: 2 }),
+        Err(Error::Duplicate {
+            first: 17,
+            second: 1234
         })
     ));
     assert!(matches!(

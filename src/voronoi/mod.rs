@@ -75,6 +75,7 @@ mod faces;
 pub mod periodic;
 pub(crate) mod stencil;
 
+pub(crate) use crate::sparse::split_at_bounds;
 use rayon::prelude::*;
 use robust::{incircle, orient2d, Coord};
 
@@ -209,6 +210,19 @@ pub struct Dual {
     pub cell_ptr: Vec<usize>,
     /// See [`CellFace`].
     pub cell_faces: Vec<CellFace>,
+}
+
+/// Every point lies in `rect`, boundary included (a NaN coordinate does not).
+pub(crate) fn check_inside(points: &[[f64; 2]], rect: Rect) -> Result<()> {
+    match points.iter().position(|p| {
+        !(p[0] >= rect.x0 && p[0] <= rect.x1 && p[1] >= rect.y0 && p[1] <= rect.y1)
+    }) {
+        Some(i) => Err(Error::InvalidInput(format!(
+            "point {i} = {:?} lies outside the box {rect}",
+            points[i]
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// "No vertex" in [`Adjacency`].
@@ -369,16 +383,6 @@ fn split3<'a>(
     out
 }
 
-/// A mutable slice split at `bounds` (`bounds[0] = 0`, last = len).
-fn split_at_bounds<'a, T>(mut x: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
-    for w in bounds.windows(2) {
-        let (a, b) = std::mem::take(&mut x).split_at_mut(w[1] - w[0]);
-        out.push(a);
-        x = b;
-    }
-    out
-}
 
 /// Check triangle indices (`< npoints`) and strict counter-clockwise orientation.
 pub(crate) fn validate_triangles(points: &[[f64; 2]], triangles: &[[usize; 3]]) -> Result<()> {
@@ -587,14 +591,7 @@ impl Dual {
     pub fn from_triangulation(tri: &Triangulation, rect: Rect) -> Result<Dual> {
         rect.validate()?;
         let points = &tri.points[..];
-        if let Some(i) = points.iter().position(|p| {
-            !(p[0] >= rect.x0 && p[0] <= rect.x1 && p[1] >= rect.y0 && p[1] <= rect.y1)
-        }) {
-            return Err(Error::InvalidInput(format!(
-                "point {i} = {:?} lies outside the box {rect}",
-                points[i]
-            )));
-        }
+        check_inside(points, rect)?;
         if let Some(i) = tri.merged.iter().enumerate().position(|(i, &m)| m != i) {
             return Err(Error::InvalidInput(format!(
                 "point {i} duplicates point {} and belongs to no triangle",
