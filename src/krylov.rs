@@ -98,7 +98,9 @@ pub fn pcg(
         let rz_new = dot(&r, &z);
         let beta = rz_new / rz;
         rz = rz_new;
-        p.par_iter_mut().zip(&z).for_each(|(p, z)| *p = z + beta * *p);
+        p.par_iter_mut()
+            .zip(&z)
+            .for_each(|(p, z)| *p = z + beta * *p);
     }
     None
 }
@@ -225,7 +227,11 @@ mod tests {
         let d = inverse_diagonal(&a).unwrap();
         let (got, it) = pcg(&a, &d, &b, 1e-14, 200).unwrap();
         assert!(it < 100);
-        let err = got.iter().zip(&x).map(|(g, x)| (g - x).abs()).fold(0.0, f64::max);
+        let err = got
+            .iter()
+            .zip(&x)
+            .map(|(g, x)| (g - x).abs())
+            .fold(0.0, f64::max);
         assert!(err < 1e-12, "{err}");
     }
 
@@ -235,7 +241,11 @@ mod tests {
         let d = inverse_diagonal(&a).unwrap();
         let (got, it) = bicgstab(&a, &d, &b, 1e-14, 200).unwrap();
         assert!(it < 100);
-        let err = got.iter().zip(&x).map(|(g, x)| (g - x).abs()).fold(0.0, f64::max);
+        let err = got
+            .iter()
+            .zip(&x)
+            .map(|(g, x)| (g - x).abs())
+            .fold(0.0, f64::max);
         assert!(err < 1e-12, "{err}");
     }
 
@@ -254,6 +264,9 @@ mod tests {
         let ones = vec![1.0; 200];
         assert!(pcg(&neg, &ones, &b, 1e-14, 50).is_none());
         // zero right-hand side
-        assert_eq!(pcg(&a, &d, &[0.0; 200], 1e-14, 5).unwrap().0, vec![0.0; 200]);
+        assert_eq!(
+            pcg(&a, &d, &[0.0; 200], 1e-14, 5).unwrap().0,
+            vec![0.0; 200]
+        );
     }
 }

@@ -120,7 +120,10 @@ impl Relabel {
     ) -> Csr {
         let n = self.len();
         assert_eq!(indptr.len(), n + 1, "parts_to_user: shape mismatch");
-        assert!(empty.is_none_or(|e| e.len() == n), "parts_to_user: mask length");
+        assert!(
+            empty.is_none_or(|e| e.len() == n),
+            "parts_to_user: mask length"
+        );
         // Source range of every user row: independent random reads, so many are in
         // flight at once; the copy below then reads each source row without a dependent
         // lookup first.

@@ -402,7 +402,11 @@ mod tests {
                 .unwrap();
             let got = Csr::sum_of_products(&pairs);
             let (w, g) = (want.to_dense(), got.to_dense());
-            let err = w.iter().zip(&g).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            let err = w
+                .iter()
+                .zip(&g)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
             assert!(err < 1e-12, "{err}");
             assert!((0..30).all(|i| got.row(i).0.windows(2).all(|p| p[0] < p[1])));
         }

@@ -90,7 +90,6 @@ pub use solve::{FullLaplacian, MassBoundaryRule, MassKind, MassSolver, ITERATIVE
 /// Distinct columns merged on the stack per assembled row (a Delaunay vertex has ~6).
 const ROW_BUF: usize = 32;
 
-
 /// A mesh of linear simplices (segments in 1D, triangles in 2D) with the per-element
 /// data every FEM matrix needs: measure, constant basis gradients and (2D) the
 /// cotangents of the angles.

@@ -21,10 +21,21 @@ impl<const D: usize> KdTree<D> {
         if m >= SORT_MIN && self.levels > 0 && self.are_own_points(queries) {
             // the common all-points query: leaf order is the tree order
             let mut leaves = vec![0u32; m];
-            for (l, w) in self.leaf_start.windows(2).enumerate() {
-                leaves[w[0]..w[1]].fill(u32::try_from(l).unwrap_or(u32::MAX));
-            }
-            return (self.idx.clone(), leaves);
+            leaves
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, out)| {
+                    let j0 = c * CHUNK;
+                    // first leaf holding position j0
+                    let mut l = self.leaf_start.partition_point(|&s| s <= j0) - 1;
+                    for (j, o) in (j0..).zip(out.iter_mut()) {
+                        while self.leaf_start[l + 1] <= j {
+                            l += 1;
+                        }
+                        *o = u32::try_from(l).unwrap_or(u32::MAX);
+                    }
+                });
+            return (self.idx.par_iter().copied().collect(), leaves);
         }
         let mut leaves = vec![0u32; m];
         leaves
@@ -86,8 +97,8 @@ impl<const D: usize> KdTree<D> {
         if k == 0 || m == 0 {
             return (Vec::new(), Vec::new());
         }
-        let mut dist = vec![f64::INFINITY; m * k];
-        let mut ind = vec![n; m * k];
+        let mut dist = filled(m * k, f64::INFINITY);
+        let mut ind = filled(m * k, n);
         if max_distance.is_nan() || max_distance <= 0.0 {
             return (dist, ind);
         }
@@ -103,7 +114,7 @@ impl<const D: usize> KdTree<D> {
         let (mut tmp_d, mut tmp_i) = if identity {
             (std::mem::take(&mut dist), std::mem::take(&mut ind))
         } else {
-            (vec![f64::INFINITY; m * k], vec![n; m * k])
+            (filled(m * k, f64::INFINITY), filled(m * k, n))
         };
         tmp_d
             .par_chunks_mut(CHUNK * k)
@@ -314,6 +325,16 @@ impl Accepted {
         }
         self.cand_ptr.push(self.cand.len());
     }
+}
+
+/// `vec![value; len]`, written in parallel (the first touch of large fresh buffers is
+/// a good part of a batch query).
+fn filled<T: Copy + Send + Sync>(len: usize, value: T) -> Vec<T> {
+    (0..len)
+        .into_par_iter()
+        .with_min_len(1 << 14)
+        .map(|_| value)
+        .collect()
 }
 
 /// The maximal runs `[t0, t1)` of equal values of `ls`.

@@ -1,5 +1,7 @@
 //! Construction: copy, median splits along the longest side of the cell, leaf order.
 
+use rayon::prelude::*;
+
 use super::{KdTree, Node};
 use crate::error::check_finite;
 use crate::{Error, Result};
@@ -39,23 +41,18 @@ impl<const D: usize> KdTree<D> {
         while n.div_ceil(1usize << levels) > leafsize {
             levels += 1;
         }
-        let mut lo = points[0];
-        let mut hi = points[0];
-        for p in points {
-            for d in 0..D {
-                lo[d] = lo[d].min(p[d]);
-                hi[d] = hi[d].max(p[d]);
-            }
-        }
-        let mut items: Vec<([f64; D], usize)> = points.iter().copied().zip(0..).collect();
+        let [lo, hi] = points
+            .par_iter()
+            .with_min_len(4096)
+            .fold(|| empty_box::<D>(), |bx, p| grow(bx, &[*p, *p]))
+            .reduce(|| empty_box::<D>(), |a, b| grow(a, &b));
+        let mut items: Vec<([f64; D], usize)> = points.par_iter().copied().zip(0..n).collect();
         let mut nodes = vec![Node { split: 0.0, dim: 0 }; (1usize << levels) - 1];
         build_rec(&mut items, &mut nodes, levels, lo, hi);
-        let (pts, idx): (Vec<[f64; D]>, Vec<usize>) = items.into_iter().unzip();
-        let nleaf = 1usize << levels;
-        let mut boxes = vec![[[f64::INFINITY; D], [f64::NEG_INFINITY; D]]; 2 * nleaf - 1];
-        let mut leaf_start = vec![0usize; nleaf + 1];
-        leaf_start[nleaf] = n;
-        fill_boxes(&pts, &mut boxes, &mut leaf_start, levels, 0, 0, 0, n);
+        let pts: Vec<[f64; D]> = items.par_iter().map(|x| x.0).collect();
+        let idx: Vec<usize> = items.par_iter().map(|x| x.1).collect();
+        drop(items);
+        let (boxes, leaf_start) = leaf_boxes(&pts, levels);
         Ok(Self {
             pts,
             idx,
@@ -114,55 +111,53 @@ fn build_rec<const D: usize>(
     }
 }
 
-/// Tight box of level-order node `b` (at `level`, leaf-order range `[lo, hi)`) and of its
-/// descendants, and the start of every leaf below it. Returns the node's box.
-#[allow(clippy::too_many_arguments)]
-fn fill_boxes<const D: usize>(
-    pts: &[[f64; D]],
-    boxes: &mut [[[f64; D]; 2]],
-    leaf_start: &mut [usize],
-    levels: u32,
-    level: u32,
-    b: usize,
-    lo: usize,
-    hi: usize,
-) -> [[f64; D]; 2] {
-    let mut bx = [[f64::INFINITY; D], [f64::NEG_INFINITY; D]];
-    if level == levels {
-        leaf_start[b + 1 - (1usize << levels)] = lo;
-        for p in &pts[lo..hi] {
-            for d in 0..D {
-                bx[0][d] = bx[0][d].min(p[d]);
-                bx[1][d] = bx[1][d].max(p[d]);
-            }
-        }
-    } else {
-        let mid = lo + (hi - lo) / 2;
-        let l = fill_boxes(
-            pts,
-            boxes,
-            leaf_start,
-            levels,
-            level + 1,
-            2 * b + 1,
-            lo,
-            mid,
-        );
-        let r = fill_boxes(
-            pts,
-            boxes,
-            leaf_start,
-            levels,
-            level + 1,
-            2 * b + 2,
-            mid,
-            hi,
-        );
-        for d in 0..D {
-            bx[0][d] = l[0][d].min(r[0][d]);
-            bx[1][d] = l[1][d].max(r[1][d]);
-        }
+/// The empty box `[+inf, -inf]`.
+fn empty_box<const D: usize>() -> [[f64; D]; 2] {
+    [[f64::INFINITY; D], [f64::NEG_INFINITY; D]]
+}
+
+/// The smallest box holding `a` and `b`.
+fn grow<const D: usize>(mut a: [[f64; D]; 2], b: &[[f64; D]; 2]) -> [[f64; D]; 2] {
+    for d in 0..D {
+        a[0][d] = a[0][d].min(b[0][d]);
+        a[1][d] = a[1][d].max(b[1][d]);
     }
-    boxes[b] = bx;
-    bx
+    a
+}
+
+/// The tight boxes of every node in level order (leaf `l` at `2^levels − 1 + l`) and the
+/// leaf starts, for points in leaf order split at `lo + (hi − lo)/2` on every level.
+/// Leaf boxes are computed in parallel, the internal ones bottom-up from their children.
+fn leaf_boxes<const D: usize>(pts: &[[f64; D]], levels: u32) -> (Vec<[[f64; D]; 2]>, Vec<usize>) {
+    let nleaf = 1usize << levels;
+    let mut leaf_start = vec![0usize; nleaf + 1];
+    // ranges of the nodes of one level, refined level by level (no point is read)
+    let mut ranges = vec![(0usize, pts.len())];
+    for _ in 0..levels {
+        ranges = ranges
+            .iter()
+            .flat_map(|&(lo, hi)| {
+                let mid = lo + (hi - lo) / 2;
+                [(lo, mid), (mid, hi)]
+            })
+            .collect();
+    }
+    for (l, &(lo, _)) in ranges.iter().enumerate() {
+        leaf_start[l] = lo;
+    }
+    leaf_start[nleaf] = pts.len();
+    let mut boxes = vec![empty_box::<D>(); 2 * nleaf - 1];
+    boxes[nleaf - 1..]
+        .par_iter_mut()
+        .zip(ranges.par_iter())
+        .with_min_len(64)
+        .for_each(|(bx, &(lo, hi))| {
+            *bx = pts[lo..hi]
+                .iter()
+                .fold(empty_box::<D>(), |b, p| grow(b, &[*p, *p]));
+        });
+    for b in (0..nleaf - 1).rev() {
+        boxes[b] = grow(boxes[2 * b + 1], &boxes[2 * b + 2]);
+    }
+    (boxes, leaf_start)
 }

@@ -6,6 +6,8 @@ use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use rayon::prelude::*;
+
 use crate::sparse::Csr;
 
 /// Borrow an `(n, D)` C-contiguous float64 array as `&[[f64; D]]` without copying.
@@ -40,9 +42,18 @@ pub fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option
 
 /// Move a `Vec<usize>` into a numpy intp array (the allocation is reused in place).
 pub fn usize_to_numpy(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<isize>> {
+    py.detach(|| to_isize(v)).into_pyarray(py)
+}
+
+/// `usize` indices as numpy's `intp` (indices are below `isize::MAX`); large outputs
+/// (neighbour lists, operators) are converted in parallel.
+pub fn to_isize(v: Vec<usize>) -> Vec<isize> {
     #[allow(clippy::cast_possible_wrap)]
-    let v: Vec<isize> = v.into_iter().map(|x| x as isize).collect();
-    v.into_pyarray(py)
+    if v.len() < 1 << 16 {
+        v.into_iter().map(|x| x as isize).collect()
+    } else {
+        v.par_iter().map(|&x| x as isize).collect()
+    }
 }
 
 /// The CSR parts `(data, indices, indptr, (nrows, ncols))` that

@@ -19,7 +19,6 @@ pub struct PyFemMesh(Mesh);
 #[pyclass(name = "FemFullLaplacian", module = "partdiff._core", frozen)]
 pub struct PyFemFullLaplacian(FullLaplacian);
 
-
 /// `(m, 3)` intp triangles as `Vec<[usize; 3]>` (negative indices rejected).
 fn triangles_from(triangles: &PyReadonlyArray2<'_, isize>) -> PyResult<Vec<[usize; 3]>> {
     if triangles.shape()[1] != 3 {

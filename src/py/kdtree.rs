@@ -5,7 +5,7 @@ use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::{as_points, as_slice};
+use super::convert::{as_points, as_slice, to_isize, usize_to_numpy};
 use crate::kdtree::{self, KdTree};
 
 /// Run `f` on the global rayon pool (`workers == -1`) or on a local pool of `workers`
@@ -66,11 +66,6 @@ pub struct PyKdTree {
 
 type IdxArray1<'py> = Bound<'py, PyArray1<isize>>;
 type IdxArray2<'py> = Bound<'py, PyArray2<isize>>;
-
-fn to_isize(v: Vec<usize>) -> Vec<isize> {
-    #[allow(clippy::cast_possible_wrap)]
-    v.into_iter().map(|x| x as isize).collect()
-}
 
 #[pymethods]
 impl PyKdTree {
@@ -141,7 +136,7 @@ impl PyKdTree {
         });
         Ok((
             d.into_pyarray(py).reshape([m, k])?,
-            to_isize(i).into_pyarray(py).reshape([m, k])?,
+            py.detach(|| to_isize(i)).into_pyarray(py).reshape([m, k])?,
         ))
     }
 
@@ -172,10 +167,7 @@ impl PyKdTree {
             let q = as_points::<D>(&x)?;
             py.detach(|| with_workers(workers, || t.within_batch(q, radii)))?
         });
-        Ok((
-            to_isize(indptr).into_pyarray(py),
-            to_isize(indices).into_pyarray(py),
-        ))
+        Ok((usize_to_numpy(py, indptr), usize_to_numpy(py, indices)))
     }
 }
 

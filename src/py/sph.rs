@@ -138,7 +138,16 @@ fn sph_gradient<'py>(
             )))
         }
     };
-    let b = run(py, &points, kernel, h, eta, k, Want::Gradient(form), &boundary)?;
+    let b = run(
+        py,
+        &points,
+        kernel,
+        h,
+        eta,
+        k,
+        Want::Gradient(form),
+        &boundary,
+    )?;
     Ok(ops(py, b))
 }
 
@@ -182,7 +191,16 @@ fn sph_laplacian<'py>(
             )))
         }
     };
-    let b = run(py, &points, kernel, h, eta, k, Want::Laplacian(form), &boundary)?;
+    let b = run(
+        py,
+        &points,
+        kernel,
+        h,
+        eta,
+        k,
+        Want::Laplacian(form),
+        &boundary,
+    )?;
     ops(py, b).pop().ok_or_else(|| internal("Laplacian"))
 }
 

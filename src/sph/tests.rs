@@ -206,10 +206,7 @@ fn oracle_suite<const D: usize>(n: usize, seed: u64) {
             let d = dense_oracle(&pts, &sph.h(), k);
             let vol = sph.volumes();
             for a in 0..n {
-                assert!(
-                    (vol[a] - d.v[a]).abs() <= 1e-13 * d.v[a],
-                    "{k:?} V[{a}]"
-                );
+                assert!((vol[a] - d.v[a]).abs() <= 1e-13 * d.v[a], "{k:?} V[{a}]");
                 let nb = sph.neighbours(a);
                 assert!(nb.windows(2).all(|w| w[0] < w[1]) && nb.contains(&a));
             }

@@ -214,9 +214,10 @@ pub struct Dual {
 
 /// Every point lies in `rect`, boundary included (a NaN coordinate does not).
 pub(crate) fn check_inside(points: &[[f64; 2]], rect: Rect) -> Result<()> {
-    match points.iter().position(|p| {
-        !(p[0] >= rect.x0 && p[0] <= rect.x1 && p[1] >= rect.y0 && p[1] <= rect.y1)
-    }) {
+    match points
+        .iter()
+        .position(|p| !(p[0] >= rect.x0 && p[0] <= rect.x1 && p[1] >= rect.y0 && p[1] <= rect.y1))
+    {
         Some(i) => Err(Error::InvalidInput(format!(
             "point {i} = {:?} lies outside the box {rect}",
             points[i]
@@ -382,7 +383,6 @@ fn split3<'a>(
     }
     out
 }
-
 
 /// Check triangle indices (`< npoints`) and strict counter-clockwise orientation.
 pub(crate) fn validate_triangles(points: &[[f64; 2]], triangles: &[[usize; 3]]) -> Result<()> {
