@@ -44,8 +44,8 @@ impl<const D: usize> KdTree<D> {
         let [lo, hi] = points
             .par_iter()
             .with_min_len(4096)
-            .fold(|| empty_box::<D>(), |bx, p| grow(bx, &[*p, *p]))
-            .reduce(|| empty_box::<D>(), |a, b| grow(a, &b));
+            .fold(empty_box::<D>, |bx, p| grow(bx, &[*p, *p]))
+            .reduce(empty_box::<D>, |a, b| grow(a, &b));
         let mut items: Vec<([f64; D], usize)> = points.par_iter().copied().zip(0..n).collect();
         let mut nodes = vec![Node { split: 0.0, dim: 0 }; (1usize << levels) - 1];
         build_rec(&mut items, &mut nodes, levels, lo, hi);
