@@ -221,18 +221,20 @@ mod tests {
         (a, x, b)
     }
 
+    fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    }
+
     #[test]
     fn pcg_solves_a_symmetric_positive_definite_system() {
         let (a, x, b) = system(500, true);
         let d = inverse_diagonal(&a).unwrap();
         let (got, it) = pcg(&a, &d, &b, 1e-14, 200).unwrap();
         assert!(it < 100);
-        let err = got
-            .iter()
-            .zip(&x)
-            .map(|(g, x)| (g - x).abs())
-            .fold(0.0, f64::max);
-        assert!(err < 1e-12, "{err}");
+        assert!(max_diff(&got, &x) < 1e-12);
     }
 
     #[test]
@@ -241,12 +243,7 @@ mod tests {
         let d = inverse_diagonal(&a).unwrap();
         let (got, it) = bicgstab(&a, &d, &b, 1e-14, 200).unwrap();
         assert!(it < 100);
-        let err = got
-            .iter()
-            .zip(&x)
-            .map(|(g, x)| (g - x).abs())
-            .fold(0.0, f64::max);
-        assert!(err < 1e-12, "{err}");
+        assert!(max_diff(&got, &x) < 1e-12);
     }
 
     #[test]

@@ -55,6 +55,46 @@ impl RowBuilder {
     }
 }
 
+/// The distinct columns of a row under construction merged in a stack buffer of `N`
+/// entries by linear search (operator rows have a few dozen columns); entries beyond
+/// `N` distinct columns go straight to the [`RowBuilder`], which merges them on finish.
+#[derive(Debug)]
+pub struct StackRow<const N: usize> {
+    buf: [(usize, f64); N],
+    len: usize,
+}
+
+impl<const N: usize> Default for StackRow<N> {
+    fn default() -> Self {
+        Self {
+            buf: [(0, 0.0); N],
+            len: 0,
+        }
+    }
+}
+
+impl<const N: usize> StackRow<N> {
+    /// Add `v` at `col`.
+    #[inline]
+    pub fn add(&mut self, col: usize, v: f64, row: &mut RowBuilder) {
+        if let Some(entry) = self.buf[..self.len].iter_mut().find(|e| e.0 == col) {
+            entry.1 += v;
+        } else if self.len < N {
+            self.buf[self.len] = (col, v);
+            self.len += 1;
+        } else {
+            row.push(col, v);
+        }
+    }
+
+    /// Hand the merged entries to `row`.
+    pub fn flush(&self, row: &mut RowBuilder) {
+        for &(c, v) in &self.buf[..self.len] {
+            row.push(c, v);
+        }
+    }
+}
+
 /// Rows per parallel work item when building row by row.
 const ROW_CHUNK: usize = 1024;
 
@@ -295,28 +335,17 @@ impl Csr {
             );
         }
         Csr::from_row_fn(nrows, ncols, |i, row| {
-            let mut buf = [(0usize, 0.0f64); BUF];
-            let mut len = 0;
+            let mut acc = StackRow::<BUF>::default();
             for (a, b) in pairs {
                 let (ca, va) = a.row(i);
                 for (&k, &x) in ca.iter().zip(va) {
                     let (cb, vb) = b.row(k);
                     for (&j, &y) in cb.iter().zip(vb) {
-                        let v = x * y;
-                        if let Some(entry) = buf[..len].iter_mut().find(|e| e.0 == j) {
-                            entry.1 += v;
-                        } else if len < BUF {
-                            buf[len] = (j, v);
-                            len += 1;
-                        } else {
-                            row.push(j, v);
-                        }
+                        acc.add(j, x * y, row);
                     }
                 }
             }
-            for &(j, v) in &buf[..len] {
-                row.push(j, v);
-            }
+            acc.flush(row);
         })
     }
 

@@ -60,6 +60,8 @@ def test_bad_arguments_exit_with_a_message(capsys):
 def test_bench_prints_ratios_against_scipy(capsys):
     from partdiff.bench import main as bench_main
 
-    assert bench_main(sizes=[3000], repeat=1) == 0
+    # every part but the full convergence sweep (~10 s per worker)
+    parts = ("kdtree", "delaunay", "fem", "sme", "operators")
+    assert bench_main(sizes=[3000], repeat=1, parts=parts) == 0
     text = capsys.readouterr().out
     assert "Delaunay vs scipy (Qhull)" in text and "particles/s" in text and "MB" in text

@@ -77,7 +77,7 @@ def test_query_radius_matches_scipy(dim):
         indptr, indices = tree.query_radius(q, radius)
         ball = ref.query_ball_point(q, radius)
         assert indptr.shape == (len(q) + 1,) and indptr[0] == 0
-        assert indptr.dtype == np.intp and indices.dtype == np.intp
+        assert indptr.dtype == np.intp and indices.dtype == np.int32  # n < 2^31
         for a in range(len(q)):
             assert indices[indptr[a] : indptr[a + 1]].tolist() == sorted(ball[a])
 

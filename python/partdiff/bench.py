@@ -11,7 +11,8 @@ time of partdiff and of the obvious alternative and their ratio:
 * FEM lumped Laplacian (triangulation + cotangent assembly) vs scipy + NumPy;
 * SME Laplacian throughput (particles per second, random interior + ring);
 * assembly time per particle of every Laplacian (``operators``), and the fitted
-  exponent of time vs N for every partdiff task (1.0 = linear).
+  exponent of time vs N for every partdiff task (1.0 = linear);
+* the time of the full ``laplacians2d`` convergence sweep (``sweep``).
 
 Single-thread numbers come from a worker process started with
 ``RAYON_NUM_THREADS=1``, two-thread numbers from one with 2; each worker times
@@ -33,6 +34,13 @@ import numpy as np
 
 #: Largest N at which the scipy / NumPy baselines are run (they take ~10-20 s at 1e6).
 BASELINE_MAX = 1_000_000
+
+#: Largest N at which the Laplacians of every method are assembled (``operators``).
+OPS_MAX = 1_000_000
+
+#: Largest N for the max-ent Laplacians in ``operators`` (a Newton solve per particle;
+#: ``sme-galerkin`` also forms the Gᵀ W G product in scipy).
+OPS_MAXENT_MAX = 100_000
 
 
 def _best(f, repeat: int) -> float:
@@ -119,10 +127,10 @@ def _vm(key: str) -> int:
 
 
 def _worker(sizes, repeat, parts) -> dict:
-    return {str(n): _bench_size(n, repeat, parts) for n in sizes}
+    return {str(n): _bench_size(n, repeat, parts, sizes) for n in sizes}
 
 
-def _bench_size(n, repeat, parts) -> dict:
+def _bench_size(n, repeat, parts, sizes_of_run=()) -> dict:
     import scipy.spatial as ss
 
     import partdiff as pdf
@@ -181,18 +189,27 @@ def _bench_size(n, repeat, parts) -> dict:
             ),
             1,
         )
-    if "operators" in parts and n <= 200_000:
+    if "operators" in parts and n <= OPS_MAX:
         from .operators import LAPLACIANS
 
         cloud = pdf.layout("random", n, 2, seed=0)
+        ones = np.ones(len(cloud.points))
         for method in LAPLACIANS:
-            opts = {"on_failure": "drop"} if method in ("lme", "sme", "sme-galerkin") else {}
-            res[f"op_{method}"] = _best(
-                lambda m=method, o=opts: pdf.laplacian(
-                    cloud.points, method=m, boundary=cloud.boundary, **o
-                ),
-                1,
-            )
+            maxent = method in ("lme", "sme", "sme-galerkin")
+            if maxent and n > OPS_MAXENT_MAX:
+                continue
+            opts = {"on_failure": "drop"} if maxent else {}
+
+            def build(m=method, o=opts):
+                L = pdf.laplacian(cloud.points, method=m, boundary=cloud.boundary, **o)
+                if m == "fem-full":
+                    L @ ones  # the mass solve happens per application (iterative at scale)
+
+            res[f"op_{method}"] = _best(build, 1)
+    if "sweep" in parts and n == max(sizes_of_run):
+        t = time.perf_counter()
+        pdf.convergence("laplacians2d", progress=False, workers=1)
+        res["sweep_laplacians2d"] = time.perf_counter() - t
     return res
 
 
@@ -224,7 +241,9 @@ def _ratio(a, b):
 
 
 def main(
-    sizes=None, repeat: int = 3, parts=("kdtree", "delaunay", "fem", "sme", "operators")
+    sizes=None,
+    repeat: int = 3,
+    parts=("kdtree", "delaunay", "fem", "sme", "operators", "sweep"),
 ) -> int:
     """Run every benchmark and print the tables (see the module docstring)."""
     sizes = list(sizes or [10_000, 100_000, 1_000_000])
@@ -277,6 +296,14 @@ def main(
                 for n in sizes
             ]
             print(f"{k[3:]:<16} | " + " | ".join(cells) + " | " + " | ".join(cells2))
+        print("(fem-full includes one application: its mass solve is iterative at scale)")
+    big = str(max(sizes))
+    if "sweep_laplacians2d" in one[big]:
+        print(
+            "\nfull laplacians2d sweep (9 methods x 2 layouts x sizes up to 25 600 x 3 seeds, "
+            f"cases one at a time): 1 thread {one[big]['sweep_laplacians2d']:.1f} s, "
+            f"2 threads {two[big]['sweep_laplacians2d']:.1f} s"
+        )
     print("\nscaling with N, 1 thread: fitted exponent of time vs N (1.0 = linear)")
     for key in (
         "knn7_partdiff",
@@ -323,7 +350,7 @@ def _cli(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m partdiff.bench")
     ap.add_argument("--sizes", default="10000,100000,1000000")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--parts", default="kdtree,delaunay,fem,sme,operators")
+    ap.add_argument("--parts", default="kdtree,delaunay,fem,sme,operators,sweep")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--memory", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)

@@ -181,9 +181,11 @@ class KDTree:
         Returns
         -------
         indptr : (M + 1,) ndarray of intp
-        indices : (indptr[-1],) ndarray of intp
+        indices : (indptr[-1],) ndarray of int32 (intp for trees of 2^31 points or more)
             The neighbours of query ``a`` are ``indices[indptr[a]:indptr[a + 1]]``, sorted
-            by index (the query itself included when it is one of the points).
+            by index (the query itself included when it is one of the points). The
+            compact index type halves the memory of large lists (200 MB for 50
+            neighbours of 10⁶ points); ``scipy.sparse`` takes it as is.
 
         Examples
         --------

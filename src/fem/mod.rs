@@ -79,7 +79,7 @@ use rayon::prelude::*;
 use crate::delaunay::Triangulation;
 use crate::error::{Error, Result};
 use crate::reorder::Relabel;
-use crate::sparse::Csr;
+use crate::sparse::{Csr, StackRow};
 
 mod solve;
 #[cfg(test)]
@@ -592,27 +592,15 @@ impl Mesh {
             if skip.is_some_and(|s| s[a]) {
                 return;
             }
-            // Merge duplicate columns in a small stack buffer (a node has few neighbours)
-            // so the row builder receives each column once; overflow goes straight through.
-            let mut buf = [(0usize, 0.0f64); ROW_BUF];
-            let mut len = 0;
+            // duplicate columns merged on the stack (a node has few neighbours)
+            let mut acc = StackRow::<ROW_BUF>::default();
             for &slot in &self.vert_slots[self.vert_ptr[a]..self.vert_ptr[a + 1]] {
                 let (e, la) = (slot / 3, slot % 3);
                 for lb in 0..k {
-                    let (col, v) = (self.elements[e][lb], value(e, la, lb));
-                    if let Some(entry) = buf[..len].iter_mut().find(|x| x.0 == col) {
-                        entry.1 += v;
-                    } else if len < ROW_BUF {
-                        buf[len] = (col, v);
-                        len += 1;
-                    } else {
-                        row.push(col, v);
-                    }
+                    acc.add(self.elements[e][lb], value(e, la, lb), row);
                 }
             }
-            for &(col, v) in &buf[..len] {
-                row.push(col, v);
-            }
+            acc.flush(row);
         })
     }
 

@@ -175,14 +175,27 @@ impl<const D: usize> KdTree<D> {
     /// pass rebuilds each run's candidate indices from the recorded leaf list and expands
     /// the bits, without computing distances again.
     ///
+    /// The indices are `usize`, or `u32` ([`NeighbourIndex`]) for half the memory of
+    /// the output (~50 neighbours per point at 1e6 points: 200 MB instead of 400 MB).
+    ///
     /// # Panics
-    /// If `radii.len() != queries.len()` (the Python layer checks this first).
+    /// If `radii.len() != queries.len()` (the Python layer checks this first), or if `I`
+    /// cannot hold the indices of the tree's points.
     #[must_use]
-    pub fn within_batch(&self, queries: &[[f64; D]], radii: &[f64]) -> (Vec<usize>, Vec<usize>) {
+    pub fn within_batch<I: NeighbourIndex>(
+        &self,
+        queries: &[[f64; D]],
+        radii: &[f64],
+    ) -> (Vec<usize>, Vec<I>) {
         assert_eq!(
             radii.len(),
             queries.len(),
             "within_batch: one radius per query"
+        );
+        assert!(
+            self.len() <= I::MAX_LEN,
+            "within_batch: {} points do not fit the index type",
+            self.len()
         );
         let m = queries.len();
         let (order, leaves) = self.tree_order(queries);
@@ -222,7 +235,7 @@ impl<const D: usize> KdTree<D> {
         for a in 0..m {
             indptr[a + 1] += indptr[a];
         }
-        let mut indices = vec![0usize; indptr[m]];
+        let mut indices = vec![I::default(); indptr[m]];
         {
             let mut rows = rows_in_order(
                 &order,
@@ -273,7 +286,7 @@ impl<const D: usize> KdTree<D> {
                                         break;
                                     }
                                     let at = (key & 0xffff_ffff) as usize;
-                                    row[o] = (key >> 32) as usize;
+                                    row[o] = I::from_index((key >> 32) as usize);
                                     o += ((bits[at >> 6] >> (at & 63)) & 1) as usize;
                                 }
                             } else {
@@ -283,7 +296,7 @@ impl<const D: usize> KdTree<D> {
                                 self.within_leaves(q, radii[qi], &mut |lo, hi, b: Radius| {
                                     for (p, &i) in self.pts[lo..hi].iter().zip(&self.idx[lo..hi]) {
                                         if b.accept(dist2(q, p)) {
-                                            row[o] = i;
+                                            row[o] = I::from_index(i);
                                             o += 1;
                                         }
                                     }
@@ -369,15 +382,39 @@ fn rows_in_order<R: Default>(order: &[usize], rows: impl Iterator<Item = R>) -> 
     out
 }
 
+/// Index type of the neighbour lists of [`KdTree::within_batch`].
+pub trait NeighbourIndex: Copy + Default + Ord + Send + Sync {
+    /// Largest number of points whose indices the type holds.
+    const MAX_LEN: usize;
+    /// `i < MAX_LEN` as this type.
+    fn from_index(i: usize) -> Self;
+}
+
+impl NeighbourIndex for usize {
+    const MAX_LEN: usize = usize::MAX;
+    #[inline]
+    fn from_index(i: usize) -> Self {
+        i
+    }
+}
+
+impl NeighbourIndex for u32 {
+    const MAX_LEN: usize = u32::MAX as usize;
+    #[inline]
+    fn from_index(i: usize) -> Self {
+        u32::try_from(i).unwrap_or(u32::MAX)
+    }
+}
+
 /// Splits the CSR `indices` buffer into its rows, in row order.
-struct CsrRows<'a> {
-    rest: &'a mut [usize],
+struct CsrRows<'a, I> {
+    rest: &'a mut [I],
     indptr: &'a [usize],
     a: usize,
 }
 
-impl<'a> Iterator for CsrRows<'a> {
-    type Item = &'a mut [usize];
+impl<'a, I> Iterator for CsrRows<'a, I> {
+    type Item = &'a mut [I];
     fn next(&mut self) -> Option<Self::Item> {
         if self.a + 1 >= self.indptr.len() {
             return None;

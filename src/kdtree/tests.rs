@@ -393,7 +393,7 @@ fn batch_radius_on_grid_ties_matches_brute_force() {
     let radii: Vec<f64> = (0..pts.len())
         .map(|a| [1.0, 2f64.sqrt(), 5f64.sqrt(), 2.0, 0.0][a % 5])
         .collect();
-    let (indptr, indices) = tree.within_batch(&pts, &radii);
+    let (indptr, indices) = tree.within_batch::<usize>(&pts, &radii);
     for (a, q) in pts.iter().enumerate() {
         assert_eq!(
             &indices[indptr[a]..indptr[a + 1]],
@@ -402,4 +402,11 @@ fn batch_radius_on_grid_ties_matches_brute_force() {
             radii[a]
         );
     }
+    // the compact index type gives the same lists
+    let (indptr32, indices32) = tree.within_batch::<u32>(&pts, &radii);
+    assert_eq!(indptr32, indptr);
+    assert!(indices32
+        .iter()
+        .zip(&indices)
+        .all(|(&a, &b)| a as usize == b));
 }

@@ -6,8 +6,6 @@ use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use rayon::prelude::*;
-
 use crate::sparse::Csr;
 
 /// Borrow an `(n, D)` C-contiguous float64 array as `&[[f64; D]]` without copying.
@@ -42,18 +40,13 @@ pub fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option
 
 /// Move a `Vec<usize>` into a numpy intp array (the allocation is reused in place).
 pub fn usize_to_numpy(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<isize>> {
-    py.detach(|| to_isize(v)).into_pyarray(py)
+    to_isize(v).into_pyarray(py)
 }
 
-/// `usize` indices as numpy's `intp` (indices are below `isize::MAX`); large outputs
-/// (neighbour lists, operators) are converted in parallel.
+/// `usize` indices as numpy's `intp`, reinterpreted in place: no pass over the data and
+/// no second buffer (indices and the `n` sentinel are far below `isize::MAX`).
 pub fn to_isize(v: Vec<usize>) -> Vec<isize> {
-    #[allow(clippy::cast_possible_wrap)]
-    if v.len() < 1 << 16 {
-        v.into_iter().map(|x| x as isize).collect()
-    } else {
-        v.par_iter().map(|&x| x as isize).collect()
-    }
+    bytemuck::allocation::cast_vec(v)
 }
 
 /// The CSR parts `(data, indices, indptr, (nrows, ncols))` that

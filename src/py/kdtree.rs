@@ -136,7 +136,7 @@ impl PyKdTree {
         });
         Ok((
             d.into_pyarray(py).reshape([m, k])?,
-            py.detach(|| to_isize(i)).into_pyarray(py).reshape([m, k])?,
+            to_isize(i).into_pyarray(py).reshape([m, k])?,
         ))
     }
 
@@ -148,7 +148,7 @@ impl PyKdTree {
         x: PyReadonlyArray2<'py, f64>,
         r: PyReadonlyArray1<'py, f64>,
         workers: isize,
-    ) -> PyResult<(IdxArray1<'py>, IdxArray1<'py>)> {
+    ) -> PyResult<(IdxArray1<'py>, Bound<'py, PyAny>)> {
         let radii = as_slice(&r)?;
         if radii.len() != x.shape()[0] {
             return Err(PyValueError::new_err(format!(
@@ -163,11 +163,21 @@ impl PyKdTree {
                 radii[a]
             )));
         }
+        // int32 indices below 2^31 points (as scipy.sparse does): half the output memory
         let (indptr, indices) = dispatch!(&self.tree, t, {
             let q = as_points::<D>(&x)?;
-            py.detach(|| with_workers(workers, || t.within_batch(q, radii)))?
+            if t.len() <= i32::MAX as usize {
+                let (p, i) =
+                    py.detach(|| with_workers(workers, || t.within_batch::<u32>(q, radii)))?;
+                let i: Vec<i32> = bytemuck::allocation::cast_vec(i);
+                (p, i.into_pyarray(py).into_any())
+            } else {
+                let (p, i) =
+                    py.detach(|| with_workers(workers, || t.within_batch::<usize>(q, radii)))?;
+                (p, usize_to_numpy(py, i).into_any())
+            }
         });
-        Ok((usize_to_numpy(py, indptr), usize_to_numpy(py, indices)))
+        Ok((usize_to_numpy(py, indptr), indices))
     }
 }
 
