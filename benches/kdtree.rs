@@ -56,7 +56,7 @@ fn bench_radius50(c: &mut Criterion) {
         let radii = vec![r; n];
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &pts, |b, pts| {
-            b.iter(|| tree.within_batch(black_box(pts), &radii));
+            b.iter(|| tree.within_batch::<u32>(black_box(pts), &radii));
         });
     }
     g.finish();

@@ -227,7 +227,7 @@ fn batch_suite<const D: usize>(seed: u64) {
     let radii: Vec<f64> = (0..queries.len())
         .map(|a| 0.01 + 0.1 * ((a % 7) as f64) / 7.0)
         .collect();
-    let (indptr, indices) = tree.within_batch(&queries, &radii);
+    let (indptr, indices) = tree.within_batch::<usize>(&queries, &radii);
     assert_eq!(indptr.len(), queries.len() + 1);
     assert_eq!(indices.len(), indptr[queries.len()]);
     for (a, q) in queries.iter().enumerate() {
@@ -264,7 +264,7 @@ fn bounded_batch_on_exact_grid_is_strict() {
         assert_eq!((d[a * 5], i[a * 5]), (0.0, a));
         assert_eq!((d[a * 5 + 1], i[a * 5 + 1]), (f64::INFINITY, pts.len()));
     }
-    let (indptr, _) = tree.within_batch(&pts, &vec![1.0; pts.len()]);
+    let (indptr, _) = tree.within_batch::<usize>(&pts, &vec![1.0; pts.len()]);
     assert_eq!(indptr[1] - indptr[0], 3); // corner: itself and two neighbours at exactly 1
 }
 
@@ -351,7 +351,7 @@ fn batch_runs_and_fallbacks_match_brute_force() {
     let radii: Vec<f64> = (0..queries.len())
         .map(|a| [0.003, 0.02, 0.3, 0.7, -1.0][a % 5])
         .collect();
-    let (indptr, indices) = tree.within_batch(&queries, &radii);
+    let (indptr, indices) = tree.within_batch::<usize>(&queries, &radii);
     for (a, q) in queries.iter().enumerate() {
         assert_eq!(
             &indices[indptr[a]..indptr[a + 1]],
@@ -370,7 +370,7 @@ fn batch_runs_and_fallbacks_match_brute_force() {
         let got: Vec<(usize, f64)> = (0..3).map(|t| (i[a * 3 + t], d[a * 3 + t])).collect();
         assert_eq!(got, brute_knn(&pts, &qn[a], 3), "query {a}");
     }
-    let (indptr, indices) = tree.within_batch(&qn, &vec![0.05; qn.len()]);
+    let (indptr, indices) = tree.within_batch::<usize>(&qn, &vec![0.05; qn.len()]);
     assert_eq!(indptr[8] - indptr[7], 0);
     for a in [0usize, 6, 8, 2500] {
         assert_eq!(
