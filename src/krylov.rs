@@ -39,6 +39,21 @@ fn matvec_into(a: &Csr, x: &[f64], y: &mut [f64]) {
     });
 }
 
+/// Confirm convergence with the true residual `b − A x` (the recursive one drifts):
+/// `None` if `‖b − A x‖₂ <= bound`, else the true residual to continue from. `work` is
+/// scratch of length `n`.
+fn unconverged_residual(
+    a: &Csr,
+    x: &[f64],
+    b: &[f64],
+    bound: f64,
+    work: &mut [f64],
+) -> Option<Vec<f64>> {
+    matvec_into(a, x, work);
+    let res: Vec<f64> = b.iter().zip(work.iter()).map(|(b, w)| b - w).collect();
+    (norm(&res) > bound).then_some(res)
+}
+
 /// The inverse diagonal of `a`, or `None` if a diagonal entry is not positive.
 #[must_use]
 pub fn inverse_diagonal(a: &Csr) -> Option<Vec<f64>> {
@@ -83,13 +98,10 @@ pub fn pcg(
         x.par_iter_mut().zip(&p).for_each(|(x, p)| *x += alpha * p);
         r.par_iter_mut().zip(&q).for_each(|(r, q)| *r -= alpha * q);
         if norm(&r) <= tol * bn {
-            // confirm with the true residual (the recursive one drifts)
-            matvec_into(a, &x, &mut q);
-            let res: Vec<f64> = b.iter().zip(&q).map(|(b, q)| b - q).collect();
-            if norm(&res) <= tol * bn {
-                return Some((x, it));
+            match unconverged_residual(a, &x, b, tol * bn, &mut q) {
+                None => return Some((x, it)),
+                Some(res) => r = res,
             }
-            r = res;
         }
         z.par_iter_mut()
             .zip(&r)
@@ -176,13 +188,10 @@ pub fn bicgstab(
                 .for_each(|((r, s), t)| *r = s - omega * t);
         }
         if norm(&r) <= tol * bn {
-            // confirm with the true residual
-            matvec_into(a, &x, &mut t);
-            let res: Vec<f64> = b.iter().zip(&t).map(|(b, t)| b - t).collect();
-            if norm(&res) <= tol * bn {
-                return Some((x, it));
+            match unconverged_residual(a, &x, b, tol * bn, &mut t) {
+                None => return Some((x, it)),
+                Some(res) => r = res,
             }
-            r = res;
         }
     }
     None
