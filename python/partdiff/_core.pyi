@@ -95,6 +95,13 @@ class VoronoiDual:
     def divgrad(self) -> CsrParts: ...
     def covolume_laplacian(self) -> CsrParts: ...
 
+def voronoi_box_operators(
+    points: F64,
+    box: tuple[float, float, float, float],
+    which: str,
+    boundary: NDArray[np.bool_] | None = None,
+) -> list[CsrParts]: ...
+
 # -- FEM ----------------------------------------------------------------------------
 class FemFullLaplacian:
     @property
@@ -106,7 +113,11 @@ class FemFullLaplacian:
     def stiffness(self) -> CsrParts: ...
     def mass(self) -> CsrParts: ...
 
+def fem_delaunay_triangles(points: F64) -> Intp: ...
+
 class FemMesh:
+    @staticmethod
+    def delaunay(points: F64) -> FemMesh: ...
     @staticmethod
     def from_nodes_1d(x: F64) -> FemMesh: ...
     @staticmethod
@@ -141,13 +152,30 @@ class FemMesh:
 # -- SPH ----------------------------------------------------------------------------
 def sph_volumes(points: F64, kernel: str, h: float | None, eta: float, k: int) -> Any: ...
 def sph_gradient(
-    points: F64, kernel: str, h: float | None, eta: float, k: int, form: str
+    points: F64,
+    kernel: str,
+    h: float | None,
+    eta: float,
+    k: int,
+    form: str,
+    boundary: NDArray[np.bool_] | None = None,
 ) -> list[CsrParts]: ...
 def sph_divergence(
-    points: F64, kernel: str, h: float | None, eta: float, k: int
+    points: F64,
+    kernel: str,
+    h: float | None,
+    eta: float,
+    k: int,
+    boundary: NDArray[np.bool_] | None = None,
 ) -> list[CsrParts]: ...
 def sph_laplacian(
-    points: F64, kernel: str, h: float | None, eta: float, k: int, form: str
+    points: F64,
+    kernel: str,
+    h: float | None,
+    eta: float,
+    k: int,
+    form: str,
+    boundary: NDArray[np.bool_] | None = None,
 ) -> CsrParts: ...
 
 # -- max-ent ------------------------------------------------------------------------
