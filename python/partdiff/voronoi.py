@@ -81,10 +81,14 @@ def _operators(points, closure, box, which: str, boundary=None):
         mask = as_optional_mask(boundary, len(pts))
         return [csr_from_parts(m) for m in _core.voronoi_box_operators(pts, b, which, mask)]
     vor = Voronoi(points, closure=closure, box=box)
-    method = {"divgrad": vor.divgrad, "covolume": vor.covolume_laplacian}.get(which)
-    ops = [method()] if method is not None else list(
-        vor.gradient() if which == "gradient" else vor.divergence()
-    )
+    build = {
+        "gradient": vor.gradient,
+        "divergence": vor.divergence,
+        "divgrad": vor.divgrad,
+        "covolume": vor.covolume_laplacian,
+    }[which]
+    built = build()
+    ops = list(built) if isinstance(built, tuple) else [built]
     if boundary is None:
         return ops
     mask = as_mask(boundary, vor.n)

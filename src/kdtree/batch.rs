@@ -205,7 +205,7 @@ impl<const D: usize> KdTree<D> {
             .zip(order.par_chunks(CHUNK).zip(leaves.par_chunks(CHUNK)))
             .map(|(cs, (qs, ls))| {
                 let mut scratch = Scratch::default();
-                let mut acc = Accepted::default();
+                let mut acc = Accepted::new();
                 for (t0, t1) in runs(ls) {
                     let run = &qs[t0..t1];
                     let ok = self.within_run(queries, radii, run, &mut scratch);
@@ -313,7 +313,7 @@ impl<const D: usize> KdTree<D> {
 
 /// What the count pass of [`KdTree::within_batch`] found in one chunk of queries, for
 /// the fill pass to replay.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Accepted {
     /// Whether run `r` used the candidate buffer (else the single-query descent).
     ok: Vec<bool>,
@@ -327,11 +327,17 @@ struct Accepted {
 }
 
 impl Accepted {
-    fn push_run(&mut self, ok: bool, cand: &[u32]) {
-        if self.cand_ptr.is_empty() {
-            self.cand_ptr.push(0);
-            self.bits_ptr.push(0);
+    fn new() -> Self {
+        Self {
+            ok: Vec::new(),
+            cand: Vec::new(),
+            cand_ptr: vec![0],
+            bits: Vec::new(),
+            bits_ptr: vec![0],
         }
+    }
+
+    fn push_run(&mut self, ok: bool, cand: &[u32]) {
         self.ok.push(ok);
         if ok {
             self.cand.extend_from_slice(cand);

@@ -28,6 +28,34 @@ pub fn as_slice<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
         .map_err(|_| PyValueError::new_err("array must be C-contiguous float64"))
 }
 
+/// Copy an `(m, 3)` C-contiguous intp array of triangle indices (`name` in messages),
+/// rejecting negative entries; range and orientation are checked by the core.
+pub fn as_triangles(a: &PyReadonlyArray2<'_, isize>, name: &str) -> PyResult<Vec<[usize; 3]>> {
+    if a.shape()[1] != 3 {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (m, 3), got {:?}",
+            a.shape()
+        )));
+    }
+    let flat = a
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a C-contiguous intp array")))?;
+    flat.as_chunks::<3>()
+        .0
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let mut out = [0usize; 3];
+            for k in 0..3 {
+                out[k] = usize::try_from(t[k]).map_err(|_| {
+                    PyValueError::new_err(format!("{name}: row {i} has a negative vertex index"))
+                })?;
+            }
+            Ok(out)
+        })
+        .collect()
+}
+
 /// Borrow an optional contiguous bool mask (the `boundary` arguments).
 pub fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option<&'a [bool]>> {
     m.as_ref()

@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::{as_mask, as_points, as_slice, csr_to_py, CsrParts};
+use super::convert::{as_mask, as_points, as_slice, as_triangles, csr_to_py, CsrParts};
 use super::delaunay::rows_to_numpy;
 use crate::fem::{FullLaplacian, MassBoundaryRule, MassKind, Mesh};
 
@@ -18,30 +18,6 @@ pub struct PyFemMesh(Mesh);
 /// The factorised full-mass Laplacian `g = m⁻¹ Λ f`.
 #[pyclass(name = "FemFullLaplacian", module = "partdiff._core", frozen)]
 pub struct PyFemFullLaplacian(FullLaplacian);
-
-/// `(m, 3)` intp triangles as `Vec<[usize; 3]>` (negative indices rejected).
-fn triangles_from(triangles: &PyReadonlyArray2<'_, isize>) -> PyResult<Vec<[usize; 3]>> {
-    if triangles.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!(
-            "simplices must have shape (m, 3), got {:?}",
-            triangles.shape()
-        )));
-    }
-    let flat = triangles
-        .as_slice()
-        .map_err(|_| PyValueError::new_err("simplices must be a C-contiguous intp array"))?;
-    if let Some(pos) = flat.iter().position(|&v| v < 0) {
-        return Err(PyValueError::new_err(format!(
-            "simplex {} has a negative vertex index",
-            pos / 3
-        )));
-    }
-    #[allow(clippy::cast_sign_loss)]
-    Ok(flat
-        .chunks_exact(3)
-        .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
-        .collect())
-}
 
 fn rule_from(s: &str) -> PyResult<MassBoundaryRule> {
     match s {
@@ -99,7 +75,7 @@ impl PyFemMesh {
         period: (f64, f64),
     ) -> PyResult<Self> {
         let pts = as_points::<2>(&points)?;
-        let tris = triangles_from(&triangles)?;
+        let tris = as_triangles(&triangles, "simplices")?;
         let sh = offsets.shape();
         if sh[0] != tris.len() || sh[1] != 3 || sh[2] != 2 {
             return Err(PyValueError::new_err(format!(
@@ -128,7 +104,7 @@ impl PyFemMesh {
         triangles: PyReadonlyArray2<'_, isize>,
     ) -> PyResult<Self> {
         let pts = as_points::<2>(&points)?;
-        let tris = triangles_from(&triangles)?;
+        let tris = as_triangles(&triangles, "simplices")?;
         Ok(Self(py.detach(|| Mesh::from_triangles(pts, &tris))?))
     }
 

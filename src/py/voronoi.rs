@@ -6,37 +6,10 @@ use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use super::convert::{as_mask, as_points, csr_to_py, CsrParts};
+use super::convert::{as_mask, as_points, as_triangles, csr_to_py, CsrParts};
 use crate::delaunay::Triangulation;
 use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect};
 use crate::voronoi_ops;
-
-/// Copy an `(m, 3)` intp array of triangle indices (negative entries rejected).
-fn as_triangles(a: &PyReadonlyArray2<'_, isize>) -> PyResult<Vec<[usize; 3]>> {
-    if a.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!(
-            "triangles must have shape (m, 3), got {:?}",
-            a.shape()
-        )));
-    }
-    let flat = a
-        .as_slice()
-        .map_err(|_| PyValueError::new_err("triangles must be a C-contiguous intp array"))?;
-    flat.as_chunks::<3>()
-        .0
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let mut out = [0usize; 3];
-            for k in 0..3 {
-                out[k] = usize::try_from(t[k]).map_err(|_| {
-                    PyValueError::new_err(format!("triangle {i} has a negative vertex index"))
-                })?;
-            }
-            Ok(out)
-        })
-        .collect()
-}
 
 fn rect(b: (f64, f64, f64, f64)) -> Rect {
     Rect::new(b.0, b.1, b.2, b.3)
@@ -91,7 +64,7 @@ impl PyPeriodicExtension {
         py: Python<'_>,
         triangles: PyReadonlyArray2<'_, isize>,
     ) -> PyResult<f64> {
-        let tri = as_triangles(&triangles)?;
+        let tri = as_triangles(&triangles, "triangles")?;
         Ok(py.detach(|| self.0.margin_needed(&tri))?)
     }
 }
@@ -111,7 +84,7 @@ impl PyDual {
         r#box: (f64, f64, f64, f64),
     ) -> PyResult<Self> {
         let pts = as_points::<2>(&points)?;
-        let tri = as_triangles(&triangles)?;
+        let tri = as_triangles(&triangles, "triangles")?;
         Ok(Self(py.detach(|| Dual::from_box(pts, &tri, rect(r#box)))?))
     }
 
@@ -137,7 +110,7 @@ impl PyDual {
         ext: &PyPeriodicExtension,
         triangles: PyReadonlyArray2<'_, isize>,
     ) -> PyResult<Self> {
-        let tri = as_triangles(&triangles)?;
+        let tri = as_triangles(&triangles, "triangles")?;
         Ok(Self(py.detach(|| Dual::from_periodic(&ext.0, &tri))?))
     }
 
@@ -149,7 +122,7 @@ impl PyDual {
         ext: &PyPeriodicExtension,
         triangles: PyReadonlyArray2<'_, isize>,
     ) -> PyResult<(Option<Self>, f64)> {
-        let tri = as_triangles(&triangles)?;
+        let tri = as_triangles(&triangles, "triangles")?;
         Ok(match py.detach(|| Dual::try_from_periodic(&ext.0, &tri))? {
             PeriodicOutcome::Dual(d) => (Some(Self(*d)), ext.0.margin),
             PeriodicOutcome::MarginTooSmall { needed } => (None, needed),

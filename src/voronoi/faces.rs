@@ -31,6 +31,7 @@ use robust::incircle;
 
 use super::clip::{Polygon, WALL};
 use super::{coord, CellFace, Closure, Dual, Rect, NONE};
+use crate::sparse::split_at_bounds;
 
 /// Edges per parallel work item.
 const CHUNK: usize = 4096;
@@ -93,7 +94,7 @@ fn sort_segments(ptr: &[usize], recs: &mut [EdgeRec]) {
     let bounds: Vec<usize> = (0..=n.div_ceil(CHUNK))
         .map(|c| ptr[(c * CHUNK).min(n)])
         .collect();
-    super::split_at_bounds(recs, &bounds)
+    split_at_bounds(recs, &bounds)
         .into_par_iter()
         .enumerate()
         .for_each(|(c, e)| {
@@ -240,14 +241,14 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
     let bounds: Vec<usize> = (0..=n.div_ceil(CHUNK))
         .map(|ch| ptr[(ch * CHUNK).min(n)])
         .collect();
-    super::split_at_bounds(&mut edges, &bounds)
+    split_at_bounds(&mut edges, &bounds)
         .into_par_iter()
-        .zip(super::split_at_bounds(&mut face_lengths, &bounds))
-        .zip(super::split_at_bounds(&mut face_midpoints, &bounds))
-        .zip(super::split_at_bounds(&mut unit_vectors, &bounds))
-        .zip(super::split_at_bounds(&mut distances, &bounds))
-        .zip(super::split_at_bounds(&mut c, &bounds))
-        .zip(super::split_at_bounds(&mut flags, &bounds))
+        .zip(split_at_bounds(&mut face_lengths, &bounds))
+        .zip(split_at_bounds(&mut face_midpoints, &bounds))
+        .zip(split_at_bounds(&mut unit_vectors, &bounds))
+        .zip(split_at_bounds(&mut distances, &bounds))
+        .zip(split_at_bounds(&mut c, &bounds))
+        .zip(split_at_bounds(&mut flags, &bounds))
         .enumerate()
         .for_each(|(ch, ((((((ed, len), mid), uv), dist), cc), fl))| {
             let base = bounds[ch];

@@ -75,7 +75,7 @@ mod faces;
 pub mod periodic;
 pub(crate) mod stencil;
 
-pub(crate) use crate::sparse::split_at_bounds;
+use crate::sparse::split_at_bounds;
 use rayon::prelude::*;
 use robust::{incircle, orient2d, Coord};
 

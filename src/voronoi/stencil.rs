@@ -5,7 +5,8 @@
 
 use rayon::prelude::*;
 
-use super::{split_at_bounds, Dual, NONE};
+use super::{Dual, NONE};
+use crate::sparse::split_at_bounds;
 use crate::sparse::Csr;
 
 /// Rows per parallel work item.
