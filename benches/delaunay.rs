@@ -2,7 +2,7 @@
 //! to 10^6 (and 4·10^6 with `DELAUNAY_BENCH_LARGE=1`), a regular grid, and batch
 //! point location. Single-thread numbers: run with `RAYON_NUM_THREADS=1`.
 
-use _core::delaunay::Triangulation;
+use _core::geometry::delaunay::Triangulation;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

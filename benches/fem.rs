@@ -2,7 +2,7 @@
 //! div∘grad, and the factorisation of the full-mass Laplacian, on perturbed grids of
 //! 10⁴ to 10⁶ nodes (two triangles per grid cell). Run with `cargo bench --bench fem`.
 
-use _core::fem::{MassBoundaryRule, Mesh};
+use _core::operators::fem::{MassBoundaryRule, Mesh};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

@@ -2,7 +2,7 @@
 //! radius lists with ~50 neighbours per point, and `local_h`, for 10³ … 10⁶ uniform points.
 //! `cargo bench --bench kdtree`; single-thread numbers with `RAYON_NUM_THREADS=1`.
 
-use _core::kdtree::{local_h, KdTree};
+use _core::geometry::kdtree::{local_h, KdTree};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

@@ -5,7 +5,9 @@
 //!
 //! `cargo bench --bench maxent` (release profile, all cores).
 
-use _core::maxent::{h_1d_rule, laplacian, shape_functions, Derivs, MaxEntParams, Method};
+use _core::operators::maxent::{
+    h_1d_rule, laplacian, shape_functions, Derivs, MaxEntParams, Method,
+};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

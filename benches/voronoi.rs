@@ -9,9 +9,9 @@
 
 use std::hint::black_box;
 
-use _core::delaunay::Triangulation;
-use _core::voronoi::{Dual, Rect};
-use _core::voronoi_ops;
+use _core::geometry::delaunay::Triangulation;
+use _core::geometry::voronoi::{Dual, Rect};
+use _core::operators::voronoi as voronoi_ops;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

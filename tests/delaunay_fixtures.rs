@@ -2,7 +2,7 @@
 //! triangulators; several hold duplicates, merged here), `robust1.json` rescaled,
 //! and large regular / perturbed grids (1000 × 1000) with the diagonal check.
 
-use _core::delaunay::{DuplicatePolicy, Triangulation};
+use _core::geometry::delaunay::{DuplicatePolicy, Triangulation};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 use std::collections::HashSet;

@@ -12,7 +12,7 @@ from scipy.spatial import ConvexHull
 from scipy.spatial import Delaunay as ScipyDelaunay
 
 import partdiff
-from partdiff.delaunay import Delaunay
+from partdiff.geometry.delaunay import Delaunay
 
 FIXTURES = Path(__file__).parent / "fixtures" / "delaunator"
 SEED = 20240607

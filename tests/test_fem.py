@@ -1,4 +1,4 @@
-"""FEM operators (partdiff.fem): exact answers, an independent NumPy assembly as oracle,
+"""FEM operators (partdiff.operators.fem): exact answers, an independent NumPy assembly as oracle,
 scipy solves as oracles for the factorised operators, and bad input."""
 
 from __future__ import annotations
@@ -9,13 +9,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.linalg import LinearOperator
 
-from partdiff import GeometryError, fem, layouts
+from partdiff import GeometryError, layouts
 from partdiff.diagnostics import (
     consistency_residuals,
     max_symmetric_eigenvalue,
     symmetry_defect,
 )
-from partdiff.fem import (
+from partdiff.operators import fem
+from partdiff.operators.fem import (
     FemFullLaplacian,
     fem_divergence,
     fem_divgrad,

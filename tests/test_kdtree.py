@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from partdiff.kdtree import KDTree, local_h
+from partdiff.geometry.kdtree import KDTree, local_h
 
 SEED = 20261212
 

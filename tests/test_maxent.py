@@ -14,7 +14,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from partdiff import _core
-from partdiff.maxent import maxent_gradient, maxent_laplacian, shape_functions
+from partdiff.operators.maxent import maxent_gradient, maxent_laplacian, shape_functions
 
 ConvergenceError = _core.ConvergenceError
 
@@ -386,7 +386,7 @@ def test_sme_galerkin_is_symmetric_negative_semidefinite_and_annihilates_constan
     assert np.all(np.diff(L.indptr)[boundary] == 0)
     # lumped masses of the interior particles are positive and the weights sum to the area
     assert np.all(L.mass[:300] > 0)
-    from partdiff.maxent import _pu_weights
+    from partdiff.operators.maxent import _pu_weights
 
     assert _pu_weights(pts).sum() == pytest.approx(1.0, rel=1e-12)
     with pytest.raises(ValueError, match="weights"):
@@ -396,7 +396,7 @@ def test_sme_galerkin_is_symmetric_negative_semidefinite_and_annihilates_constan
 
 
 def test_pu_weights_1d_are_hat_integrals():
-    from partdiff.maxent import _pu_weights
+    from partdiff.operators.maxent import _pu_weights
 
     x = np.array([[0.5], [0.0], [0.25], [1.0]])
     np.testing.assert_array_equal(_pu_weights(x), [0.375, 0.125, 0.25, 0.25])

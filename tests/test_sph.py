@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from partdiff.sph import sph_divergence, sph_gradient, sph_laplacian, sph_volumes
+from partdiff.operators.sph import sph_divergence, sph_gradient, sph_laplacian, sph_volumes
 
 SEED = 4177
 

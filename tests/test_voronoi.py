@@ -13,8 +13,8 @@ import scipy.sparse as sp
 from scipy.spatial import Voronoi as ScipyVoronoi
 
 import partdiff
-from partdiff.voronoi import (
-    Voronoi,
+from partdiff.geometry.voronoi import Voronoi
+from partdiff.operators.voronoi import (
     covolume_laplacian,
     voronoi_divergence,
     voronoi_divgrad,

@@ -19,13 +19,11 @@ from importlib.metadata import PackageNotFoundError, version
 
 from ._core import ConvergenceError, GeometryError
 from .convergence import ConvergenceResult, convergence
-from .delaunay import Delaunay
 from .diagnostics import consistency_residuals, max_symmetric_eigenvalue, symmetry_defect
-from .kdtree import KDTree, local_h
+from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
-from .maxent import shape_functions
 from .operators import divergence, gradient, laplacian
-from .voronoi import Voronoi
+from .operators.maxent import shape_functions
 
 try:
     __version__ = version("partdiff")

@@ -173,7 +173,7 @@ def _bench_size(n, repeat, parts, sizes_of_run=()) -> dict:
                 lambda: numpy_fem_lumped_laplacian(pts, ss.Delaunay(pts).simplices), 1
             )
         # assembly alone, both on the same (partdiff) triangulation
-        from .fem import fem_laplacian
+        from .operators.fem import fem_laplacian
 
         simplices = pdf.Delaunay(pts).simplices
         res["fem_assembly_partdiff"] = _best(lambda: fem_laplacian(pts, simplices), repeat)

@@ -466,7 +466,7 @@ def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[
             g = fn.laplacian(pts)
             ev = cloud.interior.copy()
             if study.quantity == "poisson":
-                from .fem import fem_poisson
+                from .operators.fem import fem_poisson
 
                 approx = fem_poisson(
                     pts, g, cloud.boundary, f[cloud.boundary], mass=method.split("-")[1]

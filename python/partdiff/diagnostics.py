@@ -52,7 +52,7 @@ def consistency_residuals(op, points, *, kind: str = "laplacian", rows=None) -> 
     --------
     >>> import numpy as np
     >>> x = np.linspace(0.0, 1.0, 6)
-    >>> from partdiff.fem import fem_laplacian
+    >>> from partdiff.operators.fem import fem_laplacian
     >>> L = fem_laplacian(x, boundary=[0, 5])
     >>> r = consistency_residuals(L, x, rows=np.arange(1, 5))
     >>> bool(max(r.values()) < 1e-10)

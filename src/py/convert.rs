@@ -6,7 +6,7 @@ use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::sparse::Csr;
+use crate::linalg::sparse::Csr;
 
 /// Borrow an `(n, D)` C-contiguous float64 array as `&[[f64; D]]` without copying.
 pub fn as_points<'a, const D: usize>(a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<&'a [[f64; D]]> {

@@ -1,4 +1,4 @@
-//! Bindings for [`crate::delaunay`]: `_core.delaunay(points, merge_duplicates)`
+//! Bindings for [`crate::geometry::delaunay`]: `_core.delaunay(points, merge_duplicates)`
 //! returns a frozen `Triangulation` whose methods hand the flat arrays to numpy.
 //! The triangulation, point location and edge extraction run with the GIL released.
 
@@ -8,7 +8,7 @@ use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use super::convert::{as_points, usize_to_numpy};
-use crate::delaunay::{DuplicatePolicy, Triangulation, NONE};
+use crate::geometry::delaunay::{DuplicatePolicy, Triangulation, NONE};
 
 /// `usize` index to numpy `intp`, [`NONE`] to −1.
 #[allow(clippy::cast_possible_wrap)]

@@ -1,4 +1,4 @@
-//! Bindings of [`crate::fem`]: a mesh object (`FemMesh`) that builds every FEM matrix
+//! Bindings of [`crate::operators::fem`]: a mesh object (`FemMesh`) that builds every FEM matrix
 //! and operator, and the factorised full-mass Laplacian (`FemFullLaplacian`). The Python
 //! layer `partdiff.fem` coerces and validates the arrays before calling these.
 
@@ -9,9 +9,9 @@ use pyo3::prelude::*;
 
 use super::convert::{as_mask, as_points, as_slice, as_triangles, csr_to_py, CsrParts};
 use super::delaunay::rows_to_numpy;
-use crate::fem::{FullLaplacian, MassBoundaryRule, MassKind, Mesh};
+use crate::operators::fem::{FullLaplacian, MassBoundaryRule, MassKind, Mesh};
 
-/// A 1D or 2D mesh of linear elements (see `crate::fem::Mesh`).
+/// A 1D or 2D mesh of linear elements (see `crate::operators::fem::Mesh`).
 #[pyclass(name = "FemMesh", module = "partdiff._core", frozen)]
 pub struct PyFemMesh(Mesh);
 
@@ -40,7 +40,7 @@ fn mass_from(s: &str) -> PyResult<MassKind> {
     }
 }
 
-fn csr_list<'py>(py: Python<'py>, v: Vec<crate::sparse::Csr>) -> Vec<CsrParts<'py>> {
+fn csr_list<'py>(py: Python<'py>, v: Vec<crate::linalg::sparse::Csr>) -> Vec<CsrParts<'py>> {
     v.into_iter().map(|m| csr_to_py(py, m)).collect()
 }
 
@@ -109,7 +109,7 @@ impl PyFemMesh {
     }
 
     /// 2D mesh of the Delaunay triangulation of `(n, 2)` points, tie-broken by a tiny
-    /// shear and relabelled along the Hilbert curve inside (`crate::fem::Mesh::delaunay`).
+    /// shear and relabelled along the Hilbert curve inside (`crate::operators::fem::Mesh::delaunay`).
     #[staticmethod]
     fn delaunay(py: Python<'_>, points: PyReadonlyArray2<'_, f64>) -> PyResult<Self> {
         let pts = as_points::<2>(&points)?;
@@ -287,14 +287,14 @@ impl PyFemFullLaplacian {
 }
 
 /// Counter-clockwise FEM Delaunay triangles `(m, 3)` intp of `(n, 2)` points
-/// (`crate::fem::delaunay_triangles`).
+/// (`crate::operators::fem::delaunay_triangles`).
 #[pyfunction]
 fn fem_delaunay_triangles<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'_, f64>,
 ) -> PyResult<Bound<'py, PyArray2<isize>>> {
     let pts = as_points::<2>(&points)?;
-    let tris = py.detach(|| crate::fem::delaunay_triangles(pts))?;
+    let tris = py.detach(|| crate::operators::fem::delaunay_triangles(pts))?;
     Ok(rows_to_numpy(py, &tris))
 }
 

@@ -6,7 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{as_points, as_slice, to_isize, usize_to_numpy};
-use crate::kdtree::{self, KdTree};
+use crate::geometry::kdtree::{self, KdTree};
 
 /// Run `f` on the global rayon pool (`workers == -1`) or on a local pool of `workers`
 /// threads (scipy's `workers` semantics).

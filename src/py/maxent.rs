@@ -1,4 +1,4 @@
-//! Bindings of the max-ent shape functions (`crate::maxent`). Python
+//! Bindings of the max-ent shape functions (`crate::operators::maxent`). Python
 //! (`partdiff/maxent.py`) coerces and validates; here we check, borrow, detach and
 //! hand the CSR parts and per-node diagnostics back in a dict.
 
@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::convert::{as_points, as_slice, csr_to_py};
-use crate::maxent::{self, Derivs, GapMode, MaxEntParams, Method, NodeReport};
+use crate::operators::maxent::{self, Derivs, GapMode, MaxEntParams, Method, NodeReport};
 
 /// Borrow a contiguous intp array as non-negative indices.
 fn as_indices(a: &PyReadonlyArray1<'_, isize>, name: &str) -> PyResult<Vec<usize>> {

@@ -17,7 +17,7 @@ use pyo3::prelude::*;
 /// Sparse round trip used by the Python tests of the CSR hand-over.
 #[pyfunction]
 fn _csr_identity(py: Python<'_>, n: usize) -> convert::CsrParts<'_> {
-    convert::csr_to_py(py, crate::sparse::Csr::diagonal(&vec![1.0; n]))
+    convert::csr_to_py(py, crate::linalg::sparse::Csr::diagonal(&vec![1.0; n]))
 }
 
 /// The extension module.

@@ -6,8 +6,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{as_mask, as_points, csr_to_py, CsrParts};
-use crate::sparse::Csr;
-use crate::sph::{GradientForm, Kernel, LaplacianForm, Smoothing, Sph};
+use crate::linalg::sparse::Csr;
+use crate::operators::sph::{GradientForm, Kernel, LaplacianForm, Smoothing, Sph};
 
 type F64Array<'py> = Bound<'py, PyArray1<f64>>;
 

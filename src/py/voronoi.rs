@@ -1,5 +1,5 @@
-//! Bindings of the Voronoi dual (`crate::voronoi`) and the Voronoi-particle operators
-//! (`crate::voronoi_ops`). The triangulation is an input: the Python layer triangulates.
+//! Bindings of the Voronoi dual (`crate::geometry::voronoi`) and the Voronoi-particle operators
+//! (`crate::operators::voronoi`). The triangulation is an input: the Python layer triangulates.
 
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -7,9 +7,11 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::convert::{as_mask, as_points, as_triangles, csr_to_py, CsrParts};
-use crate::delaunay::Triangulation;
-use crate::voronoi::{periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect};
-use crate::voronoi_ops;
+use crate::geometry::delaunay::Triangulation;
+use crate::geometry::voronoi::{
+    periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect,
+};
+use crate::operators::voronoi as ops;
 
 fn rect(b: (f64, f64, f64, f64)) -> Rect {
     Rect::new(b.0, b.1, b.2, b.3)
@@ -19,7 +21,7 @@ fn vec2_to_py<'py>(py: Python<'py>, v: &[[f64; 2]]) -> PyResult<Bound<'py, PyArr
     PyArray1::from_slice(py, v.as_flattened()).reshape([v.len(), 2])
 }
 
-/// Ghost images of points in a periodic rectangle (see `crate::voronoi::periodic`).
+/// Ghost images of points in a periodic rectangle (see `crate::geometry::voronoi::periodic`).
 #[pyclass(name = "PeriodicExtension", module = "partdiff._core", frozen)]
 pub struct PyPeriodicExtension(PeriodicExtension);
 
@@ -69,7 +71,7 @@ impl PyPeriodicExtension {
     }
 }
 
-/// The Voronoi dual and its operators (`crate::voronoi::Dual`).
+/// The Voronoi dual and its operators (`crate::geometry::voronoi::Dual`).
 #[pyclass(name = "VoronoiDual", module = "partdiff._core", frozen)]
 pub struct PyDual(Dual);
 
@@ -200,29 +202,29 @@ impl PyDual {
 
     /// Gradient `(Gx, Gy)`, eq. 5.2 (difference form).
     fn gradient<'py>(&self, py: Python<'py>) -> (CsrParts<'py>, CsrParts<'py>) {
-        let [x, y] = py.detach(|| voronoi_ops::gradient(&self.0));
+        let [x, y] = py.detach(|| ops::gradient(&self.0));
         (csr_to_py(py, x), csr_to_py(py, y))
     }
 
     /// Divergence `(Dx, Dy)`, eq. 5.1.
     fn divergence<'py>(&self, py: Python<'py>) -> (CsrParts<'py>, CsrParts<'py>) {
-        let [x, y] = py.detach(|| voronoi_ops::divergence(&self.0));
+        let [x, y] = py.detach(|| ops::divergence(&self.0));
         (csr_to_py(py, x), csr_to_py(py, y))
     }
 
     /// `Dx Gx + Dy Gy`.
     fn divgrad<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
-        csr_to_py(py, py.detach(|| voronoi_ops::divgrad(&self.0)))
+        csr_to_py(py, py.detach(|| ops::divgrad(&self.0)))
     }
 
     /// Covolume Laplacian.
     fn covolume_laplacian<'py>(&self, py: Python<'py>) -> CsrParts<'py> {
-        csr_to_py(py, py.detach(|| voronoi_ops::covolume_laplacian(&self.0)))
+        csr_to_py(py, py.detach(|| ops::covolume_laplacian(&self.0)))
     }
 }
 
 /// Voronoi-particle operators of the box-closed dual of `points`, built on Hilbert
-/// labels inside (`crate::voronoi_ops::BoxOperators`) and returned in the caller's:
+/// labels inside (`crate::operators::voronoi::BoxOperators`) and returned in the caller's:
 /// `which` is `"gradient"` or `"divergence"` (two matrices), `"divgrad"` or
 /// `"covolume"` (one). Rows of `boundary` particles are empty.
 #[pyfunction]
@@ -241,19 +243,19 @@ fn voronoi_box_operators<'py>(
             "unknown Voronoi operator {which:?}"
         )));
     }
-    let ops = py.detach(|| -> crate::Result<Vec<crate::sparse::Csr>> {
-        let mut ops = voronoi_ops::BoxOperators::new(pts, rect(r#box))?;
+    let mats = py.detach(|| -> crate::Result<Vec<crate::linalg::sparse::Csr>> {
+        let mut box_ops = ops::BoxOperators::new(pts, rect(r#box))?;
         if let Some(m) = mask {
-            ops.set_empty_rows(m)?;
+            box_ops.set_empty_rows(m)?;
         }
         Ok(match which {
-            "gradient" => ops.gradient().into(),
-            "divergence" => ops.divergence().into(),
-            "divgrad" => vec![ops.divgrad()],
-            _ => vec![ops.covolume_laplacian()],
+            "gradient" => box_ops.gradient().into(),
+            "divergence" => box_ops.divergence().into(),
+            "divgrad" => vec![box_ops.divgrad()],
+            _ => vec![box_ops.covolume_laplacian()],
         })
     })?;
-    Ok(ops.into_iter().map(|m| csr_to_py(py, m)).collect())
+    Ok(mats.into_iter().map(|m| csr_to_py(py, m)).collect())
 }
 
 /// Register the classes and functions.

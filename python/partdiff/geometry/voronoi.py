@@ -1,0 +1,195 @@
+"""Voronoi dual and Voronoi-particle operators (SPEC §2, §3 item 2; document §5.1, §5.2).
+
+The dual of the Delaunay triangulation: cell areas ``V_a`` and, per Delaunay edge
+``a-b``, the shared face length ``A_ab``, the face midpoint, the unit vector ``u_ab``
+(``a`` to ``b``), the distance ``r_ab`` and ``c_ab`` (face midpoint minus the midpoint of
+``a-b``). Hull cells are closed either by clipping them to a box (``closure="box"``) or
+by periodic ghost images (``closure="periodic"``). The computation is in Rust
+(``partdiff._core.VoronoiDual``); this module triangulates, validates and hands back
+numpy arrays and ``scipy.sparse.csr_array`` operators.
+
+Operators (all ``(N, N)`` CSR acting on nodal values):
+
+* gradient, eq. 5.2, in difference form
+  ``(grad p)_a = (1/V_a) sum_b A_ab [u_ab/2 + c_ab/r_ab] (p_b - p_a)``. It equals eq. 5.2
+  on cells closed by their faces, annihilates constants in box-clipped cells too, and is
+  exact for linear fields on every cell closed by its faces;
+* divergence, eq. 5.1,
+  ``(div v)_a = (1/V_a) sum_b A_ab [u_ab/2 - c_ab/r_ab] . (v_b - v_a)``;
+* ``voronoi-divgrad``: ``Dx @ Gx + Dy @ Gy``;
+* covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)`` (document §5.3.3 with the
+  sign fixed, SPEC §9).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+
+import numpy as np
+
+from .. import _core
+from .._sparse import csr_from_parts
+from .._validate import as_points
+
+__all__ = ["Voronoi"]
+
+_CLOSURES = ("box", "periodic")
+
+
+def _triangulate(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise Delaunay triangles ``(M, 3)`` intp of ``(N, 2)`` points.
+
+    partdiff's own Bowyer–Watson (exact predicates, consistent cocircular ties).
+    Duplicate points and all-collinear input raise ``partdiff.GeometryError``.
+    """
+    from .delaunay import Delaunay
+
+    return Delaunay(points).simplices
+
+
+def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:
+    try:
+        b = tuple(float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be (x0, y0, x1, y1), got {box!r}") from None
+    if len(b) != 4 or not all(math.isfinite(v) for v in b) or b[2] <= b[0] or b[3] <= b[1]:
+        raise ValueError(
+            f"{name} must be finite (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {box!r}"
+        )
+    return b
+
+
+def _periodic_dual(points: np.ndarray, period) -> _core.VoronoiDual:
+    """Periodic dual: grow the ghost margin until the triangulation closes every cell."""
+    x0, y0, x1, y1 = period
+    margin = 4.0 * math.sqrt((x1 - x0) * (y1 - y0) / len(points))
+    for _ in range(10):
+        ext = _core.PeriodicExtension(points, period, margin)
+        dual, need = _core.VoronoiDual.try_periodic(ext, _triangulate(ext.points))
+        if dual is not None:
+            return dual
+        margin = max(2.0 * margin, 1.05 * need) if math.isfinite(need) else 2.0 * margin
+    raise ValueError(f"periodic Voronoi: no ghost margin up to {margin} closes every cell")
+
+
+class Voronoi:
+    """Voronoi dual of a 2D point cloud with box or periodic closure.
+
+    Parameters
+    ----------
+    points : (N, 2) array_like
+        Particle positions. For ``closure="box"`` they must lie in the box, for
+        ``closure="periodic"`` in ``[x0, x1) x [y0, y1)``.
+    closure : {"box", "periodic", None}, optional
+        ``"box"`` (or ``None``) clips the cells to ``box`` (walls are not faces; a face the box
+        clips away keeps its edge with length 0). ``"periodic"`` makes ``box`` the
+        period and closes the cells with ghost images. Default ``"box"``.
+    box : (4,) tuple of float, optional
+        ``(x0, y0, x1, y1)``. Default ``(0, 0, 1, 1)``.
+
+    Attributes
+    ----------
+    areas : (N,) ndarray
+        Cell areas ``V_a``; they sum to the box (period) area.
+    edges : (E, 2) ndarray of intp
+        Delaunay edges ``a <= b``, each face once. Periodic: a face towards an image
+        of ``b`` is an edge ``(a, b)``; with very few points one pair may appear more
+        than once (different images), or as ``(a, a)``.
+    face_lengths : (E,) ndarray
+        ``A_ab``, exactly 0 for the diagonals of exactly cocircular quads.
+    face_midpoints : (E, 2) ndarray
+        Midpoint of each face (periodic: wrapped into the period). A face of zero length
+        reports the midpoint of ``a-b``.
+    unit_vectors : (E, 2) ndarray
+        ``u_ab`` from ``a`` to ``b`` (periodic: to the image of ``b`` sharing the face).
+    distances : (E,) ndarray
+        ``r_ab``.
+    c : (E, 2) ndarray
+        ``c_ab`` = face midpoint - midpoint of ``a-b`` (0 for faces of zero length).
+    wall_vectors : (N, 2) ndarray
+        Sum over the box-wall pieces of each cell of length x outward normal, so
+        ``sum_b A_ab u_ab + wall_vectors[a] = 0`` for every cell (it is zero for cells
+        off the walls and in the periodic closure).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pts = np.random.default_rng(0).random((100, 2))
+    >>> vor = Voronoi(pts)
+    >>> bool(np.isclose(vor.areas.sum(), 1.0))
+    True
+    """
+
+    def __init__(self, points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
+        closure = "box" if closure is None else closure
+        if closure not in _CLOSURES:
+            raise ValueError(f"closure must be one of {_CLOSURES}, got {closure!r}")
+        b = _as_box(box)
+        pts = as_points(points, dims=(2,), min_points=3 if closure == "box" else 1)
+        self.points = pts
+        self.closure = closure
+        self.box = b
+        if closure == "box":
+            # triangulated in Rust: no round trip of the triangles through numpy
+            self._dual = _core.VoronoiDual.from_points_box(pts, b)
+        else:
+            self._dual = _periodic_dual(pts, b)
+        d = self._dual
+        self.areas = d.areas
+        self.edges = d.edges
+        self.face_lengths = d.face_lengths
+        self.face_midpoints = d.face_midpoints
+        self.unit_vectors = d.unit_vectors
+        self.distances = d.distances
+        self.c = d.c
+        self.wall_vectors = d.wall_vectors
+
+    @property
+    def n(self) -> int:
+        """Number of particles ``N``."""
+        return self._dual.n
+
+    @cached_property
+    def volume_gradient(self):
+        """Volume derivatives ``dV_a/dr_b`` (document §5.1) as ``(dVx, dVy)``.
+
+        Two ``(N, N)`` ``scipy.sparse.csr_array``, row ``a`` = cell, column ``b`` =
+        particle moved: ``A_ab (u_ab/2 - c_ab/r_ab)`` for ``b != a`` and
+        ``-sum_{b != a} dV_b/dr_a`` on the diagonal. Columns sum to zero.
+        """
+        x, y = self._dual.volume_gradient()
+        return csr_from_parts(x), csr_from_parts(y)
+
+    def gradient(self):
+        """Gradient operators ``(Gx, Gy)``, eq. 5.2 in difference form.
+
+        Returns
+        -------
+        Gx, Gy : (N, N) scipy.sparse.csr_array
+            ``grad p ~ (Gx @ p, Gy @ p)``.
+        """
+        x, y = self._dual.gradient()
+        return csr_from_parts(x), csr_from_parts(y)
+
+    def divergence(self):
+        """Divergence operators ``(Dx, Dy)``, eq. 5.1.
+
+        Returns
+        -------
+        Dx, Dy : (N, N) scipy.sparse.csr_array
+            ``div v ~ Dx @ vx + Dy @ vy``.
+        """
+        x, y = self._dual.divergence()
+        return csr_from_parts(x), csr_from_parts(y)
+
+    def divgrad(self):
+        """The div-grad Laplacian ``Dx @ Gx + Dy @ Gy``, an ``(N, N)`` csr_array."""
+        return csr_from_parts(self._dual.divgrad())
+
+    def covolume_laplacian(self):
+        """Covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)``, ``(N, N)`` csr_array."""
+        return csr_from_parts(self._dual.covolume_laplacian())
+
+    def __repr__(self) -> str:
+        return f"Voronoi(n={self.n}, closure={self.closure!r}, box={self.box})"

@@ -1,0 +1,11 @@
+//! The geometry every discretisation stands on: neighbour search, the Delaunay
+//! triangulation and its Voronoi dual. Nothing here knows about operators or particles'
+//! physics.
+//!
+//! * [`kdtree`]: k-nearest and radius queries (const-generic dimension), `local_h`.
+//! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
+//! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
+
+pub mod delaunay;
+pub mod kdtree;
+pub mod voronoi;
