@@ -1,6 +1,247 @@
 //! Particle sets: the points every operator and the simulation share, with what is
-//! derived from them.
+//! derived from them, built once and kept.
 //!
+//! * [`ParticleSet`]: validated positions in an optional [`Domain`] (closed or periodic
+//!   box), the kd-tree, the local spacing, neighbour lists, and a [`VerletList`] that
+//!   stays valid while the positions move (the simulation updates positions in place
+//!   every step).
+//! * [`domain`]: the box, periodic wrapping and minimum-image separations.
+//! * [`neighbours`]: radius search with periodic images, Verlet lists with a skin.
 //! * [`relabel`]: node labels along a space-filling curve and the translation back.
+//!
+//! Derived data is computed on first use and cached; moving the particles
+//! ([`ParticleSet::set_positions`], [`ParticleSet::positions_mut`]) drops every cache
+//! except the Verlet list, which decides itself whether it must be rebuilt.
 
+pub mod domain;
+pub mod neighbours;
 pub mod relabel;
+
+use std::sync::OnceLock;
+
+pub use domain::Domain;
+pub use neighbours::{NeighbourLists, VerletList};
+
+use crate::error::check_finite;
+use crate::geometry::kdtree::{KdTree, DEFAULT_LEAFSIZE};
+use crate::{Error, Result};
+
+/// A set of particles in `D` dimensions and the geometry derived from them.
+///
+/// ```
+/// use _core::particles::{Domain, ParticleSet};
+/// let pts: Vec<[f64; 2]> = (0..100).map(|i| [f64::from(i % 10) * 0.1, f64::from(i / 10) * 0.1]).collect();
+/// let dom = Domain::periodic([0.0, 0.0], [1.0, 1.0]).unwrap();
+/// let set = ParticleSet::new(pts, Some(dom)).unwrap();
+/// let nb = set.within(&vec![0.1; 100]).unwrap();
+/// assert_eq!(nb.row(0), &[0, 1, 9, 10, 90]); // itself, right, left image, up, down image
+/// ```
+#[derive(Debug)]
+pub struct ParticleSet<const D: usize> {
+    points: Vec<[f64; D]>,
+    domain: Option<Domain<D>>,
+    tree: OnceLock<KdTree<D>>,
+    verlet: Option<VerletList<D>>,
+}
+
+impl<const D: usize> Clone for ParticleSet<D> {
+    fn clone(&self) -> Self {
+        Self {
+            points: self.points.clone(),
+            domain: self.domain,
+            tree: OnceLock::new(),
+            verlet: self.verlet.clone(),
+        }
+    }
+}
+
+impl<const D: usize> ParticleSet<D> {
+    /// A particle set from finite `points` lying in `domain` (if given).
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] naming the first bad point; [`Error::InvalidInput`] for a
+    /// point outside the domain or more than `2^32 − 1` points.
+    pub fn new(points: Vec<[f64; D]>, domain: Option<Domain<D>>) -> Result<Self> {
+        check_finite(&points)?;
+        if points.len() > u32::MAX as usize {
+            return Err(Error::InvalidInput(format!(
+                "too many particles: {}",
+                points.len()
+            )));
+        }
+        if let Some(d) = &domain {
+            d.check_inside(&points)?;
+        }
+        Ok(Self {
+            points,
+            domain,
+            tree: OnceLock::new(),
+            verlet: None,
+        })
+    }
+
+    /// Number of particles.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether the set is empty.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// The positions.
+    #[must_use]
+    pub fn points(&self) -> &[[f64; D]] {
+        &self.points
+    }
+
+    /// The domain, if any.
+    #[must_use]
+    pub fn domain(&self) -> Option<&Domain<D>> {
+        self.domain.as_ref()
+    }
+
+    /// The kd-tree over the current positions (built on first use).
+    ///
+    /// # Errors
+    /// As [`KdTree::build`] (cannot fail on a validated set).
+    pub fn tree(&self) -> Result<&KdTree<D>> {
+        if let Some(t) = self.tree.get() {
+            return Ok(t);
+        }
+        let t = KdTree::build(&self.points, DEFAULT_LEAFSIZE)?;
+        Ok(self.tree.get_or_init(|| t))
+    }
+
+    /// Every particle within `radii[a]` of particle `a` (minimum image on periodic axes),
+    /// `a` included, rows sorted.
+    ///
+    /// # Errors
+    /// As [`neighbours::within`].
+    pub fn within(&self, radii: &[f64]) -> Result<NeighbourLists> {
+        neighbours::within(self.tree()?, &self.points, self.domain.as_ref(), radii)
+    }
+
+    /// Replace the positions (same number of particles); periodic axes are wrapped into
+    /// the box.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for a different number of points or a point outside a
+    /// closed axis of the domain; [`Error::NonFinite`] for a bad coordinate. On error the
+    /// set is unchanged.
+    pub fn set_positions(&mut self, points: &[[f64; D]]) -> Result<()> {
+        if points.len() != self.points.len() {
+            return Err(Error::InvalidInput(format!(
+                "set_positions: {} points for a set of {}",
+                points.len(),
+                self.points.len()
+            )));
+        }
+        check_finite(points)?;
+        let mut new = points.to_vec();
+        if let Some(d) = &self.domain {
+            new.iter_mut().for_each(|p| d.wrap(p));
+            d.check_inside(&new)?;
+        }
+        self.points = new;
+        self.invalidate();
+        Ok(())
+    }
+
+    /// Move the particles in place with `f`; periodic axes are wrapped afterwards. The
+    /// caller is responsible for finite positions inside the closed axes (the simulation
+    /// checks them every step); [`ParticleSet::check`] verifies both.
+    pub fn positions_mut(&mut self, f: impl FnOnce(&mut [[f64; D]])) {
+        f(&mut self.points);
+        if let Some(d) = &self.domain {
+            if d.any_periodic() {
+                self.points.iter_mut().for_each(|p| d.wrap(p));
+            }
+        }
+        self.invalidate();
+    }
+
+    /// Check that every position is finite and inside the domain.
+    ///
+    /// # Errors
+    /// As [`ParticleSet::new`].
+    pub fn check(&self) -> Result<()> {
+        check_finite(&self.points)?;
+        if let Some(d) = &self.domain {
+            d.check_inside(&self.points)?;
+        }
+        Ok(())
+    }
+
+    /// A Verlet list for pairs within `cutoff` with the given `skin`, made valid for the
+    /// current positions (rebuilt only when a particle has moved more than `skin / 2`
+    /// since its last build, or when `cutoff` or `skin` change).
+    ///
+    /// # Errors
+    /// As [`VerletList::new`] and [`VerletList::update`].
+    pub fn verlet(&mut self, cutoff: f64, skin: f64) -> Result<&VerletList<D>> {
+        let keep = self
+            .verlet
+            .as_ref()
+            .is_some_and(|v| v.cutoff() == cutoff && v.skin() == skin);
+        if !keep {
+            self.verlet = Some(VerletList::new(cutoff, skin)?);
+        }
+        let Some(v) = self.verlet.as_mut() else {
+            unreachable!("set above")
+        };
+        v.update(&self.points, self.domain.as_ref())?;
+        Ok(v)
+    }
+
+    /// The current Verlet list, if one was made (not necessarily valid for the current
+    /// positions: call [`ParticleSet::verlet`]).
+    #[must_use]
+    pub fn verlet_list(&self) -> Option<&VerletList<D>> {
+        self.verlet.as_ref()
+    }
+
+    fn invalidate(&mut self) {
+        self.tree = OnceLock::new();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validation_and_updates() {
+        let dom = Domain::new([0.0, 0.0], [1.0, 1.0], [true, false]).unwrap();
+        assert!(ParticleSet::new(vec![[0.5, f64::NAN]], Some(dom)).is_err());
+        let e = ParticleSet::new(vec![[0.5, 0.5], [0.5, 1.5]], Some(dom)).unwrap_err();
+        assert!(e.to_string().contains("point 1"), "{e}");
+        let mut set = ParticleSet::new(vec![[0.5, 0.5], [0.9, 0.5]], Some(dom)).unwrap();
+        set.set_positions(&[[1.25, 0.5], [-0.25, 0.5]]).unwrap();
+        assert_eq!(set.points(), &[[0.25, 0.5], [0.75, 0.5]]);
+        assert!(set.set_positions(&[[0.5, 2.0], [0.5, 0.5]]).is_err());
+        assert_eq!(
+            set.points(),
+            &[[0.25, 0.5], [0.75, 0.5]],
+            "unchanged on error"
+        );
+        assert!(set.set_positions(&[[0.5, 0.5]]).is_err());
+        let nb = set.within(&[0.5 - 1e-9, 0.4]).unwrap();
+        assert_eq!(nb.row(0), &[0]); // 0.5 apart both ways: just out of reach
+        set.set_positions(&[[0.05, 0.5], [0.95, 0.5]]).unwrap();
+        let nb = set.within(&[0.2, 0.05]).unwrap();
+        assert_eq!(nb.row(0), &[0, 1]); // 0.1 apart through the periodic image
+        assert_eq!(nb.row(1), &[1]);
+        set.positions_mut(|p| p[0][0] = 1.1);
+        assert!((set.points()[0][0] - 0.1).abs() < 1e-15);
+        let v = set.verlet(0.3, 0.1).unwrap();
+        assert_eq!(v.builds(), 1);
+        let b = set.verlet(0.3, 0.1).unwrap().builds();
+        assert_eq!(b, 1, "still valid: no rebuild");
+        let b = set.verlet(0.3, 0.15).unwrap().builds();
+        assert_eq!(b, 1, "a new skin starts a new list");
+    }
+}
