@@ -1,4 +1,4 @@
-//! FEM assembly throughput (SPEC §7): mesh set-up, stiffness, lumped Laplacian, gradient,
+//! FEM assembly throughput (docs/definitions.md §7): mesh set-up, stiffness, lumped Laplacian, gradient,
 //! div∘grad, and the factorisation of the full-mass Laplacian, on perturbed grids of
 //! 10⁴ to 10⁶ nodes (two triangles per grid cell). Run with `cargo bench --bench fem`.
 

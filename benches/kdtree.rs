@@ -1,4 +1,4 @@
-//! kd-tree benchmarks: build, all-points kNN (k = 7, the scipy comparison of SPEC §7),
+//! kd-tree benchmarks: build, all-points kNN (k = 7, the scipy comparison of docs/definitions.md §7),
 //! radius lists with ~50 neighbours per point, and `local_h`, for 10³ … 10⁶ uniform points.
 //! `cargo bench --bench kdtree`; single-thread numbers with `RAYON_NUM_THREADS=1`.
 

@@ -566,7 +566,7 @@ def test_periodic_1d_is_the_folded_open_mesh():
 
 
 def test_periodic_gradient_and_divergence_converge_on_random_points():
-    # The study of document §5.3.3 / SPEC §4 (L1 error on the periodic unit square).
+    # The study of document §5.3.3 / docs/definitions.md §4 (L1 error on the periodic unit square).
     P, v = layouts.test_function("P"), layouts.test_function("v")
     ns = [200, 800, 3200]
     eg, ed = [], []

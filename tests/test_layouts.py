@@ -1,4 +1,4 @@
-"""Layouts (SPEC §4) and test functions: definitions checked exactly, derivatives checked
+"""Layouts (docs/definitions.md §4) and test functions: definitions checked exactly, derivatives checked
 against finite differences of the functions themselves."""
 
 from __future__ import annotations

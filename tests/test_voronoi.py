@@ -161,7 +161,7 @@ def test_regular_grid_cells_are_squares(n):
 
 
 def ring(m):
-    """Equispaced points on the unit square's perimeter, corners included (SPEC §4)."""
+    """Equispaced points on the unit square's perimeter, corners included (docs/definitions.md §4)."""
     t = np.arange(m) / m
     z, o = np.zeros(m), np.ones(m)
     return np.vstack([np.column_stack(c) for c in ((t, z), (o, t), (1 - t, o), (z, 1 - t))])
@@ -361,7 +361,7 @@ def test_covolume_laplacian_linear_and_quadratic():
     x, y = gpts.T
     for f, exact in ((x * x, 2.0), (x * y, 0.0), (3 * y * y - x * x + x, 4.0)):
         np.testing.assert_allclose((lap @ f)[inner], exact, atol=1e-9)
-    # sign (SPEC §9): f = -(x^2 + y^2) has a negative Laplacian
+    # sign (docs/definitions.md §9): f = -(x^2 + y^2) has a negative Laplacian
     assert ((lap @ -(x * x + y * y))[inner] < 0).all()
 
 

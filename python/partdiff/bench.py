@@ -181,7 +181,7 @@ def _bench_size(n, repeat, parts, sizes_of_run=()) -> dict:
             lambda: numpy_fem_lumped_laplacian(pts, simplices), max(1, repeat - 1)
         )
     if "sme" in parts:
-        # random interior particles plus the boundary ring (SPEC §4); ring rows not built
+        # random interior particles plus the boundary ring (docs/definitions.md §4); ring rows not built
         cloud = pdf.layout("random", n, 2, seed=0)
         res["sme_laplacian_partdiff"] = _best(
             lambda: pdf.laplacian(

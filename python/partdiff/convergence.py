@@ -1,6 +1,6 @@
 """Convergence studies: methods × layouts × sizes × seeds, as reproducible runs.
 
-Every definition is fixed by SPEC §4 so that numbers are comparable with the
+Every definition is fixed by docs/definitions.md §4 so that numbers are comparable with the
 document's figures:
 
 * domain [0, 1] (1D) or [0, 1]² (2D); layouts ``regular``, ``perturbed``,
@@ -436,7 +436,7 @@ def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[
     t0 = time.perf_counter()
     if study.quantity == "graddiv":
         if method == "voronoi":
-            # Fig. 5.2 is measured on the periodic unit square (SPEC §4)
+            # Fig. 5.2 is measured on the periodic unit square (docs/definitions.md §4)
             cloud = layouts.periodic_layout(layout, n, seed=seed)
             opts = {"closure": "periodic", "box": (0.0, 0.0, 1.0, 1.0), **opts}
         else:

@@ -1,4 +1,4 @@
-"""Diagnostics for any operator (SPEC §3 item 6, document §8.2).
+"""Diagnostics for any operator (docs/definitions.md §3 item 6, document §8.2).
 
 * :func:`consistency_residuals`: residuals on the monomials 1, x, y, x², xy, y²
   (a consistent Laplacian of order 2 reproduces all of them);

@@ -1,8 +1,8 @@
-//! Voronoi-particle operators (Serrano & Español; document §5.1, SPEC §3 item 2), built
+//! Voronoi-particle operators (Serrano & Español; document §5.1, docs/definitions.md §3 item 2), built
 //! from the dual of [`crate::geometry::voronoi`] as sparse matrices acting on nodal values.
 //!
 //! With `A_ab`, `u_ab`, `r_ab`, `c_ab`, `V_a` as in [`crate::geometry::voronoi`] (the document's
-//! `R_ij` is `r_ab`, SPEC §9):
+//! `R_ij` is `r_ab`, docs/definitions.md §9):
 //!
 //! * **Divergence**, eq. 5.1:
 //!   `(∇·v)_a = (1/V_a) Σ_{b≠a} A_ab [u_ab/2 − c_ab/r_ab] · (v_b − v_a)`.
@@ -19,7 +19,7 @@
 //!   The divergence has no such identity (`Σ_b A_ab r_ab u_ab ⊗ u_ab ≠ 2 V_a I` on
 //!   disordered cells), which is why it does not converge on random points (document §5.2).
 //! * **div∘grad** (`voronoi-divgrad`): `Dx Gx + Dy Gy` by sparse products.
-//! * **Covolume Laplacian** (document §5.3.3 with the sign fixed, SPEC §9):
+//! * **Covolume Laplacian** (document §5.3.3 with the sign fixed, docs/definitions.md §9):
 //!   `(∇²f)_a = (1/V_a) Σ_b (A_ab/r_ab)(f_b − f_a)`. It is zero on linear functions at
 //!   closed cells (`Σ_b A_ab u_ab = 0`), and exact on quadratics on a regular grid.
 //!
@@ -76,7 +76,7 @@ pub fn divgrad(dual: &Dual) -> Csr {
     Csr::sum_of_products(&[(&dx, &gx), (&dy, &gy)])
 }
 
-/// The covolume Laplacian `(1/V_a) Σ_b (A_ab/r_ab)(f_b − f_a)` (SPEC §3 item 2, §9 sign).
+/// The covolume Laplacian `(1/V_a) Σ_b (A_ab/r_ab)(f_b − f_a)` (docs/definitions.md §3 item 2, §9 sign).
 #[must_use]
 pub fn covolume_laplacian(dual: &Dual) -> Csr {
     Stencil::new(dual).difference(dual, |a, f| f.length / (f.r * dual.areas[a]))

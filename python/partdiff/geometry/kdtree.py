@@ -221,7 +221,7 @@ class KDTree:
 def local_h(points, k: int | None = None, workers: int = -1) -> np.ndarray:
     """Distance from each point to its ``k``-th nearest *other* point.
 
-    This is the local particle spacing ``h_a`` of SPEC §2 (the document's choice is the
+    This is the local particle spacing ``h_a`` of docs/definitions.md §2 (the document's choice is the
     6th nearest in 2D, §7.2.3). Duplicate points count as other points at distance 0.
 
     Parameters

@@ -1,4 +1,4 @@
-"""Voronoi dual and Voronoi-particle operators (SPEC §2, §3 item 2; document §5.1, §5.2).
+"""Voronoi dual and Voronoi-particle operators (docs/definitions.md §2, §3 item 2; document §5.1, §5.2).
 
 The dual of the Delaunay triangulation: cell areas ``V_a`` and, per Delaunay edge
 ``a-b``, the shared face length ``A_ab``, the face midpoint, the unit vector ``u_ab``
@@ -18,7 +18,7 @@ Operators (all ``(N, N)`` CSR acting on nodal values):
   ``(div v)_a = (1/V_a) sum_b A_ab [u_ab/2 - c_ab/r_ab] . (v_b - v_a)``;
 * ``voronoi-divgrad``: ``Dx @ Gx + Dy @ Gy``;
 * covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)`` (document §5.3.3 with the
-  sign fixed, SPEC §9).
+  sign fixed, docs/definitions.md §9).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Piecewise-linear finite elements (Galerkin) in 1D and 2D.
 
-Document §4.2 (eq. 4.2, the cotangent formula) and §5.3; SPEC §3 item 1. With the
+Document §4.2 (eq. 4.2, the cotangent formula) and §5.3; docs/definitions.md §3 item 1. With the
 hat functions ``s_a`` of a mesh (1D: segments between consecutive nodes; 2D: a
 counter-clockwise triangulation):
 
@@ -15,7 +15,7 @@ Operators: the lumped Laplacian ``m₀⁻¹ Λ`` (``fem-lumped``); the full Lapl
 particle formulation (document §4.3.1, eqs. 4.7 and 4.15), equal to ``m₀⁻¹ G·v`` on
 interior rows; their product div∘grad (``fem-divgrad``); and the inverse (Poisson)
 problem ``Λ f = m g`` with Dirichlet nodes (the document's §5.3.1 swaps ``f`` and
-``g``, SPEC §9).
+``g``, docs/definitions.md §9).
 
 Boundary nodes (a ``boundary`` mask) carry known values and act as neighbours, but
 nothing is evaluated on them: their rows are zero. ``closure="periodic"`` meshes a
@@ -23,7 +23,7 @@ periodic cell instead (no boundary). The Rust core (``src/fem``) has
 the derivations; the tests check every exactness claim.
 
 Also here: operator diagnostics that apply to any method (consistency residuals,
-symmetry, largest eigenvalue of the symmetric part; SPEC §3 item 6).
+symmetry, largest eigenvalue of the symmetric part; docs/definitions.md §3 item 6).
 """
 
 from __future__ import annotations
@@ -609,7 +609,7 @@ def fem_poisson(
     Finds ``f`` with ``(Λ f)_a = (M g)_a`` at every interior node and
     ``f = f_boundary`` on the boundary nodes: ``(−Λ_II) f_I = −(M g)_I + Λ_IB f_B``,
     solved by sparse Cholesky (document §4.2.1 and §5.3.1, with ``f`` and ``g`` in
-    their usual roles; SPEC §9).
+    their usual roles; docs/definitions.md §9).
 
     Parameters
     ----------

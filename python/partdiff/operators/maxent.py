@@ -3,7 +3,7 @@
 Local maximum-entropy (LME, Arroyo & Ortiz 2006) and second-order maximum-entropy
 with a gap function (SME, Cyron, Arroyo & Ortiz 2009) shape functions at particle
 positions, with analytic gradients and Hessians with respect to the evaluation
-point (document ch. 6, 7 and Appendix A; SPEC §3 items 4 and 5). The per-node
+point (document ch. 6, 7 and Appendix A; docs/definitions.md §3 items 4 and 5). The per-node
 Newton solves and the derivative solves run in Rust (``partdiff._core``), in
 parallel, with the GIL released.
 

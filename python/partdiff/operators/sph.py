@@ -1,4 +1,4 @@
-"""SPH operators as sparse matrices (document §4.3.2 and §5.3.3; SPEC §3 item 3).
+"""SPH operators as sparse matrices (document §4.3.2 and §5.3.3; docs/definitions.md §3 item 3).
 
 Every builder takes the particle positions and returns ``scipy.sparse.csr_array``
 operators acting on nodal values, built in Rust in parallel with the GIL released.

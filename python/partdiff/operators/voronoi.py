@@ -128,7 +128,7 @@ def voronoi_divgrad(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0
 def covolume_laplacian(
     points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None
 ):
-    """Covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)`` (SPEC §3 item 2, §9).
+    """Covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)`` (docs/definitions.md §3 item 2, §9).
 
     Parameters
     ----------

@@ -1,5 +1,5 @@
 //! kd-tree neighbour search in `D` dimensions (1, 2 and 3 are tested) and the local
-//! spacing `h_a` used by every meshfree method (SPEC §2).
+//! spacing `h_a` used by every meshfree method (docs/definitions.md §2).
 //!
 //! # Structure
 //!
@@ -146,7 +146,7 @@ impl<const D: usize> KdTree<D> {
     }
 }
 
-/// Distance from each point to its `k`-th nearest **other** point (SPEC §2; the document
+/// Distance from each point to its `k`-th nearest **other** point (docs/definitions.md §2; the document
 /// uses `k = 6` in 2D, and `k = 2` is the 1D default of the Python API).
 ///
 /// Duplicates count as other points at distance 0. Runs in parallel over the points.

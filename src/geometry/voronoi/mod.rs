@@ -1,4 +1,4 @@
-//! The Voronoi dual of a 2D Delaunay triangulation (SPEC §2, document §5.1).
+//! The Voronoi dual of a 2D Delaunay triangulation (docs/definitions.md §2, document §5.1).
 //!
 //! For every particle `a` the cell area `V_a`, and for every Delaunay edge `a–b`:
 //!
@@ -63,7 +63,7 @@
 //!   ∂V_a/∂r_a = Σ_b A_ab (u_ab/2 + c_ab/r_ab) = −Σ_{b≠a} ∂V_b/∂r_a
 //! ```
 //!
-//! This is the document's sign (its `R_ij` is `r_ab`, SPEC §9). Box walls do not move, so the
+//! This is the document's sign (its `R_ij` is `r_ab`, docs/definitions.md §9). Box walls do not move, so the
 //! same formulas hold for clipped cells, with `A_ab` and `c_ab` of the clipped face. The
 //! derivatives are checked against central finite differences of the cell areas in the
 //! tests. [`Dual::volume_gradient`] returns them as two CSR matrices (x and y components,
@@ -182,7 +182,7 @@ pub struct FaceView {
     pub c: [f64; 2],
 }
 
-/// The Voronoi dual: cells, faces and the data of SPEC §2 (see the module docs).
+/// The Voronoi dual: cells, faces and the data of docs/definitions.md §2 (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dual {
     /// Number of particles (cells).
@@ -534,7 +534,7 @@ pub(crate) fn face_data(
 }
 
 impl Dual {
-    /// The dual with cells clipped to `rect` (SPEC §2, "box" closure).
+    /// The dual with cells clipped to `rect` (docs/definitions.md §2, "box" closure).
     ///
     /// `triangles` must be the counter-clockwise Delaunay triangles of `points` (every point
     /// in at least one of them), and every point must lie in `rect` (boundary included).

@@ -1,6 +1,6 @@
 //! # Piecewise-linear finite elements (Galerkin) in 1D and 2D
 //!
-//! Document §4.2 (eqs. 4.1, 4.2) and §5.3; SPEC §3 item 1. The basis function `s_a` is
+//! Document §4.2 (eqs. 4.1, 4.2) and §5.3; docs/definitions.md §3 item 1. The basis function `s_a` is
 //! the hat function of node `a`: linear on every element (segment in 1D, triangle in
 //! 2D), 1 at `a` and 0 at every other node.
 //!
@@ -53,7 +53,7 @@
 //!
 //! ## Boundary nodes
 //!
-//! A `boundary` mask marks Dirichlet nodes (the ring of SPEC §4): they carry known values
+//! A `boundary` mask marks Dirichlet nodes (the ring of docs/definitions.md §4): they carry known values
 //! and take part as neighbours, but nothing is evaluated on them — their rows of every
 //! operator are empty (zero). The rows of boundary nodes in `Λ` miss the boundary term of
 //! Gauss' theorem, so they are not a Laplacian. Without a mask every row is kept.

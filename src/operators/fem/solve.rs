@@ -32,7 +32,7 @@ use crate::linalg::sparse::Csr;
 /// not computed on them"; §4.2.2 introduces boundary nodes "that then do not appear in
 /// the matrices". Two rules follow:
 ///
-/// Measured with the SPEC §4 layouts (relative L2 over the interior, random 1D nodes,
+/// Measured with the docs/definitions.md §4 layouts (relative L2 over the interior, random 1D nodes,
 /// 3 seeds): `Extrapolate` converges as `N⁻¹·⁹` for both `sin 2πx` (where `g_B = 0`) and
 /// `cos 2πx` (where `g_B = −1`); `Lump` as `N⁻¹·⁵` on `sin 2πx` (its `O(h)` error next to
 /// the boundary is `h g'(0)`); `Exclude` with `g_B = 0` as `N⁻¹·⁹` on `sin 2πx` but only
@@ -458,7 +458,7 @@ impl Mesh {
 
     /// The inverse (Poisson) problem: find `f` with `Λ f = M g` on the interior nodes and
     /// `f = f_boundary` on the Dirichlet nodes (document §4.2.1–4.2.2 and §5.3.1; the
-    /// document writes `g = Λ⁻¹ m f` with `f` and `g` swapped, SPEC §9).
+    /// document writes `g = Λ⁻¹ m f` with `f` and `g` swapped, docs/definitions.md §9).
     ///
     /// Solves `(−Λ_II) f_I = −(M g)_I + Λ_IB f_B` by sparse Cholesky (`−Λ_II` is symmetric
     /// positive definite when every interior node is connected to a boundary node), with

@@ -16,14 +16,14 @@
 //! | SME | `(ŷ_a, sym(ŷ_a ŷ_aᵀ − ĝ))` (upper triangle) | `0` | 2, 5 |
 //! | LME | `ŷ_a` | `−γ |ŷ_a|²` | 1, 2 |
 //!
-//! with the scaled gap `ĝ = g/h² = g*·I` (document eq. 7.5 with SPEC §9's correction
+//! with the scaled gap `ĝ = g/h² = g*·I` (document eq. 7.5 with docs/definitions.md §9's correction
 //! `β h²`; `g* = 0.25` by default, any symmetric tensor accepted) and `γ = β h²`
-//! (LME, default `0.8`; SPEC §3.4 writes `β = γ/h²`). Writing
+//! (LME, default `0.8`; docs/definitions.md §3.4 writes `β = γ/h²`). Writing
 //! `θ = (λ, μ)` (document A.1 with `μ = −β`, here without the factor 2 on the
 //! off-diagonal `μ_xy`, which only rescales that component of θ):
 //!
 //! ```text
-//! f_a = θ·φ_a + q_a,   Z = Σ_a exp f_a   (A.5 as corrected in SPEC §9),   s_a = exp(f_a)/Z.
+//! f_a = θ·φ_a + q_a,   Z = Σ_a exp f_a   (A.5 as corrected in docs/definitions.md §9),   s_a = exp(f_a)/Z.
 //! ```
 //!
 //! `θ` minimises the convex `log Z(θ)` (eqs. 6.4, 6.6, A.6). Its gradient and Hessian are
@@ -35,7 +35,7 @@
 //! so at the minimum `F = 0`, i.e. `Σ s_a = 1` (by construction), `Σ s_a y_a = 0`
 //! (A.8) and, for SME, `Σ s_a (y_a y_aᵀ − g) = 0` (A.9). A minimiser exists iff `0`
 //! lies in the interior of the convex hull of the `φ_a` (the "outside the hull"
-//! failure of SPEC §3.5). The solve is a damped Newton method with backtracking on
+//! failure of docs/definitions.md §3.5). The solve is a damped Newton method with backtracking on
 //! `log Z`, stopped when `‖F‖_∞ ≤ tol` (default `1e-13`, scaled features) and the
 //! Newton step is negligible. A missing minimiser is detected by (i) the certificate
 //! `log Z(θ) < min_a q_a` (at a minimiser `log Z* = Σ s_a q_a + entropy ≥ min q`),
@@ -48,7 +48,7 @@
 //! Differentiate in the scaled evaluation point `ξ = x/h` (so `∂ŷ_a/∂ξ_i = −e_i`),
 //! with `h`, `g` and the neighbour set held fixed, and convert at the end:
 //! `∂/∂x_i = h⁻¹ ∂/∂ξ_i`. (Appendix A differentiates with respect to
-//! `x_a = r_a − r`, which flips the sign of every first derivative; SPEC §9.)
+//! `x_a = r_a − r`, which flips the sign of every first derivative; docs/definitions.md §9.)
 //! Write `⟨v⟩ = Σ_a s_a v_a`, `∂_i = ∂/∂ξ_i` at fixed θ, `θ_i = dθ/dξ_i`,
 //! `θ_ij = d²θ/dξ_i dξ_j`. Because `s_a = exp(f_a − log Z)`,
 //!
@@ -110,7 +110,7 @@
 //! A node gets a [`Status`] and an empty row, never NaN: too few neighbours
 //! (`n < M + 1`), infeasible (certificate `log Z < min q`, or a numerically singular
 //! `H`), or not converged within `max_iter`. With `g* = 0.25`, nodes within about
-//! `0.1 h` of the cloud boundary are infeasible (SPEC §9), and so are a few interior
+//! `0.1 h` of the cloud boundary are infeasible (docs/definitions.md §9), and so are a few interior
 //! nodes next to empty regions of a random cloud.
 //!
 //! *Why shrinking g towards 0 is not enough.* The SME problem is feasible iff `ĝ`

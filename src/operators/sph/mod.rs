@@ -1,4 +1,4 @@
-//! SPH operators (document §4.3.2 and §5.3.3; SPEC §3 item 3) as sparse matrices.
+//! SPH operators (document §4.3.2 and §5.3.3; docs/definitions.md §3 item 3) as sparse matrices.
 //!
 //! # Smoothing length and neighbours
 //!
@@ -26,7 +26,7 @@
 //!   meaning eq. 4.17 needs) the sign above is the one that gives `∇·x = d`.
 //! * Direct Laplacian, eq. 5.4 (`sph-direct`): `(∇²f)_a = Σ_b V_b f_b ∇²W_ab`, `b = a`
 //!   included.
-//! * Brookshaw's Laplacian, eq. 5.5 with the factor 2 the document drops (SPEC §9):
+//! * Brookshaw's Laplacian, eq. 5.5 with the factor 2 the document drops (docs/definitions.md §9):
 //!   `(∇²f)_a = 2 Σ_b V_b (f_a − f_b) F_ab`. Since `F < 0` this is
 //!   `2 Σ_b V_b |F_ab| (f_b − f_a)`: row sums are zero, off-diagonals positive.
 //!
