@@ -39,25 +39,16 @@ pub enum Error {
         /// The later index.
         second: usize,
     },
-    /// A max-ent node whose dual problem has no minimiser.
-    #[error("max-ent problem has no solution at {count} node(s) {nodes:?}: {reason}")]
+    /// Max-ent nodes without shape functions (no minimiser, too few neighbours, no
+    /// convergence). The message says how many, which, why and what to do.
+    #[error("{message}")]
     Infeasible {
-        /// Indices of the failed evaluation nodes (at most the first 20 are kept in the message).
+        /// The failed nodes (every one; the message shows the first 20).
         nodes: Vec<usize>,
-        /// Total number of failed nodes.
-        count: usize,
-        /// Why (first failure's reason).
-        reason: String,
-    },
-    /// A max-ent Newton iteration did not reach its tolerance.
-    #[error("max-ent Newton at node {node} stopped after {iterations} iterations (|grad| = {residual:.3e})")]
-    NotConverged {
-        /// Evaluation node.
-        node: usize,
-        /// Iterations done.
-        iterations: usize,
-        /// Final scaled gradient norm.
-        residual: f64,
+        /// The status code of each failed node (`operators::maxent::Status`).
+        status: Vec<u8>,
+        /// The explanation.
+        message: String,
     },
     /// A sparse or dense factorisation failed.
     #[error("matrix is singular: {0}")]

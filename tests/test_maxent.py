@@ -106,7 +106,7 @@ def test_sme_gradient_matches_finite_differences_of_the_oracle():
 def test_sme_2d_consistency_at_interior_particles(seed):
     pts = cloud_2d(400, seed)
     inner = deep(pts, 0.15)
-    sf = shape_functions(pts, at=inner, gap="adaptive")
+    sf = shape_functions(pts, at=inner, gap="adaptive", kappa_max=np.inf)
     assert np.all(sf.status == 0)
     x, y = pts[:, 0], pts[:, 1]
     xb, yb = x[inner], y[inner]
@@ -135,7 +135,7 @@ def test_sme_2d_consistency_at_interior_particles(seed):
     for f, exact in ((x * x, 2.0), (x * y, 0.0), (y * y, 2.0), (x, 0.0), (one, 0.0)):
         np.testing.assert_allclose(lap @ f, exact, rtol=0, atol=2e-9)
     np.testing.assert_allclose(hxy @ (x * y), 1.0, rtol=0, atol=1e-9)
-    L = maxent_laplacian(pts, at=inner, gap="adaptive")
+    L = maxent_laplacian(pts, at=inner, gap="adaptive", kappa_max=np.inf)
     assert isinstance(L, sp.csr_array)
     np.testing.assert_allclose(L.toarray(), lap.toarray(), rtol=0, atol=1e-9 * abs(lap).max())
     assert L.failed.size == 0
@@ -186,14 +186,14 @@ def test_lme_is_first_order_and_tends_to_kronecker_delta():
 def test_too_few_neighbours_raises_with_nodes():
     pts = cloud_2d(100, 5)
     with pytest.raises(ConvergenceError) as info:
-        shape_functions(pts, cutoff=0.9)
+        shape_functions(pts, cutoff=0.9, gap="fixed")
     e = info.value
     assert isinstance(e, RuntimeError)
     # with 0.9 h most nodes have < 6 neighbours; the rest cannot surround their point
     assert e.nodes.size > 0 and np.all((e.status == 1) | (e.status == 2))
     assert np.any(e.status == 1)
     assert "too few neighbours" in str(e)
-    sf = shape_functions(pts, cutoff=0.9, on_failure="drop")
+    sf = shape_functions(pts, cutoff=0.9, on_failure="drop", gap="fixed")
     np.testing.assert_array_equal(sf.failed, e.nodes)
     assert np.all(np.diff(sf.values.indptr)[sf.failed] == 0)
     ok = np.flatnonzero(sf.status == 0)
@@ -204,9 +204,9 @@ def test_gap_too_large_is_infeasible():
     pts = cloud_2d(100, 6)
     inner = deep(pts, 0.3)
     with pytest.raises(ConvergenceError, match="infeasible") as info:
-        maxent_laplacian(pts, at=inner, g_star=20.0)
+        maxent_laplacian(pts, at=inner, g_star=20.0, gap="fixed")
     np.testing.assert_array_equal(np.sort(info.value.nodes), np.sort(inner))
-    L = maxent_laplacian(pts, at=inner, g_star=20.0, on_failure="drop")
+    L = maxent_laplacian(pts, at=inner, g_star=20.0, on_failure="drop", gap="fixed")
     assert L.nnz == 0 and np.all(L.status == 2)
     np.testing.assert_array_equal(L.failed, inner)
 
@@ -214,12 +214,14 @@ def test_gap_too_large_is_infeasible():
 def test_boundary_nodes_fail_with_fixed_gap_and_are_rescued_by_adaptive():
     pts = cloud_2d(400, 7)
     n_random = 400
-    sf = shape_functions(pts, at=np.arange(n_random), derivatives=0, on_failure="drop")
+    sf = shape_functions(pts, at=np.arange(n_random), derivatives=0, on_failure="drop",
+                         gap="fixed")
     assert sf.failed.size > 0
     with pytest.raises(ConvergenceError) as info:
-        shape_functions(pts, at=np.arange(n_random), derivatives=0)
+        shape_functions(pts, at=np.arange(n_random), derivatives=0, gap="fixed")
     np.testing.assert_array_equal(info.value.nodes, sf.failed)
-    sa = shape_functions(pts, at=np.arange(n_random), derivatives=0, gap="adaptive")
+    sa = shape_functions(pts, at=np.arange(n_random), derivatives=0, gap="adaptive",
+                         kappa_max=np.inf)
     assert np.all(sa.status == 0)
     assert sa.num_adapted == sf.failed.size
     assert np.all(sa.gap_scale[sf.failed] < 1)
@@ -279,7 +281,8 @@ def test_anisotropic_gap_tensor_is_reproduced():
     pts = cloud_2d(300, 10)
     inner = deep(pts, 0.2)
     g = np.array([[0.3, 0.05], [0.05, 0.2]])
-    sf = shape_functions(pts, at=inner, g_star=g, derivatives=0, gap="adaptive")
+    sf = shape_functions(pts, at=inner, g_star=g, derivatives=0, gap="adaptive",
+                         kappa_max=np.inf)
     ok = sf.gap_scale == 1
     assert ok.sum() > 0.9 * inner.size
     x, y = pts[:, 0], pts[:, 1]
@@ -307,15 +310,16 @@ def test_boundary_rows_are_left_empty_and_the_operator_is_square():
     pts = cloud_2d(300, 15)
     boundary = np.zeros(len(pts), dtype=bool)
     boundary[300:] = True
-    L = maxent_laplacian(pts, boundary=boundary, gap="adaptive")
+    L = maxent_laplacian(pts, boundary=boundary, gap="adaptive", kappa_max=np.inf)
     assert L.shape == (len(pts), len(pts))
     assert np.all(np.diff(L.indptr)[boundary] == 0)
     np.testing.assert_array_equal(L.at, np.arange(300))
-    ref = maxent_laplacian(pts, at=np.arange(300), gap="adaptive")
+    ref = maxent_laplacian(pts, at=np.arange(300), gap="adaptive", kappa_max=np.inf)
     np.testing.assert_array_equal(L[:300].toarray(), ref.toarray())
     x, y = pts.T
     np.testing.assert_allclose((L @ (x * x + y * y))[:300], 4.0, atol=4e-9)
-    gx, gy = maxent_gradient(pts, boundary=np.arange(300, len(pts)), gap="adaptive")
+    gx, gy = maxent_gradient(pts, boundary=np.arange(300, len(pts)), gap="adaptive",
+                             kappa_max=np.inf)
     assert gx.shape == (len(pts), len(pts))
     np.testing.assert_allclose((gy @ y)[:300], 1.0, atol=1e-9)
     with pytest.raises(ValueError, match="either at or boundary"):
@@ -413,7 +417,7 @@ def test_adaptive_widens_the_neighbourhood_of_a_node_on_the_edge_of_a_cluster():
     corner = len(lattice)  # (10.4, 10.4)
     assert np.allclose(pts[corner], [10.4, 10.4])
     for method in ("sme", "lme"):
-        sf = shape_functions(pts, at=[corner], method=method, on_failure="drop")
+        sf = shape_functions(pts, at=[corner], method=method, on_failure="drop", gap="fixed")
         assert sf.status[0] == 2, method
         sa = shape_functions(pts, at=[corner], method=method, gap="adaptive")
         assert sa.status[0] == 0 and sa.cutoff[0] > 3.0, method

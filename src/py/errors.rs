@@ -1,7 +1,9 @@
 //! The only place that knows about Python exceptions.
 
 use crate::Error;
+use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
 use pyo3::PyErr;
 
 pyo3::create_exception!(
@@ -14,7 +16,7 @@ pyo3::create_exception!(
     partdiff,
     ConvergenceError,
     PyRuntimeError,
-    "A max-ent node has no solution; `.nodes` lists the failed indices."
+    "Max-ent nodes without a solution; `.nodes` lists them and `.status` their status codes."
 );
 
 impl From<Error> for PyErr {
@@ -26,7 +28,18 @@ impl From<Error> for PyErr {
                 PyValueError::new_err(msg)
             }
             Error::Collinear { .. } | Error::Duplicate { .. } => GeometryError::new_err(msg),
-            Error::Infeasible { .. } | Error::NotConverged { .. } => ConvergenceError::new_err(msg),
+            Error::Infeasible { nodes, status, .. } => {
+                let err = ConvergenceError::new_err(msg);
+                Python::attach(|py| {
+                    let value = err.value(py);
+                    let nodes: Vec<isize> = nodes.into_iter().map(|v| v as isize).collect();
+                    // setting attributes on a fresh exception instance cannot fail short
+                    // of memory exhaustion; the message is kept either way
+                    let _ = value.setattr("nodes", nodes.into_pyarray(py));
+                    let _ = value.setattr("status", status.into_pyarray(py));
+                });
+                err
+            }
             Error::Singular(_) => PyRuntimeError::new_err(msg),
         }
     }

@@ -129,6 +129,14 @@ impl<const D: usize> KdTree<D> {
         (self, order)
     }
 
+    /// The original index of each point in leaf order: the `j`-th point in the leaves is
+    /// point `leaf_order()[j]` of the array the tree was built from (a spatially coherent
+    /// visiting order).
+    #[must_use]
+    pub fn leaf_order(&self) -> &[usize] {
+        &self.idx
+    }
+
     /// The points in leaf order (their labels after [`KdTree::into_leaf_labels`]).
     #[must_use]
     pub fn leaf_points(&self) -> &[[f64; D]] {

@@ -7,27 +7,45 @@ use nalgebra::SVector;
 
 use super::newton::{FeatureMap, NodeSolution, Scratch};
 
-/// What to write into `Scratch::out`.
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
-pub(crate) enum Output {
-    /// `out[0] = s`.
-    Values,
-    /// `out[0] = s`, `out[1 + i] = ∂_i s`.
-    Gradient,
-    /// as `Gradient`, plus `out[1 + D + i*D + j] = ∂_i∂_j s`.
-    Hessian,
-    /// `out[0] = Σ_i ∂_i∂_i s` only.
-    Laplacian,
+/// Which streams to write into `Scratch::out`, in this order: `s` (if `values`), `∂_i s`
+/// (`D`, if `gradient`), `∂_i∂_j s` at `i*D + j` (`D²`, if `hessian`), `Σ_i ∂_i∂_i s`
+/// (if `laplacian`). The Laplacian stream is summed over `i` in the same order whether
+/// or not the Hessian is written too, so both give bit-identical traces.
+#[derive(Clone, Copy, PartialEq, Eq, Debug, Default)]
+pub(crate) struct Output {
+    pub values: bool,
+    pub gradient: bool,
+    pub hessian: bool,
+    pub laplacian: bool,
 }
 
 impl Output {
     /// Number of output streams for dimension `d`.
     pub fn streams(self, d: usize) -> usize {
-        match self {
-            Output::Values | Output::Laplacian => 1,
-            Output::Gradient => 1 + d,
-            Output::Hessian => 1 + d + d * d,
-        }
+        usize::from(self.values)
+            + if self.gradient { d } else { 0 }
+            + if self.hessian { d * d } else { 0 }
+            + usize::from(self.laplacian)
+    }
+    /// Whether any derivative (hence the first-derivative solves) is needed.
+    fn any_derivative(self) -> bool {
+        self.gradient || self.hessian || self.laplacian
+    }
+    /// Whether second derivatives are needed.
+    fn second(self) -> bool {
+        self.hessian || self.laplacian
+    }
+    /// Index of the first gradient stream.
+    fn grad0(self) -> usize {
+        usize::from(self.values)
+    }
+    /// Index of the first Hessian stream.
+    fn hess0(self, d: usize) -> usize {
+        self.grad0() + if self.gradient { d } else { 0 }
+    }
+    /// Index of the Laplacian stream.
+    pub fn lap(self, d: usize) -> usize {
+        self.hess0(d) + if self.hessian { d * d } else { 0 }
     }
 }
 
@@ -49,14 +67,16 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
     what: Output,
 ) {
     let n = sc.phi.len();
+    let nstreams = what.streams(D);
+    sc.out.resize_with(nstreams, Vec::new);
     for o in &mut sc.out {
         o.clear();
         o.resize(n, 0.0);
     }
-    if what != Output::Laplacian {
+    if what.values {
         sc.out[0].copy_from_slice(&sc.e);
     }
-    if what == Output::Values {
+    if !what.any_derivative() {
         return;
     }
     sc.dphi.clear();
@@ -97,26 +117,25 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
         }
     }
     let inv_h = 1.0 / h;
-    if what != Output::Laplacian {
+    if what.gradient {
+        let g0 = what.grad0();
         for i in 0..D {
+            let out = &mut sc.out[g0 + i];
             for a in 0..n {
-                sc.out[1 + i][a] = s[a] * sc.u[a][i] * inv_h;
+                out[a] = s[a] * sc.u[a][i] * inv_h;
             }
         }
     }
-    if what == Output::Gradient {
+    if !what.second() {
         return;
     }
+    let (h0, lap) = (what.hess0(D), what.lap(D));
     // ---- second derivatives, pair (i, j): same H, new right-hand side
     let inv_h2 = inv_h * inv_h;
     // the line-search buffer is free after the solve: it holds w̃_a, then t_a
     let mut tbuf = std::mem::take(&mut sc.e_trial);
     for i in 0..D {
-        let j_range = if what == Output::Laplacian {
-            i..i + 1
-        } else {
-            i..D
-        };
+        let j_range = if what.hessian { i..D } else { i..i + 1 };
         for j in j_range {
             // w̃_a = θ_j·∂_iφ_a + θ_i·∂_jφ_a (+ a constant that cancels in w̃_a − ⟨w̃⟩)
             let mut wbar = 0.0;
@@ -144,11 +163,12 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
             let vbar = theta_ij.dot(&sol.grad); // = Σ s_a θ_ij·φ_a
             for a in 0..n {
                 let d2 = s[a] * (tbuf[a] + dot(&theta_ij, &sc.phi[a]) - vbar) * inv_h2;
-                if what == Output::Laplacian {
-                    sc.out[0][a] += d2;
-                } else {
-                    sc.out[1 + D + i * D + j][a] = d2;
-                    sc.out[1 + D + j * D + i][a] = d2;
+                if what.hessian {
+                    sc.out[h0 + i * D + j][a] = d2;
+                    sc.out[h0 + j * D + i][a] = d2;
+                }
+                if what.laplacian && i == j {
+                    sc.out[lap][a] += d2;
                 }
             }
         }

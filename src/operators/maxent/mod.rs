@@ -105,12 +105,13 @@
 //! `+ 2 g_ij`). None of them is used here: the feature form above needs only
 //! `H`, `∂_iφ` and `∂_ijφ`.
 //!
-//! ## Failures and the adaptive gap
+//! ## Failures, retries and the adaptive gap
 //!
-//! A node gets a [`Status`] and an empty row, never NaN: too few neighbours
-//! (`n < M + 1`), infeasible (certificate `log Z < min q`, or a numerically singular
-//! `H`), or not converged within `max_iter`. With `g* = 0.25`, nodes within about
-//! `0.1 h` of the cloud boundary are infeasible (docs/definitions.md §9), and so are a few interior
+//! A node gets a [`Status`] (the one table of codes, [`Status::ALL`]) and, when it has
+//! no accepted solution, an empty row, never NaN: too few neighbours (`n < M + 1`),
+//! infeasible (certificate `log Z < min q`, or a numerically singular `H`), or not
+//! converged within `max_iter`. With `g* = 0.25`, nodes within about `0.1 h` of the
+//! cloud boundary are infeasible (docs/definitions.md §9), and so are a few interior
 //! nodes next to empty regions of a random cloud.
 //!
 //! *Why shrinking g towards 0 is not enough.* The SME problem is feasible iff `ĝ`
@@ -124,7 +125,7 @@
 //! `≳ m·|ŷ_x| η² h/δ` exceeds the inner `xx` moment `m ŷ_x²` once `δ/h < η²/3`; so
 //! `ε I ∉ K` for *every* ε (tested: a node at `0.01 h` still fails with `g*/4096`).
 //!
-//! *Remedy: [`GapMode::Adaptive`]* (SME only). Solve the LME problem at the node
+//! *The adaptive gap* (SME, [`GapMode::Adaptive`]). Solve the LME problem at the node
 //! (always feasible if the point is inside the hull of its neighbours) and take its
 //! second moment `C⁰ = Σ s⁰_a ŷ_a ŷ_aᵀ`. All `s⁰_a > 0`, so `C⁰` is interior to `K`,
 //! and by convexity every `ĝ_t = C⁰ + t (ĝ − C⁰)` with `t` below the crossing point
@@ -133,6 +134,63 @@
 //! `ĝ_t` are reported per node (`gap_scale`, `gap`). Second-order consistency holds
 //! with that node's gap, a fixed constant for the derivatives.
 //!
+//! *Wider neighbourhoods.* A node whose point is not strictly inside the hull of its
+//! neighbours within `cutoff·h` (one-sided next to an empty region) has no solution
+//! for any gap; with neighbourhoods from a particle set ([`from_particles`]) the node
+//! is retried on the neighbours within `1.5` and `2.25 × cutoff·h` ([`WIDEN`]), each
+//! with the requested gap first and then the blends. (Order for a failed node: the
+//! blends on its own neighbourhood, then each wider neighbourhood with the requested gap
+//! and the blends, then the scaled gaps below.)
+//!
+//! *Ill-conditioned nodes.* A barely feasible node (the requested gap, or `ĝ_t`, just
+//! inside `K`) has a nearly singular `H` and derivatives of size up to `10⁶/h²`: such
+//! rows carry the largest errors of the operator. Because the Laplacian row `L_b·`
+//! reproduces quadratics exactly, Taylor's theorem with remainder bounds its error on a
+//! smooth `f` by
+//!
+//! ```text
+//! |Σ_a L_ba f(x_a) − ∇²f(x_b)| = |Σ_a L_ba (f − T₂f)(x_a)| ≤ (M₃/6) Σ_a |L_ba| |y_a|³ = (M₃ h/6) κ_b,
+//! κ_b = h⁻¹ Σ_a |L_ba| |y_a|³ = Σ_a |h² L_ba| |ŷ_a|³,
+//! ```
+//!
+//! `M₃` the largest third directional derivative of `f` near `x_b`. `κ_b` is
+//! dimensionless and independent of `N`: on random clouds its median is ≈ 9 and its 99th
+//! percentile ≈ 55, and the nodes above that percentile carry the errors of more than
+//! 30 × the median. With the adaptive strategy an SME node with `κ_b > kappa_max`
+//! (default 50) is *re-solved* ([`Status::Resolved`]): first on the wider
+//! neighbourhoods with the requested gap, then with the isotropically scaled gaps
+//! `σ ĝ`, `σ ∈ {2, 1/2, 1/4}` (a larger gap spreads the weights of a node next to an
+//! empty region, a smaller one localises them), then with the blended gaps, keeping the
+//! first attempt with `κ ≤ kappa_max`. The Laplacian row is computed for the test
+//! whatever the request, so every request (values, gradient, Hessian, Laplacian) accepts
+//! the same attempt and gets the same shape functions. A node for which no attempt
+//! passes fails as [`Status::IllConditioned`] (empty row, smallest `κ` reported): these
+//! are points within about `0.1 h` of the boundary of the cloud, where the gap must
+//! shrink like the distance `δ` to the boundary and the derivatives grow like `h/δ`
+//! (measured: `κ ≈ 10 h/δ`, errors up to `10⁸ ×` the median). `kappa_max = ∞` accepts
+//! every solution (the gap blends and widenings alone).
+//!
+//! *Defaults.* [`GapMode::Adaptive`] with `kappa_max = 50` is the default: it gives
+//! shape functions at every node with a usable solution and certifies every row it
+//! returns (`κ ≤ 50`); [`GapMode::Fixed`] is the document's method (one solve with
+//! `g* = 0.25` and `3h`), which the convergence studies used before (and which leaves
+//! the barely feasible rows in).
+//!
+//! *Nodes without any solution* are explained exactly ([`Surround`], module `hull`):
+//! a point on the convex hull of the cloud (no neighbourhood surrounds it: retries are
+//! skipped), a point not strictly inside the hull of its widest neighbourhood (a larger
+//! `cutoff` helps), or a point inside it (too few neighbours, or a numerical failure).
+//!
+//! ## Neighbourhoods from a particle set
+//!
+//! [`from_particles`] and [`laplacian_from_particles`] take a
+//! [`ParticleSet`](crate::particles::ParticleSet): its one kd-tree gives `h` (2D: the
+//! distance to the 6th nearest other particle, [`H_NEIGHBOUR`]; 1D: [`h_1d_rule`]), the
+//! neighbour lists within `cutoff·h` (CSR with `u32` indices, used in place) and the
+//! wider neighbourhoods of the retries. The evaluation nodes are solved in the
+//! kd-tree's leaf order, so consecutive nodes read the same neighbours' coordinates
+//! (cache locality), and the rows are put back in the caller's order in one pass.
+//!
 //! ## h in 1D
 //!
 //! [`h_1d_rule`]: the farther of the two immediate neighbours in sorted order (ends:
@@ -140,14 +198,16 @@
 //! nearest other particle (`kdtree::local_h(points, 6)`).
 
 mod derivatives;
+mod engine;
+mod galerkin;
+mod hull;
 mod newton;
 
-use rayon::prelude::*;
-
 use crate::linalg::sparse::Csr;
+use crate::particles::ParticleSet;
 use crate::{Error, Result};
-use derivatives::Output;
-use newton::{FeatureMap, LmeFeatures, Scratch, SmeFeatures};
+
+pub use galerkin::{galerkin_laplacian, hat_weights, GalerkinLaplacian};
 
 /// Which maximum-entropy family.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -158,38 +218,74 @@ pub enum Method {
     Lme,
 }
 
-/// What to do at an SME node whose problem has no solution with the requested gap.
+impl Method {
+    /// The name used by the Python API (`"sme"`, `"lme"`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Sme => "sme",
+            Method::Lme => "lme",
+        }
+    }
+}
+
+/// What to do at a node whose first solve fails or is ill-conditioned.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GapMode {
-    /// Keep the requested gap; the node is reported as failed.
+    /// Keep the requested gap and neighbourhood: one solve per node, failures reported.
     Fixed,
-    /// Halve the gap and retry, up to `max_gap_halvings` times.
+    /// Retry (module doc): the gap blended towards the LME second moment, wider
+    /// neighbourhoods, and re-solves of ill-conditioned SME nodes.
     Adaptive,
 }
 
-/// Parameters of the max-ent shape functions.
+impl GapMode {
+    /// The name used by the Python API (`"fixed"`, `"adaptive"`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            GapMode::Fixed => "fixed",
+            GapMode::Adaptive => "adaptive",
+        }
+    }
+}
+
+/// Neighbourhood widenings (factors of `cutoff`) tried by [`GapMode::Adaptive`].
+pub const WIDEN: [f64; 2] = [1.5, 2.25];
+
+/// In 2D (and 3D), `h` is the distance to this nearest other particle (document §7.2.3).
+pub const H_NEIGHBOUR: usize = 6;
+
+/// Parameters of the max-ent shape functions. [`MaxEntParams::default`] is the one
+/// definition of the defaults (the Python API reads them from it).
 #[derive(Clone, Debug, PartialEq)]
 pub struct MaxEntParams {
     /// SME or LME.
     pub method: Method,
-    /// Dimensionless isotropic gap `g* = g/h²` (SME), default 0.25.
+    /// Dimensionless isotropic gap `g* = g/h²` (SME), default 0.25 (document §7.2.3).
     pub g_star: f64,
-    /// Optional dimensionless symmetric gap tensor `g/h²` (SME); its upper-left
-    /// `D × D` block replaces `g*·I` when set.
+    /// Optional dimensionless symmetric positive definite gap tensor `g/h²` (SME); its
+    /// upper-left `D × D` block replaces `g*·I` when set.
     pub g_tensor: Option<[[f64; 3]; 3]>,
-    /// `γ = β h²` (LME), default 0.8.
+    /// `γ = β h²` (LME, and the LME reference of the adaptive gap), default 0.8.
     pub gamma: f64,
-    /// Neighbour radius in units of h (used by the callers that build the
-    /// neighbour lists; the solve itself uses the lists it is given). Default 3.
+    /// Neighbour radius in units of h for neighbourhoods built from a particle set
+    /// ([`from_particles`]), default 3. (The functions taking neighbour lists use the
+    /// lists they are given.)
     pub cutoff: f64,
     /// Newton tolerance on `‖F‖_∞` in scaled features, default 1e-13.
     pub tol: f64,
     /// Newton iteration limit, default 100.
     pub max_iter: usize,
-    /// Gap handling at infeasible SME nodes, default [`GapMode::Fixed`].
+    /// Retry strategy, default [`GapMode::Adaptive`].
     pub gap_mode: GapMode,
-    /// Halvings allowed by [`GapMode::Adaptive`], default 6 (down to `g*/64`).
+    /// Blend steps `t = 2^-1 … 2^-max_gap_halvings` (then `t = 0`) of the adaptive
+    /// gap, default 6.
     pub max_gap_halvings: u32,
+    /// Bound on the error indicator `κ_b` of an SME node (module doc) above which the
+    /// adaptive strategy re-solves it, and without a solution below it the node fails
+    /// ([`Status::IllConditioned`]); `f64::INFINITY` disables the test. Default 50.
+    pub kappa_max: f64,
 }
 
 impl Default for MaxEntParams {
@@ -202,13 +298,84 @@ impl Default for MaxEntParams {
             cutoff: 3.0,
             tol: 1e-13,
             max_iter: 100,
-            gap_mode: GapMode::Fixed,
+            gap_mode: GapMode::Adaptive,
             max_gap_halvings: 6,
+            kappa_max: 50.0,
         }
     }
 }
 
-/// Outcome of one node's solve.
+impl MaxEntParams {
+    /// Check the parameter ranges (the Python layer only coerces types).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] naming the parameter.
+    pub fn validate<const D: usize>(&self) -> Result<()> {
+        if !(1..=3).contains(&D) {
+            return Err(Error::InvalidInput(format!(
+                "max-ent supports 1 to 3 dimensions, got {D}"
+            )));
+        }
+        let bad = |what: String| Err(Error::InvalidInput(what));
+        if !(self.tol.is_finite() && self.tol > 0.0) {
+            return bad(format!("tol must be a finite number > 0, got {}", self.tol));
+        }
+        if self.max_iter == 0 {
+            return bad("max_iter must be >= 1".into());
+        }
+        if self.max_gap_halvings > 60 {
+            return bad(format!(
+                "max_gap_halvings must be at most 60, got {}",
+                self.max_gap_halvings
+            ));
+        }
+        if !(self.gamma.is_finite() && self.gamma >= 0.0) {
+            return bad(format!("gamma must be finite and >= 0, got {}", self.gamma));
+        }
+        if !(self.cutoff.is_finite() && self.cutoff > 0.0) {
+            return bad(format!(
+                "cutoff must be a finite number > 0, got {}",
+                self.cutoff
+            ));
+        }
+        if self.kappa_max.is_nan() || self.kappa_max <= 0.0 {
+            return bad(format!(
+                "kappa_max must be > 0 (inf disables the test), got {}",
+                self.kappa_max
+            ));
+        }
+        if self.method == Method::Sme {
+            match self.g_tensor {
+                None => {
+                    if !(self.g_star.is_finite() && self.g_star > 0.0) {
+                        return bad(format!(
+                            "g_star must be a finite number > 0, got {}",
+                            self.g_star
+                        ));
+                    }
+                }
+                Some(_) => {
+                    let g = gap_tensor::<D>(self);
+                    for k in 0..D {
+                        for l in 0..D {
+                            if !g[k][l].is_finite() || g[k][l] != g[l][k] {
+                                return bad("a g_star tensor must be finite and symmetric".into());
+                            }
+                        }
+                    }
+                    let m = nalgebra::DMatrix::from_fn(D, D, |k, l| g[k][l]);
+                    if m.cholesky().is_none() {
+                        return bad("a g_star tensor must be positive definite".into());
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Outcome of one node's solve. [`Status::ALL`] is the table of codes (the Python
+/// API reads it from here).
 #[repr(u8)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Status {
@@ -221,21 +388,87 @@ pub enum Status {
     Infeasible = 2,
     /// Newton did not reach `tol` in `max_iter` iterations (or stalled at round-off).
     NotConverged = 3,
+    /// Solved; the first solve was ill-conditioned (`κ > kappa_max`) and a retry with a
+    /// wider neighbourhood or an adapted gap passed.
+    Resolved = 4,
+    /// Solutions exist but none has `κ ≤ kappa_max` (typically a point within ~0.1 h of
+    /// the boundary of the cloud): no row; the smallest `κ` found is reported.
+    IllConditioned = 5,
 }
 
 impl Status {
-    /// A one-line reason for messages.
+    /// Every status, in code order.
+    pub const ALL: [Status; 6] = [
+        Status::Solved,
+        Status::TooFewNeighbours,
+        Status::Infeasible,
+        Status::NotConverged,
+        Status::Resolved,
+        Status::IllConditioned,
+    ];
+
+    /// The code as stored in the reports (`0` = solved at the first attempt).
+    #[must_use]
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// Whether the node has shape functions (its row is filled).
+    #[must_use]
+    pub fn is_solved(self) -> bool {
+        matches!(self, Status::Solved | Status::Resolved)
+    }
+
+    /// A short name for tables and messages.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Solved => "solved",
+            Status::TooFewNeighbours => "too few neighbours",
+            Status::Infeasible => "infeasible",
+            Status::NotConverged => "not converged",
+            Status::Resolved => "re-solved: ill-conditioned",
+            Status::IllConditioned => "ill-conditioned",
+        }
+    }
+
+    /// A one-line explanation.
     #[must_use]
     pub fn reason(self) -> &'static str {
         match self {
             Status::Solved => "solved",
             Status::TooFewNeighbours => "too few neighbours for the constraints",
             Status::Infeasible => {
-                "no minimiser: the point lies outside the hull of its neighbours' features (gap too large, or a boundary node)"
+                "no minimiser: the point lies outside the hull of its neighbours' features \
+                 (gap too large, or a boundary node)"
             }
             Status::NotConverged => "Newton did not converge",
+            Status::Resolved => {
+                "solved after a retry: the first solve was ill-conditioned (kappa > kappa_max)"
+            }
+            Status::IllConditioned => {
+                "every solution found is ill-conditioned (kappa > kappa_max); the row is left \
+                 empty"
+            }
         }
     }
+}
+
+/// Why a node without a solution has none (exact tests, module `hull`; 1D and 2D).
+#[repr(u8)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Surround {
+    /// Not examined (solved nodes, or `D > 2`).
+    Unknown = 0,
+    /// The point is strictly inside the hull of its neighbours: a solution exists in
+    /// principle (too few neighbours for SME, or a numerical failure).
+    Inside = 1,
+    /// The point is not strictly inside the hull of its widest neighbourhood, but is
+    /// inside the cloud's hull: a larger cutoff surrounds it.
+    NotInside = 2,
+    /// The point is on the convex hull of the cloud: no neighbourhood surrounds it and
+    /// no max-ent shape functions exist there.
+    OnHull = 3,
 }
 
 /// Which derivatives [`shape_functions`] computes.
@@ -252,51 +485,66 @@ pub enum Derivs {
 /// Per-node diagnostics shared by every result.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NodeReport {
+    /// The node of each row: the particle index (neighbourhoods from a particle set) or
+    /// the evaluation point's index (given neighbour lists). Errors name these.
+    pub nodes: Vec<usize>,
     /// Outcome per evaluation point.
     pub status: Vec<Status>,
-    /// Newton iterations (of the last attempt).
+    /// Newton iterations (of the accepted attempt, or of the first one if none was).
     pub iterations: Vec<u32>,
     /// Final `‖F‖_∞` (scaled; NaN when no iteration ran).
     pub residual: Vec<f64>,
     /// Fraction `t` of the requested gap kept by [`GapMode::Adaptive`]:
-    /// `ĝ = C⁰ + t (ĝ_requested − C⁰)`, `t ∈ {1, 1/2, …, 2^-k, 0}` (always 1 for LME
-    /// and [`GapMode::Fixed`]).
+    /// `ĝ = C⁰ + t (ĝ_requested − C⁰)`, `t ∈ {1, 1/2, …, 2^-k, 0}` (1 for LME and
+    /// [`GapMode::Fixed`]).
     pub gap_scale: Vec<f64>,
+    /// Isotropic factor `σ` of the requested gap used by a retry of an ill-conditioned or
+    /// failed SME node (`ĝ = σ ĝ_requested`, `σ ∈ {2, 1/2, 1/4}`; 1 otherwise).
+    pub gap_factor: Vec<f64>,
     /// The scaled gap `ĝ = g/h²` actually used, `D × D` row-major per node (zeros for LME).
     pub gap: Vec<f64>,
+    /// Neighbour radius used, in units of h (NaN for given neighbour lists).
+    pub cutoff: Vec<f64>,
+    /// The error indicator `κ_b` of the accepted SME attempt (module doc; NaN for LME
+    /// and for nodes without a solution).
+    pub kappa: Vec<f64>,
+    /// For nodes without a solution: why ([`Surround::Unknown`] otherwise).
+    pub surround: Vec<Surround>,
 }
 
 impl NodeReport {
-    /// Indices (rows) of the nodes that were not solved.
+    /// Indices (rows) of the nodes that have no solution.
     #[must_use]
     pub fn failed(&self) -> Vec<usize> {
         (0..self.status.len())
-            .filter(|&i| self.status[i] != Status::Solved)
+            .filter(|&i| !self.status[i].is_solved())
             .collect()
     }
-    /// `Ok` if every node was solved, else [`Error::Infeasible`] with the failed rows
-    /// (the first 20), their number, and the first failure's reason — for callers that
-    /// treat any failed node as an error.
+
+    /// `Ok` if every node has a solution, else [`Error::Infeasible`] naming every failed
+    /// node, its status and, per group of failures, why and what to do about it.
     ///
     /// # Errors
-    /// [`Error::Infeasible`] when some node is not [`Status::Solved`].
-    pub fn check(&self) -> Result<()> {
+    /// [`Error::Infeasible`] when some node has no solution.
+    pub fn check(&self, params: &MaxEntParams) -> Result<()> {
         let failed = self.failed();
-        match failed.first() {
-            None => Ok(()),
-            Some(&first) => Err(Error::Infeasible {
-                count: failed.len(),
-                reason: self.status[first].reason().to_string(),
-                nodes: failed.into_iter().take(20).collect(),
-            }),
+        if failed.is_empty() {
+            return Ok(());
         }
+        Err(Error::Infeasible {
+            message: engine::failure_message(self, &failed, params),
+            nodes: failed.iter().map(|&r| self.nodes[r]).collect(),
+            status: failed.iter().map(|&r| self.status[r].code()).collect(),
+        })
     }
 
-    /// Number of solved nodes that needed a smaller gap.
+    /// Number of solved nodes whose gap was changed by the adaptive strategy.
     #[must_use]
     pub fn num_adapted(&self) -> usize {
         (0..self.status.len())
-            .filter(|&i| self.status[i] == Status::Solved && self.gap_scale[i] < 1.0)
+            .filter(|&i| {
+                self.status[i].is_solved() && (self.gap_scale[i] < 1.0 || self.gap_factor[i] != 1.0)
+            })
             .count()
     }
 }
@@ -311,7 +559,7 @@ pub struct ShapeFunctions<const D: usize> {
     pub gradient: Option<[Csr; D]>,
     /// `∂²s_a/∂x_i∂x_j (x_b)` at `[i*D + j]` (when requested).
     pub hessian: Option<Vec<Csr>>,
-    /// `h` per evaluation point (as given).
+    /// `h` per evaluation point.
     pub h: Vec<f64>,
     /// Per-node diagnostics.
     pub report: NodeReport,
@@ -322,103 +570,13 @@ pub struct ShapeFunctions<const D: usize> {
 pub struct LaplacianOperator {
     /// The operator (rows: evaluation points, columns: particles).
     pub matrix: Csr,
+    /// `h` per evaluation point.
+    pub h: Vec<f64>,
     /// Per-node diagnostics.
     pub report: NodeReport,
 }
 
-/// Evaluation points per parallel work item.
-const NODE_CHUNK: usize = 64;
-
-fn validate<const D: usize>(
-    points: &[[f64; D]],
-    at: &[[f64; D]],
-    nbr_indptr: &[usize],
-    nbr_indices: &[usize],
-    h: &[f64],
-    params: &MaxEntParams,
-) -> Result<()> {
-    crate::error::check_finite(points)?;
-    crate::error::check_finite(at)?;
-    if !(1..=3).contains(&D) {
-        return Err(Error::InvalidInput(format!(
-            "max-ent supports 1 to 3 dimensions, got {D}"
-        )));
-    }
-    if nbr_indptr.len() != at.len() + 1 {
-        return Err(Error::InvalidInput(format!(
-            "nbr_indptr must have length len(at) + 1 = {}, got {}",
-            at.len() + 1,
-            nbr_indptr.len()
-        )));
-    }
-    if nbr_indptr[0] != 0
-        || nbr_indptr.windows(2).any(|w| w[0] > w[1])
-        || nbr_indptr[at.len()] != nbr_indices.len()
-    {
-        return Err(Error::InvalidInput(
-            "nbr_indptr must start at 0, be non-decreasing and end at len(nbr_indices)".into(),
-        ));
-    }
-    if let Some(k) = nbr_indices.iter().position(|&j| j >= points.len()) {
-        return Err(Error::InvalidInput(format!(
-            "neighbour index {} at position {k} is out of range for {} points",
-            nbr_indices[k],
-            points.len()
-        )));
-    }
-    if h.len() != at.len() {
-        return Err(Error::InvalidInput(format!(
-            "h must have one entry per evaluation point ({}), got {}",
-            at.len(),
-            h.len()
-        )));
-    }
-    if let Some(b) = h.iter().position(|&v| !(v.is_finite() && v > 0.0)) {
-        return Err(Error::InvalidInput(format!(
-            "h must be finite and > 0; h[{b}] = {} (coincident particles?)",
-            h[b]
-        )));
-    }
-    let p = params;
-    if !(p.tol.is_finite() && p.tol > 0.0) || p.max_iter == 0 {
-        return Err(Error::InvalidInput(
-            "tol must be > 0 and max_iter >= 1".into(),
-        ));
-    }
-    match p.method {
-        Method::Lme => {
-            if !(p.gamma.is_finite() && p.gamma >= 0.0) {
-                return Err(Error::InvalidInput(format!(
-                    "gamma must be finite and >= 0, got {}",
-                    p.gamma
-                )));
-            }
-        }
-        Method::Sme => {
-            let g = gap_tensor::<D>(p);
-            for k in 0..D {
-                for l in 0..D {
-                    if !g[k][l].is_finite() || g[k][l] != g[l][k] {
-                        return Err(Error::InvalidInput(
-                            "the gap tensor must be finite and symmetric".into(),
-                        ));
-                    }
-                }
-            }
-            // positive definite: Cholesky of the D×D block
-            let m = nalgebra::DMatrix::from_fn(D, D, |k, l| g[k][l]);
-            if m.cholesky().is_none() {
-                return Err(Error::InvalidInput(format!(
-                    "the gap (g_star = {}, or g_tensor) must be symmetric positive definite",
-                    p.g_star
-                )));
-            }
-        }
-    }
-    Ok(())
-}
-
-fn gap_tensor<const D: usize>(p: &MaxEntParams) -> [[f64; D]; D] {
+pub(crate) fn gap_tensor<const D: usize>(p: &MaxEntParams) -> [[f64; D]; D] {
     let mut g = [[0.0; D]; D];
     for k in 0..D {
         for l in 0..D {
@@ -431,231 +589,56 @@ fn gap_tensor<const D: usize>(p: &MaxEntParams) -> [[f64; D]; D] {
     g
 }
 
-/// `Σ_a s_a ŷ_a ŷ_aᵀ`.
-fn second_moment<const D: usize>(y: &[[f64; D]], s: &[f64]) -> [[f64; D]; D] {
-    let mut c = [[0.0; D]; D];
-    for (ya, &sa) in y.iter().zip(s) {
-        for k in 0..D {
-            for l in 0..D {
-                c[k][l] += sa * ya[k] * ya[l];
-            }
-        }
+fn output_of(want: Derivs) -> derivatives::Output {
+    derivatives::Output {
+        values: true,
+        gradient: want >= Derivs::Gradient,
+        hessian: want >= Derivs::Hessian,
+        laplacian: false,
     }
-    c
 }
 
-/// Per-chunk results before concatenation.
-struct ChunkOut {
-    status: Vec<Status>,
-    iterations: Vec<u32>,
-    residual: Vec<f64>,
-    gap_scale: Vec<f64>,
-    gap: Vec<f64>,
-    lens: Vec<usize>,
-    cols: Vec<usize>,
-    streams: Vec<Vec<f64>>,
-}
-
-/// Solve every node and gather the requested streams (see [`Output`]).
-fn run<const D: usize, const M: usize, F, Mk>(
-    points: &[[f64; D]],
-    at: &[[f64; D]],
-    nbr_indptr: &[usize],
-    nbr_indices: &[usize],
-    h: &[f64],
-    params: &MaxEntParams,
-    what: Output,
-    base_gap: [[f64; D]; D],
-    make_fm: Mk,
-) -> Result<(Vec<Csr>, NodeReport)>
-where
-    F: FeatureMap<D, M>,
-    Mk: Fn(&[[f64; D]; D]) -> F + Sync,
-{
-    let nat = at.len();
-    let nstreams = what.streams(D);
-    let adaptive = params.method == Method::Sme && params.gap_mode == GapMode::Adaptive;
-    let chunks: Vec<Result<ChunkOut>> = (0..nat.div_ceil(NODE_CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let lo = c * NODE_CHUNK;
-            let hi = (lo + NODE_CHUNK).min(nat);
-            let mut sc = Scratch::<D, M>::new(nstreams);
-            let mut sc_lme = Scratch::<D, D>::new(0);
-            let mut sorted: Vec<usize> = Vec::new();
-            let mut out = ChunkOut {
-                status: Vec::with_capacity(hi - lo),
-                iterations: Vec::with_capacity(hi - lo),
-                residual: Vec::with_capacity(hi - lo),
-                gap_scale: Vec::with_capacity(hi - lo),
-                gap: Vec::with_capacity((hi - lo) * D * D),
-                lens: Vec::with_capacity(hi - lo),
-                cols: Vec::with_capacity(nbr_indptr[hi] - nbr_indptr[lo]),
-                streams: vec![Vec::with_capacity(nbr_indptr[hi] - nbr_indptr[lo]); nstreams],
-            };
-            for b in lo..hi {
-                sorted.clear();
-                sorted.extend_from_slice(&nbr_indices[nbr_indptr[b]..nbr_indptr[b + 1]]);
-                sorted.sort_unstable();
-                if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-                    return Err(Error::InvalidInput(format!(
-                        "neighbour list of evaluation point {b} contains particle {} twice",
-                        w[0]
-                    )));
-                }
-                let (xb, hb) = (at[b], h[b]);
-                let inv_h = 1.0 / hb;
-                let offset = |k: usize| -> [f64; D] {
-                    let xa = points[sorted[k]];
-                    std::array::from_fn(|i| (xa[i] - xb[i]) * inv_h)
-                };
-                let mut gap = base_gap;
-                let mut scale = 1.0;
-                let mut attempt = 0;
-                let mut reference: Option<[[f64; D]; D]> = None;
-                let (info, sol, fm) = loop {
-                    let fm = make_fm(&gap);
-                    sc.load(&fm, sorted.len(), offset);
-                    let (info, sol) = newton::solve_node(&mut sc, params.tol, params.max_iter);
-                    if !(adaptive
-                        && matches!(info.status, Status::Infeasible | Status::NotConverged))
-                        || attempt > params.max_gap_halvings
-                    {
-                        break (info, sol, fm);
-                    }
-                    // blend the gap towards the LME second moment C⁰ (module doc)
-                    let c0 = match reference {
-                        Some(c) => c,
-                        None => {
-                            let lme = LmeFeatures {
-                                gamma: params.gamma,
-                            };
-                            sc_lme.load(&lme, sorted.len(), offset);
-                            match newton::solve_node(&mut sc_lme, params.tol, params.max_iter) {
-                                (_, Some(_)) => {
-                                    let c = second_moment(&sc_lme.y, &sc_lme.e);
-                                    reference = Some(c);
-                                    c
-                                }
-                                _ => break (info, sol, fm),
-                            }
-                        }
-                    };
-                    attempt += 1;
-                    scale = if attempt <= params.max_gap_halvings {
-                        0.5f64.powi(attempt as i32)
-                    } else {
-                        0.0
-                    };
-                    for k in 0..D {
-                        for l in 0..D {
-                            gap[k][l] = c0[k][l] + scale * (base_gap[k][l] - c0[k][l]);
-                        }
-                    }
-                };
-                out.status.push(info.status);
-                out.iterations.push(info.iterations);
-                out.residual.push(info.residual);
-                out.gap_scale.push(scale);
-                out.gap.extend(gap.iter().flatten());
-                match sol {
-                    Some(sol) => {
-                        derivatives::derivatives(&fm, &mut sc, &sol, hb, what);
-                        out.lens.push(sorted.len());
-                        out.cols.extend_from_slice(&sorted);
-                        for (dst, src) in out.streams.iter_mut().zip(&sc.out) {
-                            dst.extend_from_slice(src);
-                        }
-                    }
-                    None => out.lens.push(0),
-                }
-            }
-            Ok(out)
-        })
-        .collect();
-    let mut report = NodeReport {
-        status: Vec::with_capacity(nat),
-        iterations: Vec::with_capacity(nat),
-        residual: Vec::with_capacity(nat),
-        gap_scale: Vec::with_capacity(nat),
-        gap: Vec::with_capacity(nat * D * D),
+fn into_shape_functions<const D: usize>(
+    mats: Vec<Csr>,
+    want: Derivs,
+    h: Vec<f64>,
+    report: NodeReport,
+) -> ShapeFunctions<D> {
+    let mut it = mats.into_iter();
+    let values = it.next().expect("values stream");
+    let gradient = if want >= Derivs::Gradient {
+        Some(std::array::from_fn(|_| it.next().expect("gradient stream")))
+    } else {
+        None
     };
-    let mut indptr = Vec::with_capacity(nat + 1);
-    indptr.push(0);
-    let mut indices = Vec::new();
-    let mut data: Vec<Vec<f64>> = vec![Vec::new(); nstreams];
-    for ch in chunks {
-        let ch = ch?;
-        report.status.extend_from_slice(&ch.status);
-        report.iterations.extend_from_slice(&ch.iterations);
-        report.residual.extend_from_slice(&ch.residual);
-        report.gap_scale.extend_from_slice(&ch.gap_scale);
-        report.gap.extend_from_slice(&ch.gap);
-        for l in ch.lens {
-            indptr.push(indptr.last().unwrap() + l);
-        }
-        indices.extend_from_slice(&ch.cols);
-        for (d, s) in data.iter_mut().zip(&ch.streams) {
-            d.extend_from_slice(s);
-        }
-    }
-    let mats = data
-        .into_iter()
-        .map(|d| Csr {
-            nrows: nat,
-            ncols: points.len(),
-            indptr: indptr.clone(),
-            indices: indices.clone(),
-            data: d,
-        })
-        .collect();
-    Ok((mats, report))
-}
-
-/// Dispatch on the method and dimension.
-fn dispatch<const D: usize>(
-    points: &[[f64; D]],
-    at: &[[f64; D]],
-    nbr_indptr: &[usize],
-    nbr_indices: &[usize],
-    h: &[f64],
-    params: &MaxEntParams,
-    what: Output,
-) -> Result<(Vec<Csr>, NodeReport)> {
-    validate(points, at, nbr_indptr, nbr_indices, h, params)?;
-    let (p, a, ip, ix) = (points, at, nbr_indptr, nbr_indices);
-    match params.method {
-        Method::Lme => {
-            let gamma = params.gamma;
-            run::<D, D, _, _>(p, a, ip, ix, h, params, what, [[0.0; D]; D], |_| {
-                LmeFeatures { gamma }
-            })
-        }
-        Method::Sme => {
-            let g = gap_tensor::<D>(params);
-            let mk = |gap: &[[f64; D]; D]| SmeFeatures::<D> { gap: *gap };
-            match D {
-                1 => run::<D, 2, _, _>(p, a, ip, ix, h, params, what, g, mk),
-                2 => run::<D, 5, _, _>(p, a, ip, ix, h, params, what, g, mk),
-                3 => run::<D, 9, _, _>(p, a, ip, ix, h, params, what, g, mk),
-                _ => Err(Error::InvalidInput(format!(
-                    "SME supports 1 to 3 dimensions, got {D}"
-                ))),
-            }
-        }
+    let hessian = if want >= Derivs::Hessian {
+        Some(it.collect())
+    } else {
+        None
+    };
+    ShapeFunctions {
+        values,
+        gradient,
+        hessian,
+        h,
+        report,
     }
 }
 
-/// Max-ent shape functions (and derivatives) at the evaluation points `at`.
+/// Max-ent shape functions (and derivatives) at the evaluation points `at`, from given
+/// neighbour lists.
 ///
 /// `nbr_indptr`/`nbr_indices` (CSR over evaluation points) list the particles
 /// (indices into `points`) each shape-function set is built from, in any order and
 /// without repetitions; `h[b]` is the length scale of evaluation point `b`
-/// (2D: distance to the 6th nearest other particle, 1D: [`h_1d_rule`]).
+/// (2D: distance to the 6th nearest other particle, 1D: [`h_1d_rule`]). The
+/// neighbourhoods are not widened ([`from_particles`] does that); the adaptive gap and
+/// the re-solves of ill-conditioned nodes are done on the given lists.
 ///
 /// # Errors
 /// [`Error::InvalidInput`] / [`Error::NonFinite`] for malformed input. Nodes whose
-/// problem has no solution are *not* errors: see `report.status`.
+/// problem has no solution are *not* errors: see `report.status` and
+/// [`NodeReport::check`].
 ///
 /// # Example
 /// ```
@@ -678,35 +661,21 @@ pub fn shape_functions<const D: usize>(
     params: &MaxEntParams,
     want: Derivs,
 ) -> Result<ShapeFunctions<D>> {
-    let what = match want {
-        Derivs::Values => Output::Values,
-        Derivs::Gradient => Output::Gradient,
-        Derivs::Hessian => Output::Hessian,
-    };
-    let (mats, report) = dispatch(points, at, nbr_indptr, nbr_indices, h, params, what)?;
-    let mut it = mats.into_iter();
-    let values = it.next().expect("values stream");
-    let gradient = if want >= Derivs::Gradient {
-        Some(std::array::from_fn(|_| it.next().expect("gradient stream")))
-    } else {
-        None
-    };
-    let hessian = if want >= Derivs::Hessian {
-        Some(it.collect())
-    } else {
-        None
-    };
-    Ok(ShapeFunctions {
-        values,
-        gradient,
-        hessian,
-        h: h.to_vec(),
-        report,
-    })
+    let (mats, report) = engine::from_lists(
+        points,
+        at,
+        nbr_indptr,
+        nbr_indices,
+        h,
+        params,
+        output_of(want),
+    )?;
+    Ok(into_shape_functions(mats, want, h.to_vec(), report))
 }
 
-/// The max-ent Laplacian operator: row b holds `Σ_i ∂²s_a/∂x_i² (x_b)` — only the
-/// `D` diagonal second-derivative solves are done. Arguments as in [`shape_functions`].
+/// The max-ent Laplacian operator from given neighbour lists: row b holds
+/// `Σ_i ∂²s_a/∂x_i² (x_b)` — only the `D` diagonal second-derivative solves are done.
+/// Arguments as in [`shape_functions`].
 ///
 /// # Errors
 /// As [`shape_functions`].
@@ -718,17 +687,68 @@ pub fn laplacian<const D: usize>(
     h: &[f64],
     params: &MaxEntParams,
 ) -> Result<LaplacianOperator> {
-    let (mut mats, report) = dispatch(
+    let (mut mats, report) = engine::from_lists(
         points,
         at,
         nbr_indptr,
         nbr_indices,
         h,
         params,
-        Output::Laplacian,
+        engine::LAPLACIAN_ONLY,
     )?;
     Ok(LaplacianOperator {
         matrix: mats.remove(0),
+        h: h.to_vec(),
+        report,
+    })
+}
+
+/// Max-ent shape functions (and derivatives) at the particles `at` of `set` (all of
+/// them if `None`; rows follow `at`), with `h`, the neighbourhoods within
+/// `params.cutoff · h` and the retries of the adaptive strategy all from the set's one
+/// kd-tree (module doc, "Neighbourhoods from a particle set").
+///
+/// # Errors
+/// [`Error::InvalidInput`] for bad parameters, an index in `at` out of range, a
+/// periodic domain (not implemented) or coincident particles (`h = 0`);
+/// [`Error::TooFewPoints`] for fewer than `H_NEIGHBOUR + 1` particles (2D) or 2 (1D).
+/// Nodes without a solution are *not* errors: see [`NodeReport::check`].
+///
+/// # Example
+/// ```
+/// use _core::operators::maxent::{from_particles, Derivs, MaxEntParams};
+/// use _core::particles::ParticleSet;
+/// let x: Vec<[f64; 1]> = (0..21).map(|i| [f64::from(i) / 20.0]).collect();
+/// let set = ParticleSet::new(x.clone(), None).unwrap();
+/// let sf = from_particles(&set, Some(&[10]), &MaxEntParams::default(), Derivs::Hessian).unwrap();
+/// let (cols, d2) = sf.hessian.as_ref().unwrap()[0].row(0);
+/// let lap_x2: f64 = cols.iter().zip(d2).map(|(&a, &v)| v * x[a][0] * x[a][0]).sum();
+/// assert!((lap_x2 - 2.0).abs() < 1e-9);
+/// ```
+pub fn from_particles<const D: usize>(
+    set: &ParticleSet<D>,
+    at: Option<&[usize]>,
+    params: &MaxEntParams,
+    want: Derivs,
+) -> Result<ShapeFunctions<D>> {
+    let (mats, h, report) = engine::from_set(set, at, params, output_of(want))?;
+    Ok(into_shape_functions(mats, want, h, report))
+}
+
+/// The max-ent Laplacian at the particles `at` of `set` (all if `None`), as
+/// [`from_particles`] with only the Laplacian row computed.
+///
+/// # Errors
+/// As [`from_particles`].
+pub fn laplacian_from_particles<const D: usize>(
+    set: &ParticleSet<D>,
+    at: Option<&[usize]>,
+    params: &MaxEntParams,
+) -> Result<LaplacianOperator> {
+    let (mut mats, h, report) = engine::from_set(set, at, params, engine::LAPLACIAN_ONLY)?;
+    Ok(LaplacianOperator {
+        matrix: mats.remove(0),
+        h,
         report,
     })
 }

@@ -2,10 +2,26 @@
 //! own `s_a(x)`, the LME → FEM limit, failure statuses, the 1D h rule.
 
 use super::*;
+use crate::particles::ParticleSet;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
 const SEED: u64 = 0x5eed_4d45;
+
+/// The defaults with the fixed gap: one solve per node (finite differences of a fixed
+/// problem, and the failures the adaptive strategy would retry).
+const FIXED: MaxEntParams = MaxEntParams {
+    method: Method::Sme,
+    g_star: 0.25,
+    g_tensor: None,
+    gamma: 0.8,
+    cutoff: 3.0,
+    tol: 1e-13,
+    max_iter: 100,
+    gap_mode: GapMode::Fixed,
+    max_gap_halvings: 6,
+    kappa_max: 50.0,
+};
 
 /// Brute-force neighbours within `r_b` of each query (the kd-tree is not ours).
 fn brute_neighbours<const D: usize>(
@@ -143,13 +159,21 @@ fn check_identities<const D: usize>(
     );
     let x = &pr.points;
     let mut worst = [0.0f64; 4];
+    let mut ill = 0;
     for &b in &inner {
-        assert_eq!(
-            sf.report.status[b],
-            Status::Solved,
-            "interior node {b} at {:?}",
-            x[b]
-        );
+        let st = sf.report.status[b];
+        // with a finite kappa_max an interior node may be left out as ill-conditioned
+        // (rarely); every other interior node is solved
+        if st == Status::IllConditioned && params.kappa_max.is_finite() {
+            assert!(sf.report.kappa[b] > params.kappa_max);
+            assert_eq!(sf.values.row(b).0.len(), 0);
+            ill += 1;
+            continue;
+        }
+        assert!(st.is_solved(), "interior node {b} at {:?}: {st:?}", x[b]);
+        if params.kappa_max.is_finite() && params.method == Method::Sme {
+            assert!(sf.report.kappa[b] <= params.kappa_max, "node {b}");
+        }
         let hb = pr.h[b];
         let g: [[f64; D]; D] =
             std::array::from_fn(|k| std::array::from_fn(|l| sf.report.gap[b * D * D + k * D + l]));
@@ -216,6 +240,10 @@ fn check_identities<const D: usize>(
             }
         }
     }
+    assert!(
+        ill * 50 <= inner.len(),
+        "{ill} ill-conditioned interior nodes"
+    );
     assert!(worst[0] <= 1e-12, "moment residual {:e}", worst[0]);
     assert!(worst[1] <= 1e-9, "gradient identities {:e}", worst[1]);
     assert!(worst[2] <= 1e-9, "hessian identities {:e}", worst[2]);
@@ -226,9 +254,19 @@ fn check_identities<const D: usize>(
     );
 }
 
+/// The adaptive strategy that accepts every solution (no re-solves of ill-conditioned
+/// nodes): the gap blends and widenings alone.
+const ACCEPT_ALL: MaxEntParams = MaxEntParams {
+    gap_mode: GapMode::Adaptive,
+    kappa_max: f64::INFINITY,
+    ..FIXED
+};
+
 #[test]
 fn sme_2d_consistency_at_interior_particles() {
+    // the defaults (re-solved nodes included) and the blends alone
     check_identities(&problem_2d(400, SEED), &MaxEntParams::default(), 0.15, true);
+    check_identities(&problem_2d(400, SEED), &ACCEPT_ALL, 0.15, true);
 }
 
 #[test]
@@ -351,7 +389,7 @@ fn check_fd<const D: usize>(
 fn sme_2d_derivatives_match_finite_differences() {
     let pr = problem_2d(200, SEED + 3);
     let nodes: Vec<usize> = deep(&pr.points, 0.2).into_iter().take(6).collect();
-    let params = MaxEntParams::default();
+    let params = FIXED;
     check_fd(&pr, &params, &nodes, [0.0, 0.0]);
     // between particles too
     check_fd(&pr, &params, &nodes, [0.21, -0.13]);
@@ -361,8 +399,8 @@ fn sme_2d_derivatives_match_finite_differences() {
 fn sme_1d_derivatives_match_finite_differences() {
     let pr = problem_1d(50, SEED + 4);
     let nodes: Vec<usize> = deep(&pr.points, 0.2).into_iter().take(6).collect();
-    check_fd(&pr, &MaxEntParams::default(), &nodes, [0.0]);
-    check_fd(&pr, &MaxEntParams::default(), &nodes, [0.17]);
+    check_fd(&pr, &FIXED, &nodes, [0.0]);
+    check_fd(&pr, &FIXED, &nodes, [0.17]);
 }
 
 #[test]
@@ -370,7 +408,7 @@ fn lme_derivatives_match_finite_differences() {
     let params = MaxEntParams {
         method: Method::Lme,
         gamma: 1.7,
-        ..MaxEntParams::default()
+        ..FIXED
     };
     let pr = problem_2d(200, SEED + 5);
     let nodes: Vec<usize> = deep(&pr.points, 0.2).into_iter().take(6).collect();
@@ -396,7 +434,7 @@ fn sme_3d_derivatives_match_finite_differences() {
     }
     let h = vec![0.3; pts.len()];
     let pr = problem(pts, h, 2.5);
-    check_fd(&pr, &MaxEntParams::default(), &[62], [0.1, -0.05, 0.07]);
+    check_fd(&pr, &FIXED, &[62], [0.1, -0.05, 0.07]);
 }
 
 /// Barycentric coordinates of q in triangle (a, b, c).
@@ -518,14 +556,14 @@ fn too_few_neighbours_is_reported() {
     )
     .unwrap();
     assert_eq!(sf.report.status, vec![Status::TooFewNeighbours]);
-    match sf.report.check() {
+    match sf.report.check(&MaxEntParams::default()) {
         Err(Error::Infeasible {
             nodes,
-            count,
-            reason,
+            status,
+            message,
         }) => {
-            assert_eq!((nodes, count), (vec![0], 1));
-            assert!(reason.contains("too few neighbours"));
+            assert_eq!((nodes, status), (vec![0], vec![1]));
+            assert!(message.contains("too few neighbours"), "{message}");
         }
         other => panic!("expected Infeasible, got {other:?}"),
     }
@@ -550,10 +588,7 @@ fn gap_too_large_is_infeasible_within_bounded_work() {
     // ĝ = 10 I has no solution.
     let (pts, nbr) = lattice_centre();
     for g_star in [10.0, 100.0] {
-        let params = MaxEntParams {
-            g_star,
-            ..MaxEntParams::default()
-        };
+        let params = MaxEntParams { g_star, ..FIXED };
         let sf = shape_functions(
             &pts,
             &[[0.0, 0.0]],
@@ -642,7 +677,7 @@ fn point_outside_the_neighbours_hull_is_infeasible() {
 fn adaptive_gap_rescues_nodes_near_the_boundary() {
     let pr = problem_2d(400, SEED + 8);
     let interior: Vec<usize> = (0..400).collect(); // the random particles, not the ring
-    let fixed = MaxEntParams::default();
+    let fixed = FIXED;
     let sf = shape_functions(
         &pr.points,
         &pr.points,
@@ -665,10 +700,7 @@ fn adaptive_gap_rescues_nodes_near_the_boundary() {
     for &b in &failed_fixed {
         assert_eq!(sf.values.row(b).0.len(), 0);
     }
-    let adaptive = MaxEntParams {
-        gap_mode: GapMode::Adaptive,
-        ..MaxEntParams::default()
-    };
+    let adaptive = ACCEPT_ALL;
     let sa = shape_functions(
         &pr.points,
         &pr.points,
@@ -741,7 +773,14 @@ fn laplacian_equals_trace_of_hessian() {
         &params,
     )
     .unwrap();
-    assert_eq!(lap.report, sf.report);
+    let (a, b) = (&lap.report, &sf.report);
+    assert_eq!(a.status, b.status);
+    assert_eq!(a.gap_scale, b.gap_scale);
+    assert_eq!(a.gap, b.gap);
+    assert_eq!(a.iterations, b.iterations);
+    for (x, y) in a.kappa.iter().zip(&b.kappa) {
+        assert!(x == y || (x.is_nan() && y.is_nan()), "kappa {x} vs {y}");
+    }
     let hs = sf.hessian.unwrap();
     let tr = hs[0].add(1.0, &hs[3], 1.0);
     assert_eq!(tr.indptr, lap.matrix.indptr);
@@ -858,10 +897,7 @@ fn malformed_input_is_an_error_not_a_panic() {
 fn sme_laplacian_of_quadratics_in_absolute_coordinates() {
     // L x² = 2, L xy = 0, L y² = 2 at every interior particle, applied as a user would
     let pr = problem_2d(400, SEED + 10);
-    let params = MaxEntParams {
-        gap_mode: GapMode::Adaptive,
-        ..MaxEntParams::default()
-    };
+    let params = ACCEPT_ALL;
     let lap = laplacian(
         &pr.points,
         &pr.points,
@@ -906,20 +942,365 @@ fn shrinking_an_isotropic_gap_cannot_rescue_a_node_next_to_a_straight_boundary()
     assert!(0.0005 / pr.h[b] < 0.02);
     let nbr = &pr.indices[pr.indptr[b]..pr.indptr[b + 1]];
     for g_star in [0.25, 0.25 / 64.0, 0.25 / 4096.0] {
-        let p = MaxEntParams {
-            g_star,
-            ..MaxEntParams::default()
-        };
+        let p = MaxEntParams { g_star, ..FIXED };
         let sf = eval_at(&pr, pr.points[b], nbr, pr.h[b], &p);
         assert_eq!(sf.report.status[0], Status::Infeasible, "g* = {g_star}");
     }
-    let p = MaxEntParams {
-        gap_mode: GapMode::Adaptive,
-        ..MaxEntParams::default()
-    };
-    let sf = eval_at(&pr, pr.points[b], nbr, pr.h[b], &p);
+    let sf = eval_at(&pr, pr.points[b], nbr, pr.h[b], &ACCEPT_ALL);
     assert_eq!(sf.report.status[0], Status::Solved);
     // the rescued gap is strongly anisotropic: small normal to the boundary
     let g = &sf.report.gap;
     assert!(g[0] < 0.1 * g[3], "gap {g:?}");
+}
+
+#[test]
+fn fixed_test_parameters_are_the_defaults_with_a_fixed_gap() {
+    assert_eq!(
+        FIXED,
+        MaxEntParams {
+            gap_mode: GapMode::Fixed,
+            ..MaxEntParams::default()
+        }
+    );
+}
+
+// ---------------------------------------------------------------- from a particle set
+
+fn dense(m: &Csr) -> Vec<Vec<f64>> {
+    (0..m.nrows).map(|r| dense_row_at(m, r)).collect()
+}
+
+fn dense_row_at(m: &Csr, r: usize) -> Vec<f64> {
+    let mut v = vec![0.0; m.ncols];
+    let (c, x) = m.row(r);
+    for (&a, &s) in c.iter().zip(x) {
+        v[a] = s;
+    }
+    v
+}
+
+#[test]
+fn from_particles_with_the_fixed_gap_equals_brute_force_neighbour_lists() {
+    // h, the neighbour lists and the rows from one kd-tree, bit for bit the solve on
+    // brute-force lists (rows sorted by index: the same summation order)
+    let pr = problem_2d(300, SEED + 11);
+    let set = ParticleSet::new(pr.points.clone(), None).unwrap();
+    let sf = from_particles(&set, None, &FIXED, Derivs::Hessian).unwrap();
+    let rf = shape_functions(
+        &pr.points,
+        &pr.points,
+        &pr.indptr,
+        &pr.indices,
+        &pr.h,
+        &FIXED,
+        Derivs::Hessian,
+    )
+    .unwrap();
+    assert_eq!(sf.h, pr.h);
+    assert_eq!(sf.values, rf.values);
+    assert_eq!(sf.gradient, rf.gradient);
+    assert_eq!(sf.hessian, rf.hessian);
+    assert_eq!(sf.report.status, rf.report.status);
+    assert_eq!(sf.report.nodes, (0..pr.points.len()).collect::<Vec<_>>());
+    assert!(sf.report.cutoff.iter().all(|&c| c == 3.0));
+    // a subset in any order, with a repetition: rows follow `at`
+    let at = [17usize, 3, 250, 17, 0];
+    let sub = laplacian_from_particles(&set, Some(&at), &FIXED).unwrap();
+    let all = laplacian_from_particles(&set, None, &FIXED).unwrap();
+    assert_eq!(sub.report.nodes, at.to_vec());
+    for (r, &b) in at.iter().enumerate() {
+        assert_eq!(sub.matrix.row(r), all.matrix.row(b));
+        assert_eq!(sub.h[r], all.h[b]);
+        assert_eq!(sub.report.status[r], all.report.status[b]);
+    }
+    // 1D: the h rule
+    let pr1 = problem_1d(60, SEED + 12);
+    let set1 = ParticleSet::new(pr1.points.clone(), None).unwrap();
+    let l1 = laplacian_from_particles(&set1, None, &FIXED).unwrap();
+    let r1 = laplacian(
+        &pr1.points,
+        &pr1.points,
+        &pr1.indptr,
+        &pr1.indices,
+        &pr1.h,
+        &FIXED,
+    )
+    .unwrap();
+    assert_eq!(l1.h, pr1.h);
+    assert_eq!(l1.matrix, r1.matrix);
+}
+
+#[test]
+fn kappa_bounds_the_error_of_every_laplacian_row() {
+    // κ_b = Σ |h² L_ba| |ŷ_a|³ and |Σ L_ba f_a − ∇²f(x_b)| ≤ M₃ h κ_b / 6 for f = sin(ω x),
+    // whose third directional derivatives are bounded by M₃ = ω³
+    let pr = problem_2d(400, SEED + 13);
+    let set = ParticleSet::new(pr.points.clone(), None).unwrap();
+    let lap = laplacian_from_particles(&set, None, &MaxEntParams::default()).unwrap();
+    let x = &pr.points;
+    let omega = 7.0;
+    let f: Vec<f64> = x.iter().map(|p| (omega * p[0]).sin()).collect();
+    let lf = lap.matrix.matvec(&f);
+    let mut checked = 0;
+    for b in 0..x.len() {
+        if !lap.report.status[b].is_solved() {
+            continue;
+        }
+        let hb = lap.h[b];
+        let (cols, vals) = lap.matrix.row(b);
+        let kappa: f64 = cols
+            .iter()
+            .zip(vals)
+            .map(|(&a, &l)| {
+                let r = ((x[a][0] - x[b][0]).powi(2) + (x[a][1] - x[b][1]).powi(2)).sqrt() / hb;
+                (l * hb * hb).abs() * r.powi(3)
+            })
+            .sum();
+        let k = lap.report.kappa[b];
+        assert!((kappa - k).abs() <= 1e-12 * k, "node {b}: {kappa} vs {k}");
+        assert!(k <= MaxEntParams::default().kappa_max);
+        let exact = -omega * omega * f[b];
+        let bound = omega.powi(3) * hb * k / 6.0;
+        assert!(
+            (lf[b] - exact).abs() <= bound * (1.0 + 1e-9) + 1e-9,
+            "node {b}: error {} > bound {bound}",
+            (lf[b] - exact).abs()
+        );
+        checked += 1;
+    }
+    assert!(checked > 350, "{checked} nodes checked");
+}
+
+#[test]
+fn ill_conditioned_nodes_are_re_solved_or_left_out() {
+    let pr = problem_2d(600, SEED + 14);
+    let set = ParticleSet::new(pr.points.clone(), None).unwrap();
+    let fixed = laplacian_from_particles(&set, None, &FIXED).unwrap();
+    let def = MaxEntParams::default();
+    let ad = laplacian_from_particles(&set, None, &def).unwrap();
+    let (mut resolved, mut left_out, mut kept) = (0, 0, 0);
+    for b in 0..pr.points.len() {
+        let (sf, sa) = (fixed.report.status[b], ad.report.status[b]);
+        let kf = fixed.report.kappa[b];
+        match sa {
+            Status::Solved | Status::Resolved => {
+                assert!(ad.report.kappa[b] <= def.kappa_max, "node {b}");
+            }
+            Status::IllConditioned => {
+                assert!(ad.report.kappa[b] > def.kappa_max);
+                assert_eq!(ad.matrix.row(b).0.len(), 0);
+                left_out += 1;
+            }
+            _ => assert!(!sf.is_solved(), "node {b}: {sf:?} then {sa:?}"),
+        }
+        if sf == Status::Solved && kf <= def.kappa_max {
+            // well-conditioned at the first attempt: the same row
+            assert_eq!(sa, Status::Solved);
+            assert_eq!(ad.matrix.row(b), fixed.matrix.row(b));
+            kept += 1;
+        }
+        if sa == Status::Resolved {
+            assert!(sf == Status::Solved && kf > def.kappa_max, "node {b}");
+            resolved += 1;
+        }
+    }
+    assert!(
+        resolved > 0 && kept > 500,
+        "{resolved} re-solved, {kept} kept"
+    );
+    let _ = left_out;
+}
+
+/// Whether `b` is a vertex of, or lies on an edge of, the convex hull of `pts` (brute
+/// force: all others in a closed half-plane through it).
+fn on_hull_brute(pts: &[[f64; 2]], b: usize) -> bool {
+    use crate::geometry::delaunay::predicates::orient2d;
+    (0..pts.len()).filter(|&a| a != b).any(|a| {
+        let all_left = (0..pts.len()).all(|c| orient2d(pts[b], pts[a], pts[c]) >= 0.0);
+        let all_right = (0..pts.len()).all(|c| orient2d(pts[b], pts[a], pts[c]) <= 0.0);
+        all_left || all_right
+    })
+}
+
+#[test]
+fn nodes_without_a_solution_are_exactly_the_hull_of_a_plain_cloud() {
+    // no ring: every failure of the adaptive strategy (accepting any solution) is a
+    // point on the convex hull of the cloud, explained as such, and conversely
+    let mut rng = SmallRng::seed_from_u64(SEED + 15);
+    let pts: Vec<[f64; 2]> = (0..300).map(|_| [rng.random(), rng.random()]).collect();
+    let set = ParticleSet::new(pts.clone(), None).unwrap();
+    for method in [Method::Sme, Method::Lme] {
+        let p = MaxEntParams {
+            method,
+            ..ACCEPT_ALL
+        };
+        let lap = laplacian_from_particles(&set, None, &p).unwrap();
+        for b in 0..pts.len() {
+            let hull = on_hull_brute(&pts, b);
+            let failed = !lap.report.status[b].is_solved();
+            assert_eq!(failed, hull, "{method:?} node {b}");
+            assert_eq!(lap.report.surround[b] == Surround::OnHull, hull);
+        }
+        let e = lap.report.check(&p).unwrap_err().to_string();
+        assert!(e.contains("on the convex hull of the cloud"), "{e}");
+    }
+    // the defaults leave some near-hull nodes out as ill-conditioned, and say so
+    let lap = laplacian_from_particles(&set, None, &MaxEntParams::default()).unwrap();
+    let e = lap.report.check(&MaxEntParams::default()).unwrap_err();
+    let Error::Infeasible {
+        nodes,
+        status,
+        message,
+    } = &e
+    else {
+        panic!("{e:?}")
+    };
+    assert_eq!(nodes, &lap.report.failed());
+    assert!(status
+        .iter()
+        .all(|&s| s == Status::IllConditioned.code() || s == Status::Infeasible.code()));
+    assert!(message.contains("kappa_max=inf"), "{message}");
+}
+
+#[test]
+fn widened_neighbourhoods_rescue_a_node_on_the_edge_of_a_cluster() {
+    // the corner of a dense cluster inside a coarse lattice is a vertex of the hull of
+    // its cutoff·h neighbours (only cluster points) but not of the cloud
+    let mut pts: Vec<[f64; 2]> = (0..441)
+        .map(|k| [f64::from(k % 21), f64::from(k / 21)])
+        .collect();
+    let corner = pts.len();
+    for i in 0..5 {
+        for j in 0..5 {
+            pts.push([10.4 + 0.05 * f64::from(i), 10.4 + 0.05 * f64::from(j)]);
+        }
+    }
+    let set = ParticleSet::new(pts.clone(), None).unwrap();
+    for method in [Method::Sme, Method::Lme] {
+        let fixed = MaxEntParams { method, ..FIXED };
+        let f = from_particles(&set, Some(&[corner]), &fixed, Derivs::Gradient).unwrap();
+        assert_eq!(f.report.status[0], Status::Infeasible);
+        assert_eq!(f.report.surround[0], Surround::NotInside);
+        let msg = f.report.check(&fixed).unwrap_err().to_string();
+        assert!(msg.contains("pass a larger cutoff"), "{msg}");
+        let p = MaxEntParams {
+            method,
+            ..MaxEntParams::default()
+        };
+        let a = from_particles(&set, Some(&[corner]), &p, Derivs::Gradient).unwrap();
+        assert!(a.report.status[0].is_solved(), "{method:?}");
+        assert!(a.report.cutoff[0] > 3.0);
+        let s1: f64 = row_sum(&a.values, 0, |c| pts[c][0]);
+        assert!((s1 - pts[corner][0]).abs() <= 1e-11);
+        let g: f64 = row_sum(&a.gradient.as_ref().unwrap()[0], 0, |c| pts[c][0]);
+        assert!((g - 1.0).abs() <= 1e-9);
+    }
+}
+
+#[test]
+fn particle_set_errors() {
+    let pts: Vec<[f64; 2]> = (0..10).map(|k| [f64::from(k), f64::from(k * k)]).collect();
+    let set = ParticleSet::new(pts.clone(), None).unwrap();
+    let p = MaxEntParams::default();
+    let e = from_particles(&set, Some(&[3, 10]), &p, Derivs::Values).unwrap_err();
+    assert!(e.to_string().contains("at[1] = 10 is out of range"), "{e}");
+    let few = ParticleSet::new(pts[..5].to_vec(), None).unwrap();
+    let e = from_particles(&few, None, &p, Derivs::Values).unwrap_err();
+    assert!(matches!(e, Error::TooFewPoints { need: 7, .. }), "{e}");
+    let mut dup = pts.clone();
+    dup.extend(std::iter::repeat_n(pts[4], 7));
+    let dup = ParticleSet::new(dup, None).unwrap();
+    let e = from_particles(&dup, None, &p, Derivs::Values).unwrap_err();
+    assert!(e.to_string().contains("particle 4 has h = 0"), "{e}");
+    let dom = crate::particles::Domain::periodic([0.0, 0.0], [10.0, 100.0]).unwrap();
+    let per = ParticleSet::new(pts.clone(), Some(dom)).unwrap();
+    let e = from_particles(&per, None, &p, Derivs::Values).unwrap_err();
+    assert!(e.to_string().contains("periodic"), "{e}");
+    for bad in [
+        MaxEntParams {
+            cutoff: 0.0,
+            ..p.clone()
+        },
+        MaxEntParams {
+            kappa_max: f64::NAN,
+            ..p.clone()
+        },
+        MaxEntParams {
+            g_star: 0.0,
+            ..p.clone()
+        },
+    ] {
+        assert!(matches!(
+            from_particles(&set, None, &bad, Derivs::Values),
+            Err(Error::InvalidInput(_))
+        ));
+    }
+}
+
+#[test]
+fn status_table_is_complete() {
+    for (k, s) in Status::ALL.iter().enumerate() {
+        assert_eq!(s.code() as usize, k);
+        assert!(!s.name().is_empty() && !s.reason().is_empty());
+    }
+    let solved: Vec<_> = Status::ALL.iter().filter(|s| s.is_solved()).collect();
+    assert_eq!(solved, [&Status::Solved, &Status::Resolved]);
+}
+
+#[test]
+fn galerkin_stiffness_is_exactly_symmetric_and_equals_the_dense_product() {
+    let pr = problem_2d(250, SEED + 16);
+    let n = pr.points.len();
+    let set = ParticleSet::new(pr.points.clone(), None).unwrap();
+    let p = MaxEntParams::default();
+    let w: Vec<f64> = (0..n).map(|q| 1.0 + 0.001 * q as f64).collect();
+    let at: Vec<usize> = (0..250).collect();
+    let gl = galerkin_laplacian(&set, Some(&at), Some(&w), &p).unwrap();
+    let k = dense(&gl.stiffness);
+    for a in 0..n {
+        for b in 0..n {
+            assert_eq!(k[a][b], k[b][a], "({a}, {b})");
+        }
+    }
+    // the dense product −Σ_q w_q ∇s_a(x_q)·∇s_b(x_q) over solved q, and m = Vᵀ w
+    let sf = from_particles(&set, None, &p, Derivs::Gradient).unwrap();
+    let g = sf.gradient.as_ref().unwrap();
+    let (gx, gy, v) = (dense(&g[0]), dense(&g[1]), dense(&sf.values));
+    let scale = k.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+    for a in 0..n {
+        let mut m = 0.0;
+        for q in 0..n {
+            if sf.report.status[q].is_solved() {
+                m += w[q] * v[q][a];
+            }
+        }
+        assert!(
+            (m - gl.mass[a]).abs() <= 1e-13 * m.abs().max(1.0),
+            "mass {a}"
+        );
+        for b in 0..n {
+            let mut s = 0.0;
+            for q in 0..n {
+                if sf.report.status[q].is_solved() {
+                    s -= w[q] * (gx[q][a] * gx[q][b] + gy[q][a] * gy[q][b]);
+                }
+            }
+            assert!((s - k[a][b]).abs() <= 1e-13 * scale, "K[{a}, {b}]");
+        }
+    }
+    // K annihilates constants; L = diag(1/m) K at the rows
+    for a in 0..n {
+        let s: f64 = k[a].iter().sum();
+        assert!(s.abs() <= 1e-11 * scale, "row {a}: {s}");
+    }
+    for (r, &a) in gl.rows.iter().enumerate() {
+        let (c1, v1) = gl.matrix.row(r);
+        let (c2, v2) = gl.stiffness.row(a);
+        assert_eq!(c1, c2);
+        for (x, y) in v1.iter().zip(v2) {
+            assert!((x - y / gl.mass[a]).abs() <= 1e-15 * x.abs().max(1e-300));
+        }
+    }
+    assert!(gl.failed.is_empty());
+    assert!(galerkin_laplacian(&set, None, Some(&w[..3]), &p).is_err());
 }
