@@ -14,6 +14,7 @@ class GeometryError(ValueError): ...
 
 class ConvergenceError(RuntimeError):
     nodes: Intp
+    status: NDArray[np.uint8]
 
 def _csr_identity(n: int) -> CsrParts: ...
 
@@ -180,36 +181,23 @@ def sph_laplacian(
 
 # -- max-ent ------------------------------------------------------------------------
 def _h_1d_rule(x: F64) -> F64: ...
-def _maxent_shape_functions(
+def _maxent(
     points: F64,
-    at: Intp,
-    nbr_indptr: Intp,
-    nbr_indices: Intp,
-    h: F64,
+    at: Intp | None,
     *,
+    output: str,
     method: str,
     g_star: float,
     g_tensor: F64 | None,
     gamma: float,
+    cutoff: float,
     tol: float,
     max_iter: int,
     gap: str,
     max_gap_halvings: int,
-    derivatives: int,
+    kappa_max: float,
+    on_failure: str,
+    weights: F64 | None = None,
 ) -> dict[str, Any]: ...
-def _maxent_laplacian(
-    points: F64,
-    at: Intp,
-    nbr_indptr: Intp,
-    nbr_indices: Intp,
-    h: F64,
-    *,
-    method: str,
-    g_star: float,
-    g_tensor: F64 | None,
-    gamma: float,
-    tol: float,
-    max_iter: int,
-    gap: str,
-    max_gap_halvings: int,
-) -> dict[str, Any]: ...
+def _maxent_defaults() -> dict[str, Any]: ...
+def _maxent_status_table() -> list[tuple[int, str, str, bool]]: ...

@@ -50,12 +50,18 @@ impl Output {
 }
 
 #[inline]
-fn dot<const M: usize>(a: &SVector<f64, M>, b: &[f64; M]) -> f64 {
+fn dot<const M: usize>(a: &[f64; M], b: &[f64; M]) -> f64 {
     let mut s = 0.0;
     for k in 0..M {
         s += a[k] * b[k];
     }
     s
+}
+
+/// An `SVector` as a plain array (the loops below index arrays, not matrices).
+#[inline]
+fn arr<const M: usize>(v: &SVector<f64, M>) -> [f64; M] {
+    v.data.0[0]
 }
 
 /// Fill `sc.out` for a solved node (`sc.e` holds `s_a`), scale `h`.
@@ -85,26 +91,27 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
         sc.dphi.push(std::array::from_fn(|i| fm.dphi(y, i)));
     }
     let s = &sc.e;
-    let theta = &sol.theta;
+    let theta = arr(&sol.theta);
     // ---- first derivatives: H θ_i = −[Σ s_a φ_a (g_a^i − ḡ^i) + Σ s_a ∂_iφ_a]
-    let mut theta_i = [SVector::<f64, M>::zeros(); D];
+    let mut theta_i = [[0.0f64; M]; D];
     for i in 0..D {
         // g_a^i = ∂_i f_a|_θ = θ·∂_iφ_a + ∂_i q_a
         let mut gbar = 0.0;
         for a in 0..n {
-            let g = dot(theta, &sc.dphi[a][i]) + fm.dprior(&sc.y[a], i);
+            let g = dot(&theta, &sc.dphi[a][i]) + fm.dprior(&sc.y[a], i);
             sc.u[a][i] = g;
             gbar += s[a] * g;
         }
-        let mut rhs = SVector::<f64, M>::zeros();
+        let mut rhs = [0.0f64; M];
         for a in 0..n {
             let w = s[a] * (sc.u[a][i] - gbar);
             let dp = &sc.dphi[a][i];
+            let pa = &sc.phi[a];
             for k in 0..M {
-                rhs[k] += w * sc.phi[a][k] + s[a] * dp[k];
+                rhs[k] += w * pa[k] + s[a] * dp[k];
             }
         }
-        theta_i[i] = -sol.chol.solve(&rhs);
+        theta_i[i] = arr(&-sol.chol.solve(&SVector::from(rhs)));
         // ũ_a^i = u_a^i − ⟨u^i⟩ with u_a^i = g_a^i + θ_i·φ_a
         let mut ubar = 0.0;
         for a in 0..n {
@@ -147,20 +154,22 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
                 cij += s[a] * sc.u[a][i] * sc.u[a][j];
             }
             // t_a = ũ^i ũ^j − C_ij + w̃_a − ⟨w̃⟩ ; rhs = −[Σ s φ t + Σ s (ũ^i ∂_jφ + ũ^j ∂_iφ) + ∂_ijφ]
-            let mut rhs = SVector::<f64, M>::from(fm.d2phi(i, j));
+            let mut rhs: [f64; M] = fm.d2phi(i, j);
             for a in 0..n {
                 let ta = sc.u[a][i] * sc.u[a][j] - cij + tbuf[a] - wbar;
                 tbuf[a] = ta;
                 let dpi = &sc.dphi[a][i];
                 let dpj = &sc.dphi[a][j];
+                let pa = &sc.phi[a];
                 let (wi, wj) = (s[a] * sc.u[a][i], s[a] * sc.u[a][j]);
                 let wt = s[a] * ta;
                 for k in 0..M {
-                    rhs[k] += wt * sc.phi[a][k] + wi * dpj[k] + wj * dpi[k];
+                    rhs[k] += wt * pa[k] + wi * dpj[k] + wj * dpi[k];
                 }
             }
-            let theta_ij = -sol.chol.solve(&rhs);
-            let vbar = theta_ij.dot(&sol.grad); // = Σ s_a θ_ij·φ_a
+            let theta_ij_v = -sol.chol.solve(&SVector::from(rhs));
+            let vbar = theta_ij_v.dot(&sol.grad); // = Σ s_a θ_ij·φ_a
+            let theta_ij = arr(&theta_ij_v);
             for a in 0..n {
                 let d2 = s[a] * (tbuf[a] + dot(&theta_ij, &sc.phi[a]) - vbar) * inv_h2;
                 if what.hessian {

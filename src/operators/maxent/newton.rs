@@ -229,11 +229,13 @@ fn eval_exp<const M: usize>(
     q: &[f64],
     out: &mut [f64],
 ) -> f64 {
+    // plain arrays in the loops: constant bounds, no per-element index checks
+    let th: [f64; M] = theta.data.0[0];
     let mut fmax = f64::NEG_INFINITY;
     for ((o, p), &qa) in out.iter_mut().zip(phi).zip(q) {
         let mut f = qa;
         for k in 0..M {
-            f += theta[k] * p[k];
+            f += th[k] * p[k];
         }
         *o = f;
         fmax = fmax.max(f);
@@ -254,27 +256,29 @@ fn moments<const M: usize>(
 ) -> (SVector<f64, M>, SMatrix<f64, M, M>) {
     let sum: f64 = e.iter().sum();
     let inv = 1.0 / sum;
-    let mut f = SVector::<f64, M>::zeros();
-    let mut h = SMatrix::<f64, M, M>::zeros();
+    let mut f = [0.0f64; M];
+    let mut h = [[0.0f64; M]; M];
     for (s, p) in e.iter_mut().zip(phi) {
         *s *= inv;
         let sa = *s;
         for k in 0..M {
             let w = sa * p[k];
             f[k] += w;
+            let hk = &mut h[k];
             for l in k..M {
-                h[(k, l)] += w * p[l];
+                hk[l] += w * p[l];
             }
         }
     }
+    let mut hm = SMatrix::<f64, M, M>::zeros();
     for k in 0..M {
         for l in k..M {
-            let v = h[(k, l)] - f[k] * f[l];
-            h[(k, l)] = v;
-            h[(l, k)] = v;
+            let v = h[k][l] - f[k] * f[l];
+            hm[(k, l)] = v;
+            hm[(l, k)] = v;
         }
     }
-    (f, h)
+    (SVector::from(f), hm)
 }
 
 /// Relative size of a Newton step below which a node with `‖F‖ ≤ tol` is converged.
