@@ -46,7 +46,8 @@ impl Kernel {
             "cubic" | "cubic_spline" => Ok(Self::CubicSpline),
             "wendland" | "wendland_c2" => Ok(Self::WendlandC2),
             _ => Err(Error::InvalidInput(format!(
-                "unknown SPH kernel {name:?}; expected \"wendland\", \"cubic\" or \"gaussian\""
+                "kernel must be one of \"wendland\", \"cubic\", \"gaussian\" (aliases \
+                 \"wendland_c2\", \"cubic_spline\"), got {name:?}"
             ))),
         }
     }

@@ -498,25 +498,58 @@ def test_bad_input():
 # -- periodic closure -----------------------------------------------------------------
 
 
+def _scipy_periodic_triangles(pts, box):
+    """Independent oracle: Qhull's Delaunay triangulation of the 3 × 3 tiling, the
+    triangles whose centroid lies in the cell, as (nodes, offsets) keys with the smallest
+    node first and offsets relative to it."""
+    from scipy.spatial import Delaunay as QhullDelaunay
+
+    x0, y0, x1, y1 = box
+    per = np.array([x1 - x0, y1 - y0])
+    shifts = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)])
+    ext = np.vstack([pts + s * per for s in shifts])
+    owner = np.tile(np.arange(len(pts)), len(shifts))
+    off = np.repeat(shifts, len(pts), axis=0)
+    t = QhullDelaunay(ext).simplices
+    cen = ext[t].mean(axis=1)
+    t = t[np.all((cen >= [x0, y0]) & (cen < [x1, y1]), axis=1)]
+    keys = set()
+    for tri in t:
+        p = ext[tri]
+        if (p[1, 0] - p[0, 0]) * (p[2, 1] - p[0, 1]) - (p[1, 1] - p[0, 1]) * (p[2, 0] - p[0, 0]) < 0:
+            tri = tri[[0, 2, 1]]
+        nodes, offs = owner[tri], off[tri]
+        k = int(np.argmin(nodes))
+        nodes, offs = np.roll(nodes, -k), np.roll(offs, -k, axis=0)
+        keys.add((tuple(nodes), tuple((offs - offs[0]).ravel())))
+    return keys
+
+
 def test_periodic_triangulation_tiles_the_torus():
     c = layouts.periodic_layout("random", 500, seed=SEED)
-    cell = fem._periodic_box((0, 0, 2, 1), 2)
-    pts = c.points * [2.0, 1.0]  # a 2 × 1 cell
-    tris, offs = fem._triangulate_periodic(pts, cell)
+    box = (0, 0, 2, 1)  # a 2 × 1 cell
+    pts = c.points * [2.0, 1.0]
+    tris, offs = fem._periodic_triangles(pts, box)
     assert tris.shape == (2 * len(pts), 3) and offs.shape == (len(tris), 3, 2)  # Euler: T = 2V
     assert np.array_equal(np.unique(tris), np.arange(len(pts)))
-    m0 = fem_mass(pts, lumped=True, closure="periodic", box=(0, 0, 2, 1))
+    # the same triangles as Qhull's triangulation of the tiling (random points: no ties)
+    ours = {(tuple(t), tuple(o.ravel())) for t, o in zip(tris, offs, strict=True)}
+    assert ours == _scipy_periodic_triangles(pts, box)
+    m0 = fem_mass(pts, lumped=True, closure="periodic", box=box)
     assert m0.sum() == pytest.approx(2.0, rel=1e-13)
     assert np.all(m0 > 0)
-    k = fem_stiffness(pts, closure="periodic", box=(0, 0, 2, 1))
+    k = fem_stiffness(pts, closure="periodic", box=box)
     assert symmetry_defect(k) == 0.0
     scale = abs(k).max()
     np.testing.assert_allclose(k.sum(axis=1), 0.0, atol=1e-12 * scale)
     eig = np.linalg.eigvalsh(k.toarray())
     assert eig[-1] < 1e-10 * scale and np.count_nonzero(np.abs(eig) < 1e-9 * scale) == 1
-    # Passing the triangulation explicitly gives the same operator.
-    k2 = fem_stiffness(pts, (tris, offs), closure="periodic", box=(0, 0, 2, 1))
-    np.testing.assert_array_equal(k.toarray(), k2.toarray())
+    # Passing the oracle's triangulation explicitly gives the same operator.
+    keys = sorted(_scipy_periodic_triangles(pts, box))
+    t2 = np.array([k[0] for k in keys])
+    o2 = np.array([k[1] for k in keys]).reshape(-1, 3, 2)
+    k2 = fem_stiffness(pts, (t2, o2), closure="periodic", box=box)
+    np.testing.assert_allclose(k.toarray(), k2.toarray(), rtol=0, atol=1e-12 * scale)
 
 
 def test_periodic_regular_grid_gives_the_discrete_eigenvalues():
@@ -600,7 +633,7 @@ def test_periodic_bad_input():
         fem_laplacian(x, closure="periodic", box=(0, 1))
     with pytest.raises(ValueError, match="only used with"):
         fem_laplacian(x, box=(0, 0, 1, 1))
-    tris, offs = fem._triangulate_periodic(x, fem._periodic_box(None, 2))
+    tris, offs = fem._periodic_triangles(x, (0.0, 0.0, 1.0, 1.0))
     with pytest.raises(ValueError, match="offsets"):
         fem_laplacian(x, (tris, offs[:, :2]), closure="periodic")
     with pytest.raises(ValueError, match="counter-clockwise|repeats"):

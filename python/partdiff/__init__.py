@@ -24,6 +24,7 @@ from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
+from .particles import Particles
 
 try:
     __version__ = version("partdiff")
@@ -36,6 +37,7 @@ __all__ = [
     "Delaunay",
     "GeometryError",
     "KDTree",
+    "Particles",
     "Voronoi",
     "__version__",
     "consistency_residuals",

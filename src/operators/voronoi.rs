@@ -31,11 +31,10 @@
 //! share one sparsity pattern (row `a`: `a` and its face neighbours), filled in parallel.
 
 use crate::error::Result;
-use crate::geometry::delaunay::Triangulation;
 use crate::geometry::voronoi::stencil::Stencil;
-use crate::geometry::voronoi::{Dual, FaceView, Rect};
+use crate::geometry::voronoi::{Dual, FaceView};
 use crate::linalg::sparse::Csr;
-use crate::particles::relabel::Relabel;
+use crate::particles::ParticleSet;
 
 /// `[x, y]` operators whose row `a` is `(1/V_a) Σ_b w_b (f_b − f_a)`, where
 /// `weight(face, comp)` gives `w_b` for one face seen from `a`.
@@ -82,90 +81,74 @@ pub fn covolume_laplacian(dual: &Dual) -> Csr {
     Stencil::new(dual).difference(dual, |a, f| f.length / (f.r * dual.areas[a]))
 }
 
-/// The operators of the box-closed dual of a point cloud, built on the particles
-/// relabelled along the Hilbert curve (cache locality, see [`crate::particles::relabel`]; at 1e6
-/// random points this halves the time of `divgrad`). Every operator is returned in the
-/// caller's labels.
-#[derive(Debug, Clone)]
-pub struct BoxOperators {
-    relabel: Relabel,
-    dual: Dual,
-    /// User rows that every operator leaves empty ([`BoxOperators::set_empty_rows`]).
-    empty: Option<Vec<bool>>,
+/// Which Voronoi operator to build ([`from_particles`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Which {
+    /// [`gradient`].
+    Gradient,
+    /// [`divergence`].
+    Divergence,
+    /// [`divgrad`].
+    Divgrad,
+    /// [`covolume_laplacian`].
+    Covolume,
 }
 
-impl BoxOperators {
-    /// Triangulate `points` (inside `rect`) and build their box-closed dual.
+impl Which {
+    /// Parse `"gradient"`, `"divergence"`, `"divgrad"` or `"covolume"`.
     ///
     /// # Errors
-    /// As [`Triangulation::new`] and [`Dual::from_triangulation`], with the indices of
-    /// `points`.
-    pub fn new(points: &[[f64; 2]], rect: Rect) -> Result<Self> {
-        rect.validate()?;
-        crate::error::check_finite(points)?;
-        crate::geometry::voronoi::check_inside(points, rect)?;
-        let relabel = Relabel::hilbert(points);
-        let inner = relabel.gather(points);
-        // an error names internal indices: report the one of the caller's points instead
-        let tri = Triangulation::new(&inner)
-            .map_err(|e| Triangulation::new(points).err().unwrap_or(e))?;
-        let dual = Dual::from_triangulation(&tri, rect)?;
-        Ok(Self {
-            relabel,
-            dual,
-            empty: None,
-        })
+    /// [`crate::Error::InvalidInput`] for any other name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "gradient" => Ok(Self::Gradient),
+            "divergence" => Ok(Self::Divergence),
+            "divgrad" => Ok(Self::Divgrad),
+            "covolume" => Ok(Self::Covolume),
+            _ => Err(crate::Error::InvalidInput(format!(
+                "unknown Voronoi operator {name:?}; expected \"gradient\", \"divergence\", \
+                 \"divgrad\" or \"covolume\""
+            ))),
+        }
     }
+}
 
-    /// Leave the rows where `rows[a]` is true empty in every operator built from now on
-    /// (boundary particles: they are neighbours, but nothing is evaluated on them).
-    ///
-    /// # Errors
-    /// [`crate::Error::InvalidInput`] if `rows` does not have one entry per particle.
-    pub fn set_empty_rows(&mut self, rows: &[bool]) -> Result<()> {
-        if rows.len() != self.relabel.len() {
+/// The Voronoi operators of a particle set in the caller's labels, with the rows where
+/// `empty[a]` is true left empty (boundary particles: neighbours, but nothing is
+/// evaluated on them). The set's cells are closed by its domain (box or periodic); they
+/// are built once on the set's internal labels along the Hilbert curve (cache locality,
+/// see [`crate::particles::relabel`]; at 1e6 random points this halves the time of
+/// `divgrad`) and shared by every operator of the set.
+///
+/// # Errors
+/// As [`ParticleSet::curve_dual`]; [`crate::Error::InvalidInput`] if `empty` does not have
+/// one entry per particle.
+pub fn from_particles(
+    set: &ParticleSet<2>,
+    which: Which,
+    empty: Option<&[bool]>,
+) -> Result<Vec<Csr>> {
+    if let Some(e) = empty {
+        if e.len() != set.len() {
             return Err(crate::Error::InvalidInput(format!(
                 "boundary mask has length {}, expected one entry per particle ({})",
-                rows.len(),
-                self.relabel.len()
+                e.len(),
+                set.len()
             )));
         }
-        self.empty = Some(rows.to_vec());
-        Ok(())
     }
-
-    fn out<const K: usize>(&self, m: [Csr; K]) -> [Csr; K] {
-        m.map(|a| {
-            self.relabel
-                .parts_to_user(&a.indptr, &a.indices, &a.data, self.empty.as_deref())
-        })
-    }
-
-    /// See [`gradient`].
-    #[must_use]
-    pub fn gradient(&self) -> [Csr; 2] {
-        self.out(gradient(&self.dual))
-    }
-
-    /// See [`divergence`].
-    #[must_use]
-    pub fn divergence(&self) -> [Csr; 2] {
-        self.out(divergence(&self.dual))
-    }
-
-    /// See [`divgrad`].
-    #[must_use]
-    pub fn divgrad(&self) -> Csr {
-        let [m] = self.out([divgrad(&self.dual)]);
-        m
-    }
-
-    /// See [`covolume_laplacian`].
-    #[must_use]
-    pub fn covolume_laplacian(&self) -> Csr {
-        let [m] = self.out([covolume_laplacian(&self.dual)]);
-        m
-    }
+    let dual = set.curve_dual()?;
+    let relabel = set.curve();
+    let mats: Vec<Csr> = match which {
+        Which::Gradient => gradient(dual).into(),
+        Which::Divergence => divergence(dual).into(),
+        Which::Divgrad => vec![divgrad(dual)],
+        Which::Covolume => vec![covolume_laplacian(dual)],
+    };
+    Ok(mats
+        .into_iter()
+        .map(|a| relabel.parts_to_user(&a.indptr, &a.indices, &a.data, empty))
+        .collect())
 }
 
 #[cfg(test)]

@@ -47,7 +47,7 @@ impl<const D: usize> Domain<D> {
             let ok = lo[i].is_finite() && hi[i].is_finite() && hi[i] > lo[i];
             if !ok || !(hi[i] - lo[i]).is_finite() {
                 return Err(Error::InvalidInput(format!(
-                    "domain box must have finite corners with hi > lo on every axis, got \
+                    "box must be finite with hi > lo on every axis (x1 > x0, y1 > y0), got \
                      lo = {lo:?}, hi = {hi:?}"
                 )));
             }
@@ -130,13 +130,28 @@ impl<const D: usize> Domain<D> {
     /// # Errors
     /// [`Error::InvalidInput`] naming the point.
     pub fn check_inside(&self, points: &[[f64; D]]) -> Result<()> {
-        match points.iter().position(|p| !self.contains(p)) {
-            Some(i) => Err(Error::InvalidInput(format!(
-                "point {i} = {:?} lies outside the domain box lo = {:?}, hi = {:?}",
-                points[i], self.lo, self.hi
-            ))),
-            None => Ok(()),
-        }
+        let Some(i) = points.iter().position(|p| !self.contains(p)) else {
+            return Ok(());
+        };
+        let p = &points[i];
+        let axis = (0..D)
+            .find(|&k| {
+                !(p[k] >= self.lo[k]
+                    && (p[k] < self.hi[k] || (!self.periodic[k] && p[k] <= self.hi[k])))
+            })
+            .unwrap_or(0);
+        let (lo, hi) = (self.lo[axis], self.hi[axis]);
+        Err(Error::InvalidInput(if self.periodic[axis] {
+            format!(
+                "point {i} = {p:?} lies outside the period: on periodic axis {axis} every \
+                 coordinate must lie in [x0, x1) = [{lo}, {hi}) (wrap the points into it)"
+            )
+        } else {
+            format!(
+                "point {i} = {p:?} lies outside the box: on axis {axis} every coordinate must \
+                 lie in [{lo}, {hi}]"
+            )
+        }))
     }
 }
 

@@ -13,18 +13,33 @@
 //! ([`ParticleSet::set_positions`], [`ParticleSet::positions_mut`]) drops every cache
 //! except the Verlet list, which decides itself whether it must be rebuilt.
 
+mod cells;
 pub mod domain;
 pub mod neighbours;
 pub mod relabel;
 
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 pub use domain::Domain;
 pub use neighbours::{NeighbourLists, VerletList};
 
 use crate::error::check_finite;
+use crate::geometry::delaunay::Triangulation;
 use crate::geometry::kdtree::{KdTree, DEFAULT_LEAFSIZE};
+use crate::geometry::voronoi::Dual;
+
 use crate::{Error, Result};
+
+/// The neighbour whose distance is the local spacing `h_a` by default: the 6th nearest
+/// other particle in 2D (the document's choice, §7.2.3), the 2nd in 1D, the 12th in 3D.
+#[must_use]
+pub const fn default_spacing_k(dim: usize) -> usize {
+    match dim {
+        1 => 2,
+        2 => 6,
+        _ => 12,
+    }
+}
 
 /// A set of particles in `D` dimensions and the geometry derived from them.
 ///
@@ -41,6 +56,12 @@ pub struct ParticleSet<const D: usize> {
     points: Vec<[f64; D]>,
     domain: Option<Domain<D>>,
     tree: OnceLock<KdTree<D>>,
+    /// `local_h` for [`default_spacing_k`].
+    spacing: OnceLock<Vec<f64>>,
+    /// Neighbour lists within `c · h_a`, for the largest `c` asked so far.
+    scaled: std::sync::Mutex<Option<(f64, Arc<NeighbourLists>)>>,
+    /// 2D only: labels along the Hilbert curve and the geometry stored on them.
+    cells: cells::Cells,
     verlet: Option<VerletList<D>>,
 }
 
@@ -50,6 +71,9 @@ impl<const D: usize> Clone for ParticleSet<D> {
             points: self.points.clone(),
             domain: self.domain,
             tree: OnceLock::new(),
+            spacing: self.spacing.clone(),
+            scaled: std::sync::Mutex::new(None),
+            cells: cells::Cells::default(),
             verlet: self.verlet.clone(),
         }
     }
@@ -76,6 +100,9 @@ impl<const D: usize> ParticleSet<D> {
             points,
             domain,
             tree: OnceLock::new(),
+            spacing: OnceLock::new(),
+            scaled: std::sync::Mutex::new(None),
+            cells: cells::Cells::default(),
             verlet: None,
         })
     }
@@ -123,6 +150,109 @@ impl<const D: usize> ParticleSet<D> {
     /// As [`neighbours::within`].
     pub fn within(&self, radii: &[f64]) -> Result<NeighbourLists> {
         neighbours::within(self.tree()?, &self.points, self.domain.as_ref(), radii)
+    }
+
+    /// The local spacing `h_a`: the distance from `a` to its `k`-th nearest other particle
+    /// (see [`crate::geometry::kdtree::local_h`]); cached for `k =`
+    /// [`default_spacing_k`]`(D)`. Periodic images are not considered.
+    ///
+    /// # Errors
+    /// As [`KdTree::local_h`]; [`Error::Duplicate`] naming the two smallest indices of a
+    /// point with `k` or more coincident copies (its spacing would be zero).
+    pub fn spacing(&self, k: usize) -> Result<Arc<[f64]>> {
+        let compute = || -> Result<Vec<f64>> {
+            let h = self.tree()?.local_h(k)?;
+            if let Some(a) = h.iter().position(|&v| v <= 0.0) {
+                let mut same = (0..self.len()).filter(|&b| self.points[b] == self.points[a]);
+                let first = same.next().unwrap_or(a);
+                let second = same.next().unwrap_or(first);
+                return Err(Error::Duplicate { first, second });
+            }
+            Ok(h)
+        };
+        if k == default_spacing_k(D) {
+            if let Some(h) = self.spacing.get() {
+                return Ok(Arc::from(h.as_slice()));
+            }
+            let h = compute()?;
+            return Ok(Arc::from(self.spacing.get_or_init(|| h).as_slice()));
+        }
+        Ok(Arc::from(compute()?))
+    }
+
+    /// Neighbour lists within `c · h_a` of each particle, `h` the default
+    /// [`ParticleSet::spacing`] (the max-ent and adaptive-SPH neighbourhoods). The lists
+    /// for the largest `c` asked so far are kept; a smaller `c` is answered from them by
+    /// filtering (no search), a larger one searches again and replaces them.
+    ///
+    /// # Errors
+    /// As [`ParticleSet::spacing`] and [`neighbours::within`]; [`Error::InvalidInput`]
+    /// unless `c` is finite and positive.
+    pub fn within_scaled(&self, c: f64) -> Result<Arc<NeighbourLists>> {
+        if !(c.is_finite() && c > 0.0) {
+            return Err(Error::InvalidInput(format!(
+                "neighbour cutoff must be finite and positive (in units of h), got {c}"
+            )));
+        }
+        let h = self.spacing(default_spacing_k(D))?;
+        let cached = self.scaled.lock().map_or(None, |g| g.clone());
+        if let Some((c0, lists)) = cached {
+            if c == c0 {
+                return Ok(lists);
+            }
+            if c < c0 {
+                return Ok(Arc::new(self.filter(&lists, |a| c * h[a])));
+            }
+        }
+        let radii: Vec<f64> = h.iter().map(|&v| c * v).collect();
+        let lists = Arc::new(self.within(&radii)?);
+        if let Ok(mut g) = self.scaled.lock() {
+            *g = Some((c, Arc::clone(&lists)));
+        }
+        Ok(lists)
+    }
+
+    /// The pairs of `lists` within `radius(a)` of `a` (minimum image).
+    fn filter(
+        &self,
+        lists: &NeighbourLists,
+        radius: impl Fn(usize) -> f64 + Sync,
+    ) -> NeighbourLists {
+        use rayon::prelude::*;
+        let rows: Vec<Vec<u32>> = (0..self.len())
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|a| {
+                let r = radius(a);
+                let pa = &self.points[a];
+                lists
+                    .row(a)
+                    .iter()
+                    .copied()
+                    .filter(|&b| {
+                        let pb = &self.points[b as usize];
+                        let mut dx = [0.0; D];
+                        for i in 0..D {
+                            dx[i] = pa[i] - pb[i];
+                        }
+                        if let Some(d) = &self.domain {
+                            d.min_image(&mut dx);
+                        }
+                        // the kd-tree's own comparison, so a filtered row equals a fresh search
+                        dx.iter().map(|v| v * v).sum::<f64>().sqrt() <= r
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut indptr = Vec::with_capacity(rows.len() + 1);
+        indptr.push(0);
+        for r in &rows {
+            indptr.push(indptr.last().copied().unwrap_or(0) + r.len());
+        }
+        NeighbourLists {
+            indptr,
+            indices: rows.concat(),
+        }
     }
 
     /// Replace the positions (same number of particles); periodic axes are wrapped into
@@ -206,6 +336,9 @@ impl<const D: usize> ParticleSet<D> {
 
     fn invalidate(&mut self) {
         self.tree = OnceLock::new();
+        self.spacing = OnceLock::new();
+        self.scaled = std::sync::Mutex::new(None);
+        self.cells = cells::Cells::default();
     }
 }
 
@@ -243,5 +376,53 @@ mod tests {
         assert_eq!(b, 1, "still valid: no rebuild");
         let b = set.verlet(0.3, 0.15).unwrap().builds();
         assert_eq!(b, 1, "a new skin starts a new list");
+    }
+}
+
+#[cfg(test)]
+mod scaled_tests {
+    use super::*;
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+
+    /// Neighbour lists within `c · h_a` filtered from a wider search equal a fresh search.
+    #[test]
+    fn scaled_lists_filtered_equal_a_fresh_search() {
+        let mut rng = SmallRng::seed_from_u64(21);
+        let pts: Vec<[f64; 2]> = (0..500).map(|_| [rng.random(), rng.random()]).collect();
+        let set = ParticleSet::new(pts.clone(), None).unwrap();
+        let wide = set.within_scaled(3.0).unwrap();
+        let narrow = set.within_scaled(2.0).unwrap();
+        let fresh = ParticleSet::new(pts, None).unwrap();
+        let h = fresh.spacing(6).unwrap();
+        let radii: Vec<f64> = h.iter().map(|v| 2.0 * v).collect();
+        assert_eq!(*narrow, fresh.within(&radii).unwrap());
+        assert!(wide.indices.len() > narrow.indices.len());
+        // the spacing is the 6th nearest other particle
+        let mut d: Vec<f64> = (1..500)
+            .map(|b| {
+                let (p, q) = (set.points()[0], set.points()[b]);
+                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        assert_eq!(h[0], d[5]);
+        assert!(set.within_scaled(f64::NAN).is_err());
+    }
+
+    #[test]
+    fn spacing_names_coincident_points() {
+        let mut pts: Vec<[f64; 1]> = (0..10).map(|i| [f64::from(i)]).collect();
+        pts[3] = [4.0];
+        pts[8] = [4.0];
+        let set = ParticleSet::new(pts, None).unwrap();
+        // k = 2: point 4 has two copies at distance 0
+        assert_eq!(
+            set.spacing(2).unwrap_err(),
+            Error::Duplicate {
+                first: 3,
+                second: 4
+            }
+        );
+        assert!(set.spacing(3).is_ok());
     }
 }

@@ -2,6 +2,8 @@
 //! returns a frozen `Triangulation` whose methods hand the flat arrays to numpy.
 //! The triangulation, point location and edge extraction run with the GIL released.
 
+use std::sync::Arc;
+
 use numpy::ndarray::Array2;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
@@ -35,7 +37,7 @@ pub(super) fn rows_to_numpy<'py, const K: usize>(
 /// A 2D Delaunay triangulation (see `partdiff.Delaunay`).
 #[pyclass(name = "Triangulation", module = "partdiff._core", frozen)]
 pub struct PyTriangulation {
-    inner: Triangulation,
+    pub(super) inner: Arc<Triangulation>,
 }
 
 #[pymethods]
@@ -112,7 +114,9 @@ fn delaunay(
         DuplicatePolicy::Reject
     };
     let inner = py.detach(|| Triangulation::with_duplicates(pts, policy))?;
-    Ok(PyTriangulation { inner })
+    Ok(PyTriangulation {
+        inner: Arc::new(inner),
+    })
 }
 
 /// Add the Delaunay bindings to the extension module.

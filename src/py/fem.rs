@@ -13,32 +13,11 @@ use crate::operators::fem::{FullLaplacian, MassBoundaryRule, MassKind, Mesh};
 
 /// A 1D or 2D mesh of linear elements (see `crate::operators::fem::Mesh`).
 #[pyclass(name = "FemMesh", module = "partdiff._core", frozen)]
-pub struct PyFemMesh(Mesh);
+pub struct PyFemMesh(pub(super) Mesh);
 
 /// The factorised full-mass Laplacian `g = m⁻¹ Λ f`.
 #[pyclass(name = "FemFullLaplacian", module = "partdiff._core", frozen)]
 pub struct PyFemFullLaplacian(FullLaplacian);
-
-fn rule_from(s: &str) -> PyResult<MassBoundaryRule> {
-    match s {
-        "extrapolate" => Ok(MassBoundaryRule::Extrapolate),
-        "exclude" => Ok(MassBoundaryRule::Exclude),
-        "lump" => Ok(MassBoundaryRule::Lump),
-        _ => Err(PyValueError::new_err(format!(
-            "boundary_rule must be 'extrapolate', 'lump' or 'exclude', got {s:?}"
-        ))),
-    }
-}
-
-fn mass_from(s: &str) -> PyResult<MassKind> {
-    match s {
-        "lumped" => Ok(MassKind::Lumped),
-        "full" => Ok(MassKind::Full),
-        _ => Err(PyValueError::new_err(format!(
-            "mass must be 'lumped' or 'full', got {s:?}"
-        ))),
-    }
-}
 
 fn csr_list<'py>(py: Python<'py>, v: Vec<crate::linalg::sparse::Csr>) -> Vec<CsrParts<'py>> {
     v.into_iter().map(|m| csr_to_py(py, m)).collect()
@@ -46,24 +25,6 @@ fn csr_list<'py>(py: Python<'py>, v: Vec<crate::linalg::sparse::Csr>) -> Vec<Csr
 
 #[pymethods]
 impl PyFemMesh {
-    /// 1D mesh on nodes `x` (any order).
-    #[staticmethod]
-    fn from_nodes_1d(py: Python<'_>, x: PyReadonlyArray1<'_, f64>) -> PyResult<Self> {
-        let x = as_slice(&x)?;
-        Ok(Self(py.detach(|| Mesh::from_nodes_1d(x))?))
-    }
-
-    /// Periodic 1D mesh on nodes `x` spanning less than `period`.
-    #[staticmethod]
-    fn from_nodes_1d_periodic(
-        py: Python<'_>,
-        x: PyReadonlyArray1<'_, f64>,
-        period: f64,
-    ) -> PyResult<Self> {
-        let x = as_slice(&x)?;
-        Ok(Self(py.detach(|| Mesh::from_nodes_1d_periodic(x, period))?))
-    }
-
     /// Periodic 2D mesh: `(m, 3)` triangles with `(m, 3, 2)` int32 image offsets, vertex
     /// `k` of triangle `t` at `points[tri[k]] + offsets[t, k] * period`.
     #[staticmethod]
@@ -106,14 +67,6 @@ impl PyFemMesh {
         let pts = as_points::<2>(&points)?;
         let tris = as_triangles(&triangles, "simplices")?;
         Ok(Self(py.detach(|| Mesh::from_triangles(pts, &tris))?))
-    }
-
-    /// 2D mesh of the Delaunay triangulation of `(n, 2)` points, tie-broken by a tiny
-    /// shear and relabelled along the Hilbert curve inside (`crate::operators::fem::Mesh::delaunay`).
-    #[staticmethod]
-    fn delaunay(py: Python<'_>, points: PyReadonlyArray2<'_, f64>) -> PyResult<Self> {
-        let pts = as_points::<2>(&points)?;
-        Ok(Self(py.detach(|| Mesh::delaunay(pts))?))
     }
 
     /// Number of nodes.
@@ -206,7 +159,7 @@ impl PyFemMesh {
         boundary: Option<PyReadonlyArray1<'_, bool>>,
         rule: &str,
     ) -> PyResult<PyFemFullLaplacian> {
-        let rule = rule_from(rule)?;
+        let rule = MassBoundaryRule::from_name(rule)?;
         let b = as_mask(&boundary)?;
         Ok(PyFemFullLaplacian(
             py.detach(|| self.0.full_laplacian(b, rule))?,
@@ -223,7 +176,7 @@ impl PyFemMesh {
         f_boundary: PyReadonlyArray1<'py, f64>,
         mass: &str,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let kind = mass_from(mass)?;
+        let kind = MassKind::from_name(mass)?;
         let (g, fb) = (as_slice(&g)?, as_slice(&f_boundary)?);
         let b = boundary
             .as_slice()
@@ -245,11 +198,7 @@ impl PyFemFullLaplacian {
     /// `"extrapolate"`, `"lump"` or `"exclude"`.
     #[getter]
     fn rule(&self) -> &'static str {
-        match self.0.rule() {
-            MassBoundaryRule::Extrapolate => "extrapolate",
-            MassBoundaryRule::Exclude => "exclude",
-            MassBoundaryRule::Lump => "lump",
-        }
+        self.0.rule().name()
     }
 
     /// `g = m⁻¹ Λ f` (0 at boundary nodes).
@@ -298,9 +247,34 @@ fn fem_delaunay_triangles<'py>(
     Ok(rows_to_numpy(py, &tris))
 }
 
+/// `(simplices, offsets)`: the periodic FEM triangulation of points filling the period
+/// `box = (x0, y0, x1, y1)` (`crate::operators::fem::periodic_triangles`).
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn fem_periodic_triangles<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+    r#box: (f64, f64, f64, f64),
+) -> PyResult<(
+    Bound<'py, PyArray2<isize>>,
+    Bound<'py, numpy::PyArray3<i32>>,
+)> {
+    let pts = as_points::<2>(&points)?;
+    let rect = crate::geometry::voronoi::Rect::new(r#box.0, r#box.1, r#box.2, r#box.3);
+    rect.validate()?;
+    let pt = py.detach(|| crate::operators::fem::periodic_triangles(pts, rect))?;
+    let m = pt.triangles.len();
+    let flat: Vec<i32> = pt.offsets.iter().flatten().flatten().copied().collect();
+    Ok((
+        rows_to_numpy(py, &pt.triangles),
+        flat.into_pyarray(py).reshape([m, 3, 2])?,
+    ))
+}
+
 /// Register the FEM classes and functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fem_delaunay_triangles, m)?)?;
+    m.add_function(wrap_pyfunction!(fem_periodic_triangles, m)?)?;
     m.add_class::<PyFemMesh>()?;
     m.add_class::<PyFemFullLaplacian>()?;
     Ok(())

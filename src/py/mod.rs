@@ -9,16 +9,11 @@ mod errors;
 mod fem;
 mod kdtree;
 mod maxent;
+mod particles;
 mod sph;
 mod voronoi;
 
 use pyo3::prelude::*;
-
-/// Sparse round trip used by the Python tests of the CSR hand-over.
-#[pyfunction]
-fn _csr_identity(py: Python<'_>, n: usize) -> convert::CsrParts<'_> {
-    convert::csr_to_py(py, crate::linalg::sparse::Csr::diagonal(&vec![1.0; n]))
-}
 
 /// The extension module.
 #[pymodule]
@@ -29,12 +24,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "ConvergenceError",
         py.get_type::<errors::ConvergenceError>(),
     )?;
-    m.add_function(wrap_pyfunction!(_csr_identity, m)?)?;
     fem::register(m)?;
     kdtree::register(m)?;
     delaunay::register(m)?;
     maxent::register(m)?;
     voronoi::register(m)?;
     sph::register(m)?;
+    particles::register(m)?;
     Ok(())
 }

@@ -92,10 +92,21 @@ class Delaunay:
         if duplicates not in _DUPLICATES:
             raise ValueError(f"duplicates must be one of {_DUPLICATES}, got {duplicates!r}")
         pts = as_points(points, dims=(2,), min_points=3)
-        self._tri = _core.delaunay(pts, merge_duplicates=duplicates == "merge")
+        tri = _core.delaunay(pts, merge_duplicates=duplicates == "merge")
         if pts is points or not pts.flags.owndata:  # never alias the caller's array
             pts = pts.copy()
         pts.flags.writeable = False
+        self._init(tri, pts)
+
+    @classmethod
+    def _from_core(cls, tri, points: np.ndarray) -> Delaunay:
+        """Wrap a core triangulation of the read-only ``points`` (a particle set's)."""
+        obj = cls.__new__(cls)
+        obj._init(tri, points)
+        return obj
+
+    def _init(self, tri, pts: np.ndarray) -> None:
+        self._tri = tri
         self.points = pts
         self.simplices = self._tri.simplices()
         self.neighbors = self._tri.neighbors()

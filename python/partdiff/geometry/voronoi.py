@@ -23,54 +23,14 @@ Operators (all ``(N, N)`` CSR acting on nodal values):
 
 from __future__ import annotations
 
-import math
 from functools import cached_property
 
-import numpy as np
-
-from .. import _core
 from .._sparse import csr_from_parts
 from .._validate import as_points
 
 __all__ = ["Voronoi"]
 
 _CLOSURES = ("box", "periodic")
-
-
-def _triangulate(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise Delaunay triangles ``(M, 3)`` intp of ``(N, 2)`` points.
-
-    partdiff's own Bowyer–Watson (exact predicates, consistent cocircular ties).
-    Duplicate points and all-collinear input raise ``partdiff.GeometryError``.
-    """
-    from .delaunay import Delaunay
-
-    return Delaunay(points).simplices
-
-
-def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:
-    try:
-        b = tuple(float(v) for v in box)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be (x0, y0, x1, y1), got {box!r}") from None
-    if len(b) != 4 or not all(math.isfinite(v) for v in b) or b[2] <= b[0] or b[3] <= b[1]:
-        raise ValueError(
-            f"{name} must be finite (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {box!r}"
-        )
-    return b
-
-
-def _periodic_dual(points: np.ndarray, period) -> _core.VoronoiDual:
-    """Periodic dual: grow the ghost margin until the triangulation closes every cell."""
-    x0, y0, x1, y1 = period
-    margin = 4.0 * math.sqrt((x1 - x0) * (y1 - y0) / len(points))
-    for _ in range(10):
-        ext = _core.PeriodicExtension(points, period, margin)
-        dual, need = _core.VoronoiDual.try_periodic(ext, _triangulate(ext.points))
-        if dual is not None:
-            return dual
-        margin = max(2.0 * margin, 1.05 * need) if math.isfinite(need) else 2.0 * margin
-    raise ValueError(f"periodic Voronoi: no ghost margin up to {margin} closes every cell")
 
 
 class Voronoi:
@@ -122,20 +82,26 @@ class Voronoi:
     """
 
     def __init__(self, points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0)):
+        from ..particles import Particles
+
         closure = "box" if closure is None else closure
         if closure not in _CLOSURES:
             raise ValueError(f"closure must be one of {_CLOSURES}, got {closure!r}")
-        b = _as_box(box)
         pts = as_points(points, dims=(2,), min_points=3 if closure == "box" else 1)
-        self.points = pts
-        self.closure = closure
-        self.box = b
-        if closure == "box":
-            # triangulated in Rust: no round trip of the triangles through numpy
-            self._dual = _core.VoronoiDual.from_points_box(pts, b)
-        else:
-            self._dual = _periodic_dual(pts, b)
-        d = self._dual
+        self._init(Particles(pts, closure, box))
+
+    @classmethod
+    def _from_particles(cls, particles) -> Voronoi:
+        """The dual a :class:`partdiff.Particles` keeps (its closure and box)."""
+        obj = cls.__new__(cls)
+        obj._init(particles)
+        return obj
+
+    def _init(self, particles) -> None:
+        self.points = particles.points
+        self.closure = particles.closure
+        self.box = particles.box
+        self._dual = d = particles._set.voronoi_dual()
         self.areas = d.areas
         self.edges = d.edges
         self.face_lengths = d.face_lengths

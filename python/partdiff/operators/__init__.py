@@ -12,6 +12,7 @@ The discretisations live one per module (``fem``, ``voronoi``, ``sph``,
 from __future__ import annotations
 
 from .._validate import as_points
+from ..particles import Particles
 
 LAPLACIANS = (
     "fem-lumped",
@@ -35,13 +36,21 @@ def _check_method(method: str, allowed) -> str:
     return method
 
 
+def _points(points):
+    """A :class:`partdiff.Particles` as it is (its set-ups are reused), else the
+    validated positions (the builders wrap them in a :class:`partdiff.Particles`)."""
+    return points if isinstance(points, Particles) else as_points(points, min_points=2)
+
+
 def laplacian(points, method: str = "fem-lumped", *, boundary=None, **opts):
     """Laplacian operator on a particle cloud.
 
     Parameters
     ----------
-    points : (N, d) array_like
-        Particle positions, d in {1, 2} (the Voronoi and covolume methods are 2D).
+    points : (N, d) array_like or Particles
+        Particle positions, d in {1, 2} (the Voronoi and covolume methods are 2D). A
+        :class:`partdiff.Particles` keeps its triangulation, dual, neighbour lists and
+        set-ups, so every operator built on it reuses them.
     method : str
         One of ``"fem-lumped"``, ``"fem-full"``, ``"fem-divgrad"``,
         ``"voronoi-divgrad"``, ``"covolume"``, ``"sph"`` (Brookshaw, document
@@ -69,7 +78,7 @@ def laplacian(points, method: str = "fem-lumped", *, boundary=None, **opts):
     True
     """
     _check_method(method, LAPLACIANS)
-    pts = as_points(points, min_points=2)
+    pts = _points(points)
     if method in ("fem-lumped", "fem-full"):
         from .fem import fem_laplacian
 
@@ -101,7 +110,7 @@ def gradient(points, method: str = "voronoi", **opts):
 
     Parameters
     ----------
-    points : (N, d) array_like
+    points : (N, d) array_like or Particles
     method : {"voronoi", "fem", "sph", "lme", "sme"}
         ``"voronoi"`` is document eq. 5.2 (2D), ``"fem"`` the lumped Galerkin
         gradient with G_ab = ∫ s_a ∇s_b, ``"sph"`` eq. 4.17, ``"lme"``/``"sme"``
@@ -114,7 +123,7 @@ def gradient(points, method: str = "voronoi", **opts):
     G : tuple of d (N, N) scipy.sparse.csr_array
     """
     _check_method(method, GRADIENTS)
-    pts = as_points(points, min_points=2)
+    pts = _points(points)
     if method == "voronoi":
         from .voronoi import voronoi_gradient
 
@@ -137,7 +146,7 @@ def divergence(points, method: str = "voronoi", **opts):
 
     Parameters
     ----------
-    points : (N, d) array_like
+    points : (N, d) array_like or Particles
     method : {"voronoi", "fem", "sph"}
         ``"voronoi"`` is document eq. 5.1, ``"fem"`` the Galerkin divergence
         adjoint to the FEM gradient, ``"sph"`` eq. 4.16.
@@ -147,7 +156,7 @@ def divergence(points, method: str = "voronoi", **opts):
     D : tuple of d (N, N) scipy.sparse.csr_array
     """
     _check_method(method, DIVERGENCES)
-    pts = as_points(points, min_points=2)
+    pts = _points(points)
     if method == "voronoi":
         from .voronoi import voronoi_divergence
 

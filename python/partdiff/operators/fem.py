@@ -35,6 +35,7 @@ from scipy.sparse.linalg import LinearOperator
 from .. import _core
 from .._sparse import csr_from_parts
 from .._validate import as_mask, as_optional_mask, as_points, as_values
+from ..particles import Particles, as_particles
 
 __all__ = [
     "FemFullLaplacian",
@@ -78,146 +79,61 @@ def _as_simplices(simplices, n: int) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.intp)
 
 
-def _periodic_box(box, dim: int) -> np.ndarray:
-    """``[[lo...], [hi...]]`` of the periodic cell (default: the unit cell)."""
-    if box is None:
-        return np.array([[0.0] * dim, [1.0] * dim])
-    b = np.asarray(box, dtype=np.float64).reshape(-1)
-    if b.size != 2 * dim or not np.isfinite(b).all():
-        raise ValueError(
-            f"box must be (x0, x1) in 1D or (x0, y0, x1, y1) in 2D, got {box!r} for {dim}D points"
-        )
-    lo, hi = b[:dim], b[dim:]
-    if np.any(hi <= lo):
-        raise ValueError(f"box must have x1 > x0 (and y1 > y0), got {box!r}")
-    return np.array([lo, hi])
-
-
-def _triangulate_periodic(points: np.ndarray, box: np.ndarray):
-    """Delaunay triangulation of points filling a periodic box.
-
-    Returns ``(simplices, offsets)``: ``(m, 3)`` intp counter-clockwise triangles of
-    node indices and ``(m, 3, 2)`` int32 image offsets (vertex ``k`` of triangle ``t``
-    sits at ``points[simplices[t, k]] + offsets[t, k] * period``). Built, like
-    :func:`_triangulate`, with partdiff's Delaunay on the points and their images in a margin
-    around the cell (with the same tie-breaking shear); one representative of every
-    periodic triangle is kept, and the result is checked to tile the torus (every edge
-    shared by exactly two triangles, total area = cell area), widening the margin if not.
+def _periodic_triangles(points: np.ndarray, box) -> tuple[np.ndarray, np.ndarray]:
+    """The periodic FEM triangulation of points filling ``box`` (Rust
+    ``fem::periodic_triangles``): ``(simplices, offsets)``, ``(m, 3)`` intp
+    counter-clockwise triangles of node indices and ``(m, 3, 2)`` int32 image offsets
+    (vertex ``k`` of triangle ``t`` sits at ``points[simplices[t, k]] + offsets[t, k] *
+    period``), built from the points and their ghost images with the same tie-breaking
+    shear as :func:`_triangulate`, checked to tile the torus.
     """
-    lo, hi = box
-    period = hi - lo
-    n = len(points)
-    rel = (points - lo) / period  # in [0, 1)^2
-    margin = min(0.5, 3.0 / np.sqrt(n))
-    shifts = np.array([(sx, sy) for sx in (-1, 0, 1) for sy in (-1, 0, 1)], dtype=np.int32)
-    while True:
-        ext, owner, off = [], [], []
-        for sh in shifts:
-            q = rel + sh
-            keep = np.all((q > -margin) & (q < 1.0 + margin), axis=1)
-            ext.append(q[keep])
-            owner.append(np.flatnonzero(keep))
-            off.append(np.broadcast_to(sh, (int(keep.sum()), 2)))
-        ext, owner, off = np.vstack(ext), np.concatenate(owner), np.vstack(off)
-        s = _triangulate(ext)
-        cen = ext[s].mean(axis=1)
-        s = s[np.all((cen >= 0.0) & (cen < 1.0), axis=1)]
-        tris, offs = owner[s], off[s].astype(np.int32)
-        # One representative per periodic triangle: rotate the smallest node first and
-        # take offsets relative to it.
-        first = np.argmin(tris, axis=1)
-        roll = (np.arange(3)[None, :] + first[:, None]) % 3
-        tris = np.take_along_axis(tris, roll, axis=1)
-        offs = np.take_along_axis(offs, roll[:, :, None], axis=1)
-        offs = offs - offs[:, :1, :]
-        key = np.column_stack([tris, offs.reshape(len(tris), 6)])
-        _, uniq = np.unique(key, axis=0, return_index=True)
-        tris, offs = tris[np.sort(uniq)], offs[np.sort(uniq)]
-        if _tiles_torus(rel, tris, offs):
-            return np.ascontiguousarray(tris), np.ascontiguousarray(offs)
-        if margin >= 0.5:
-            raise ValueError(
-                "could not build a consistent periodic triangulation of these points; pass "
-                "simplices=(simplices, offsets) explicitly"
-            )
-        margin = min(0.5, 2.0 * margin)
-
-
-def _tiles_torus(rel, tris, offs) -> bool:
-    """Every directed edge once and its reverse once; areas sum to the unit cell."""
-    p = rel[tris] + offs
-    area = 0.5 * (
-        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
-        - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
-    )
-    if np.any(area <= 0) or abs(area.sum() - 1.0) > 1e-9:
-        return False
-    edges = []
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        d = offs[:, j] - offs[:, i]
-        edges.append(np.column_stack([tris[:, i], tris[:, j], d]))
-    e = np.vstack(edges)
-    rev = np.column_stack([e[:, 1], e[:, 0], -e[:, 2:]])
-    if len(np.unique(e, axis=0)) != len(e):
-        return False
-    a = e[np.lexsort(e.T[::-1])]
-    b = rev[np.lexsort(rev.T[::-1])]
-    return bool(np.array_equal(a, b))
+    return _core.fem_periodic_triangles(np.ascontiguousarray(points, dtype=np.float64), box)
 
 
 def _mesh(points, simplices=None, closure=None, box=None):
-    """Validate and build the core mesh; returns ``(mesh, points)``."""
-    if closure not in (None, "periodic"):
-        if closure == "box":
-            raise ValueError(
-                "closure='box' does not apply to FEM, which meshes the points themselves; "
-                "add a boundary ring (partdiff.layouts) or use closure='periodic'"
-            )
-        raise ValueError(f"closure must be None or 'periodic', got {closure!r}")
-    pts = as_points(points, dims=(1, 2), min_points=2)
-    d = pts.shape[1]
-    if closure == "periodic":
-        cell = _periodic_box(box, d)
-        if np.any(pts < cell[0]) or np.any(pts >= cell[1]):
-            raise ValueError(
-                "with closure='periodic' every point must lie in [x0, x1) (× [y0, y1))"
-            )
-    elif box is not None:
-        raise ValueError("box is only used with closure='periodic'")
-    if d == 1:
-        if simplices is not None:
-            raise ValueError("simplices are only used in 2D; 1D elements join sorted nodes")
-        x = np.ascontiguousarray(pts[:, 0])
-        if closure == "periodic":
-            return _core.FemMesh.from_nodes_1d_periodic(x, float(cell[1, 0] - cell[0, 0])), pts
-        return _core.FemMesh.from_nodes_1d(x), pts
-    if pts.shape[0] < 3:
-        raise ValueError(f"points needs at least 3 points in 2D, got {pts.shape[0]}")
-    if closure == "periodic":
-        if simplices is None:
-            tris, offs = _triangulate_periodic(pts, cell)
-        else:
-            try:
-                tris, offs = simplices
-            except (TypeError, ValueError):
+    """The core mesh and the points: ``(mesh, points)``.
+
+    ``points`` may be a :class:`partdiff.Particles`, whose mesh is built once and kept
+    (its closure decides: periodic meshes the torus, a box is not used by FEM).
+    """
+    if isinstance(points, Particles):
+        P = as_particles(points, closure, box)
+    else:
+        if closure not in (None, "periodic"):
+            if closure == "box":
                 raise ValueError(
-                    "with closure='periodic', simplices must be a pair (simplices, offsets)"
-                ) from None
-            tris = _as_simplices(tris, len(pts))
-            offs = np.asarray(offs)
-            if offs.shape != (len(tris), 3, 2) or not np.issubdtype(offs.dtype, np.integer):
-                raise ValueError(
-                    f"offsets must be an integer array of shape ({len(tris)}, 3, 2), got "
-                    f"{offs.shape} {offs.dtype}"
+                    "closure='box' does not apply to FEM, which meshes the points themselves; "
+                    "add a boundary ring (partdiff.layouts) or use closure='periodic'"
                 )
-            offs = np.ascontiguousarray(offs, dtype=np.int32)
-        per = cell[1] - cell[0]
-        return _core.FemMesh.from_periodic_triangles(
-            pts, tris, offs, (float(per[0]), float(per[1]))
-        ), pts
+            raise ValueError(f"closure must be None or 'periodic', got {closure!r}")
+        if closure is None and box is not None:
+            raise ValueError("box is only used with closure='periodic'")
+        pts = as_points(points, dims=(1, 2), min_points=2)
+        if closure == "periodic" and box is None:
+            box = (0.0,) * pts.shape[1] + (1.0,) * pts.shape[1]  # the unit cell
+        P = Particles(pts, closure, box)
     if simplices is None:
-        # triangulated and relabelled along the Hilbert curve in Rust (cache locality)
-        return _core.FemMesh.delaunay(pts), pts
+        return P._fem_mesh(), P.points
+    pts = P.points
+    if pts.shape[1] == 1:
+        raise ValueError("simplices are only used in 2D; 1D elements join sorted nodes")
+    if P.closure == "periodic":
+        try:
+            tris, offs = simplices
+        except (TypeError, ValueError):
+            raise ValueError(
+                "with closure='periodic', simplices must be a pair (simplices, offsets)"
+            ) from None
+        tris = _as_simplices(tris, len(pts))
+        offs = np.asarray(offs)
+        if offs.shape != (len(tris), 3, 2) or not np.issubdtype(offs.dtype, np.integer):
+            raise ValueError(
+                f"offsets must be an integer array of shape ({len(tris)}, 3, 2), got "
+                f"{offs.shape} {offs.dtype}"
+            )
+        offs = np.ascontiguousarray(offs, dtype=np.int32)
+        x0, y0, x1, y1 = P.box
+        return _core.FemMesh.from_periodic_triangles(pts, tris, offs, (x1 - x0, y1 - y0)), pts
     return _core.FemMesh.from_triangles(pts, _as_simplices(simplices, len(pts))), pts
 
 
@@ -489,10 +405,6 @@ def fem_laplacian(
     """
     if variant not in ("lumped", "full"):
         raise ValueError(f"variant must be 'lumped' or 'full', got {variant!r}")
-    if boundary_rule not in ("extrapolate", "lump", "exclude"):
-        raise ValueError(
-            f"boundary_rule must be 'extrapolate', 'lump' or 'exclude', got {boundary_rule!r}"
-        )
     mesh, pts = _mesh(points, simplices, closure, box)
     b = as_optional_mask(boundary, len(pts))
     if variant == "lumped":
@@ -646,8 +558,6 @@ def fem_poisson(
     >>> np.round(f - x**2, 12) + 0.0
     array([0., 0., 0., 0.])
     """
-    if mass not in ("lumped", "full"):
-        raise ValueError(f"mass must be 'lumped' or 'full', got {mass!r}")
     mesh, pts = _mesh(points, simplices, closure, box)
     n = len(pts)
     gv = as_values(g, n, name="g")

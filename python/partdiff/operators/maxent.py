@@ -119,6 +119,13 @@ class MaxEntShapeFunctions:
         return int(np.count_nonzero((self.status == 0) & (self.gap_scale < 1.0)))
 
 
+def _positions(points):
+    """The positions of a :class:`partdiff.Particles`, or ``points`` as given."""
+    from ..particles import Particles
+
+    return points.points if isinstance(points, Particles) else points
+
+
 def _local_h(points: np.ndarray) -> np.ndarray:
     """h per particle: 2D distance to the 6th nearest other particle, 1D the h rule."""
     if points.shape[1] == 1:
@@ -143,7 +150,7 @@ def _neighbours(points: np.ndarray, at: np.ndarray, h: np.ndarray, cutoff: float
 def _prepare(points, at, method, g_star, gamma, cutoff, on_failure, gap, tol, max_iter,
              max_gap_halvings):
     """Validate the common arguments; return everything the core needs."""
-    pts = as_points(points, dims=(1, 2), min_points=2)
+    pts = as_points(_positions(points), dims=(1, 2), min_points=2)
     n, d = pts.shape
     if d == 2 and n < 7:
         raise ValueError(f"max-ent in 2D needs at least 7 points (h = 6th neighbour), got {n}")
@@ -503,6 +510,7 @@ def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=0.2
     >>> bool(np.allclose(L @ x**2, 2.0))
     True
     """
+    points = _positions(points)
     n = len(as_points(points, dims=(1, 2)))
     at, pad = _evaluation_rows(at, boundary, closure, box, n)
     if method == "sme-galerkin":
@@ -552,6 +560,7 @@ def maxent_gradient(points, method="sme", *, at=None, boundary=None, g_star=0.25
     >>> bool(np.allclose(gx @ x**2, 2 * x[5:36]))
     True
     """
+    points = _positions(points)
     n = len(as_points(points, dims=(1, 2)))
     at, pad = _evaluation_rows(at, boundary, closure, box, n)
     sf = shape_functions(

@@ -33,11 +33,9 @@ L. Brookshaw, Proc. Astron. Soc. Aust. 6 (1985) 207.
 
 from __future__ import annotations
 
-import operator
-
-from .. import _core
 from .._sparse import csr_from_parts
-from .._validate import as_optional_mask, as_points, positive
+from .._validate import as_optional_mask
+from ..particles import _positive_int, as_particles
 
 __all__ = ["sph_divergence", "sph_gradient", "sph_laplacian", "sph_volumes"]
 
@@ -46,35 +44,14 @@ _DEFAULT_K = {1: 2, 2: 6, 3: 12}
 
 
 def _setup(points, kernel, h, eta, k):
-    """Validate the common arguments; returns ``(pts, kernel, h, eta, k)``."""
-    pts = as_points(points, dims=(1, 2, 3))
-    if not isinstance(kernel, str) or kernel.lower().replace("-", "_") not in (
-        "wendland",
-        "wendland_c2",
-        "cubic",
-        "cubic_spline",
-        "gaussian",
-    ):
-        raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-    if h is not None:
-        h = positive(h, "h")
-    eta = positive(eta, "eta")
-    if k is None:
-        k = _DEFAULT_K[pts.shape[1]]
-    try:
-        if isinstance(k, bool):
-            raise TypeError
-        k = operator.index(k)
-    except TypeError:
-        raise ValueError(f"k must be a positive integer, got {k!r}") from None
-    if k < 1:
-        raise ValueError(f"k must be >= 1, got {k}")
-    if h is None and pts.shape[0] < k + 1:
-        raise ValueError(
-            f"the adaptive smoothing length (k={k}) needs at least {k + 1} points, "
-            f"got {pts.shape[0]}; pass a fixed h or a smaller k"
-        )
-    return pts, kernel, h, eta, k
+    """The SPH set-up of ``points`` (a :class:`partdiff.Particles` or positions), built
+    once per particle set and parameters; the core checks the parameters."""
+    P = as_particles(points)
+    if not isinstance(kernel, str):
+        raise TypeError(f"kernel must be a string, one of {KERNELS}, got {kernel!r}")
+    h = None if h is None else float(h)
+    k = _DEFAULT_K[P.dim] if k is None else _positive_int(k, "k")
+    return P, P._sph(kernel, h, float(eta), k)
 
 
 def sph_volumes(
@@ -84,7 +61,7 @@ def sph_volumes(
 
     Parameters
     ----------
-    points : (n, d) array_like, or (n,) for points on a line
+    points : (n, d) array_like, (n,) for points on a line, or Particles
         Particle positions, ``d`` in {1, 2, 3}.
     kernel : {"wendland", "cubic", "gaussian"}, optional
         Smoothing kernel. Default: "wendland".
@@ -112,9 +89,9 @@ def sph_volumes(
     >>> bool(abs(V[50] - 0.01) < 1e-4)   # the spacing in the bulk
     True
     """
-    pts, kernel, h, eta, k = _setup(points, kernel, h, eta, k)
-    v, hs = _core.sph_volumes(pts, kernel, h, eta, k)
-    return (v, hs) if return_h else v
+    _, sph = _setup(points, kernel, h, eta, k)
+    v = sph.volumes()
+    return (v, sph.h()) if return_h else v
 
 
 def sph_gradient(
@@ -131,7 +108,7 @@ def sph_gradient(
 
     Parameters
     ----------
-    points : (n, d) array_like, or (n,) for points on a line
+    points : (n, d) array_like, (n,) for points on a line, or Particles
         Particle positions.
     form : {"symmetric", "difference"}, optional
         "symmetric" is eq. 4.17, ``(1/V_a) Σ_b (V_a² f_a + V_b² f_b) ∇_a W_ab`` (the
@@ -156,13 +133,9 @@ def sph_gradient(
     >>> bool(abs((G @ (3 * x))[100] - 3.0) < 1e-2)
     True
     """
-    if form not in ("symmetric", "difference"):
-        raise ValueError(f'form must be "symmetric" or "difference", got {form!r}')
-    pts, kernel, h, eta, k = _setup(points, kernel, h, eta, k)
-    b = as_optional_mask(boundary, len(pts))
-    return tuple(
-        csr_from_parts(p) for p in _core.sph_gradient(pts, kernel, h, eta, k, form, b)
-    )
+    P, sph = _setup(points, kernel, h, eta, k)
+    b = as_optional_mask(boundary, P.n)
+    return tuple(csr_from_parts(p) for p in sph.gradient(form, b))
 
 
 def sph_divergence(
@@ -176,7 +149,7 @@ def sph_divergence(
 
     Parameters
     ----------
-    points : (n, d) array_like, or (n,) for points on a line
+    points : (n, d) array_like, (n,) for points on a line, or Particles
         Particle positions.
     kernel, h, eta, k
         As in :func:`sph_volumes`.
@@ -199,9 +172,9 @@ def sph_divergence(
     >>> bool(abs(div[20 * 41 + 20] - 2.0) < 1e-2)
     True
     """
-    pts, kernel, h, eta, k = _setup(points, kernel, h, eta, k)
-    b = as_optional_mask(boundary, len(pts))
-    return tuple(csr_from_parts(p) for p in _core.sph_divergence(pts, kernel, h, eta, k, b))
+    P, sph = _setup(points, kernel, h, eta, k)
+    b = as_optional_mask(boundary, P.n)
+    return tuple(csr_from_parts(p) for p in sph.divergence(b))
 
 
 def sph_laplacian(
@@ -218,7 +191,7 @@ def sph_laplacian(
 
     Parameters
     ----------
-    points : (n, d) array_like, or (n,) for points on a line
+    points : (n, d) array_like, (n,) for points on a line, or Particles
         Particle positions.
     form : {"brookshaw", "direct"}, optional
         "brookshaw" (``method="sph"``): ``2 Σ_b V_b (f_a - f_b) F_ab`` with
@@ -245,8 +218,6 @@ def sph_laplacian(
     >>> bool(abs(lap[20 * 41 + 20] - 4.0) < 1e-2)
     True
     """
-    if form not in ("brookshaw", "direct"):
-        raise ValueError(f'form must be "brookshaw" or "direct", got {form!r}')
-    pts, kernel, h, eta, k = _setup(points, kernel, h, eta, k)
-    b = as_optional_mask(boundary, len(pts))
-    return csr_from_parts(_core.sph_laplacian(pts, kernel, h, eta, k, form, b))
+    P, sph = _setup(points, kernel, h, eta, k)
+    b = as_optional_mask(boundary, P.n)
+    return csr_from_parts(sph.laplacian(form, b))

@@ -15,10 +15,9 @@ Operators (all ``(N, N)`` CSR acting on nodal values):
 
 from __future__ import annotations
 
-from .. import _core
-from .._sparse import clear_rows, csr_from_parts
-from .._validate import as_mask, as_optional_mask, as_points
-from ..geometry.voronoi import Voronoi, _as_box
+from .._sparse import csr_from_parts
+from .._validate import as_optional_mask, as_points
+from ..particles import Particles, as_particles
 
 __all__ = [
     "covolume_laplacian",
@@ -29,45 +28,36 @@ __all__ = [
 
 
 def _operators(points, closure, box, which: str, boundary=None):
-    """The operator matrices ``which`` of :class:`Voronoi` (a list of csr_array), with
-    the rows of the ``boundary`` particles empty.
+    """The operator matrices ``which`` (a list of csr_array), with the rows of the
+    ``boundary`` particles empty.
 
-    With the box closure they are built in Rust on the particles relabelled along the
-    Hilbert curve (cache locality) without materialising the dual's arrays in numpy;
-    the periodic closure goes through :class:`Voronoi`.
+    Built in Rust on the particle set's Voronoi dual, which is kept on its internal
+    labels along the Hilbert curve (cache locality) and shared by every operator of one
+    :class:`partdiff.Particles`; nothing of the dual is materialised in numpy.
     """
-    closure = "box" if closure is None else closure
-    if closure == "box":
-        b = _as_box(box)
-        pts = as_points(points, dims=(2,), min_points=3)
-        mask = as_optional_mask(boundary, len(pts))
-        return [csr_from_parts(m) for m in _core.voronoi_box_operators(pts, b, which, mask)]
-    vor = Voronoi(points, closure=closure, box=box)
-    build = {
-        "gradient": vor.gradient,
-        "divergence": vor.divergence,
-        "divgrad": vor.divgrad,
-        "covolume": vor.covolume_laplacian,
-    }[which]
-    built = build()
-    ops = list(built) if isinstance(built, tuple) else [built]
-    if boundary is None:
-        return ops
-    mask = as_mask(boundary, vor.n)
-    return [clear_rows(m, mask) for m in ops]
+    if isinstance(points, Particles):
+        P = as_particles(points, closure, box)
+    else:
+        closure = "box" if closure is None else closure
+        if closure not in ("box", "periodic"):
+            raise ValueError(f"closure must be one of ('box', 'periodic'), got {closure!r}")
+        pts = as_points(points, dims=(2,), min_points=3 if closure == "box" else 1)
+        P = Particles(pts, closure, (0.0, 0.0, 1.0, 1.0) if box is None else box)
+    mask = as_optional_mask(boundary, P.n)
+    return [csr_from_parts(m) for m in P._set.voronoi_operators(which, mask)]
 
 
-def voronoi_gradient(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None):
+def voronoi_gradient(points, closure: str | None = None, box=None, boundary=None):
     """Voronoi-particle gradient (document eq. 5.2, difference form).
 
     Parameters
     ----------
-    points : (N, 2) array_like
-        Particle positions.
+    points : (N, 2) array_like or Particles
+        Particle positions (a :class:`partdiff.Particles` brings its own closure).
     closure : {"box", "periodic", None}, optional
-        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
+        Cell closure, see :class:`partdiff.Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
-        ``(x0, y0, x1, y1)``, the clipping box or the period.
+        ``(x0, y0, x1, y1)``, the clipping box or the period. Default ``(0, 0, 1, 1)``.
     boundary : (N,) bool or index array, optional
         Particles on which nothing is evaluated: their rows are empty.
 
@@ -81,18 +71,18 @@ def voronoi_gradient(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.
 
 
 def voronoi_divergence(
-    points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None
+    points, closure: str | None = None, box=None, boundary=None
 ):
     """Voronoi-particle divergence (document eq. 5.1).
 
     Parameters
     ----------
-    points : (N, 2) array_like
-        Particle positions.
+    points : (N, 2) array_like or Particles
+        Particle positions (a :class:`partdiff.Particles` brings its own closure).
     closure : {"box", "periodic", None}, optional
-        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
+        Cell closure, see :class:`partdiff.Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
-        ``(x0, y0, x1, y1)``, the clipping box or the period.
+        ``(x0, y0, x1, y1)``, the clipping box or the period. Default ``(0, 0, 1, 1)``.
     boundary : (N,) bool or index array, optional
         Particles on which nothing is evaluated: their rows are empty.
 
@@ -104,17 +94,17 @@ def voronoi_divergence(
     return tuple(_operators(points, closure, box, "divergence", boundary))
 
 
-def voronoi_divgrad(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None):
+def voronoi_divgrad(points, closure: str | None = None, box=None, boundary=None):
     """Laplacian as divergence of gradient, ``Dx @ Gx + Dy @ Gy`` (``voronoi-divgrad``).
 
     Parameters
     ----------
-    points : (N, 2) array_like
-        Particle positions.
+    points : (N, 2) array_like or Particles
+        Particle positions (a :class:`partdiff.Particles` brings its own closure).
     closure : {"box", "periodic", None}, optional
-        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
+        Cell closure, see :class:`partdiff.Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
-        ``(x0, y0, x1, y1)``, the clipping box or the period.
+        ``(x0, y0, x1, y1)``, the clipping box or the period. Default ``(0, 0, 1, 1)``.
     boundary : (N,) bool or index array, optional
         Particles on which nothing is evaluated: their rows are empty.
 
@@ -126,18 +116,18 @@ def voronoi_divgrad(points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0
 
 
 def covolume_laplacian(
-    points, closure: str | None = "box", box=(0.0, 0.0, 1.0, 1.0), boundary=None
+    points, closure: str | None = None, box=None, boundary=None
 ):
     """Covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)`` (docs/definitions.md §3 item 2, §9).
 
     Parameters
     ----------
-    points : (N, 2) array_like
-        Particle positions.
+    points : (N, 2) array_like or Particles
+        Particle positions (a :class:`partdiff.Particles` brings its own closure).
     closure : {"box", "periodic", None}, optional
-        Cell closure, see :class:`Voronoi` (``None`` means ``"box"``).
+        Cell closure, see :class:`partdiff.Voronoi` (``None`` means ``"box"``).
     box : (4,) tuple of float, optional
-        ``(x0, y0, x1, y1)``, the clipping box or the period.
+        ``(x0, y0, x1, y1)``, the clipping box or the period. Default ``(0, 0, 1, 1)``.
     boundary : (N,) bool or index array, optional
         Particles on which nothing is evaluated: their rows are empty.
 

@@ -78,13 +78,17 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::geometry::delaunay::Triangulation;
+use crate::geometry::voronoi::Rect;
 use crate::linalg::sparse::{Csr, StackRow};
 use crate::particles::relabel::Relabel;
+use crate::particles::ParticleSet;
 
+mod periodic;
 mod solve;
 #[cfg(test)]
 mod tests;
 
+pub use periodic::{periodic_triangles, PeriodicTriangles};
 pub use solve::{FullLaplacian, MassBoundaryRule, MassKind, MassSolver, ITERATIVE_MIN};
 
 /// Distinct columns merged on the stack per assembled row (a Delaunay vertex has ~6).
@@ -314,6 +318,47 @@ impl Mesh {
             grads,
             Vec::new(),
         ))
+    }
+
+    /// The mesh of a 1D particle set: elements between consecutive nodes, plus the element
+    /// closing the loop if the set's domain is periodic (a closed domain box is not used:
+    /// the mesh covers the nodes' hull).
+    ///
+    /// # Errors
+    /// As [`Mesh::from_nodes_1d`] and [`Mesh::from_nodes_1d_periodic`].
+    pub fn from_particles_1d(set: &ParticleSet<1>) -> Result<Self> {
+        let x: Vec<f64> = set.points().iter().map(|p| p[0]).collect();
+        match set.domain() {
+            Some(d) if d.periodic[0] => Self::from_nodes_1d_periodic(&x, d.size(0)),
+            _ => Self::from_nodes_1d(&x),
+        }
+    }
+
+    /// The mesh of a 2D particle set: [`Mesh::delaunay`] of its points, or, if the set's
+    /// domain is periodic, the periodic triangulation of [`periodic_triangles`] on the
+    /// torus. A closed domain box is not used (the mesh covers the points' convex hull;
+    /// the box closes Voronoi cells, not elements).
+    ///
+    /// # Errors
+    /// As [`Mesh::delaunay`] and [`periodic_triangles`]; [`Error::InvalidInput`] for a
+    /// domain periodic on one axis only.
+    pub fn from_particles(set: &ParticleSet<2>) -> Result<Self> {
+        match set.domain().map(|d| (d, d.periodic)) {
+            Some((d, [true, true])) => {
+                let rect = Rect::new(d.lo[0], d.lo[1], d.hi[0], d.hi[1]);
+                let pt = periodic_triangles(set.points(), rect)?;
+                Self::from_periodic_triangles(
+                    set.points(),
+                    &pt.triangles,
+                    &pt.offsets,
+                    [d.size(0), d.size(1)],
+                )
+            }
+            Some((_, [true, false] | [false, true])) => Err(Error::InvalidInput(
+                "FEM meshes of a domain periodic on one axis only are not implemented".into(),
+            )),
+            _ => Self::delaunay(set.points()),
+        }
     }
 
     /// A 2D mesh from `points` and counter-clockwise `triangles`.

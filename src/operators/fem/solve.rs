@@ -66,6 +66,33 @@ pub enum MassBoundaryRule {
     Exclude,
 }
 
+impl MassBoundaryRule {
+    /// Parse `"extrapolate"`, `"lump"` or `"exclude"`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for any other name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "extrapolate" => Ok(Self::Extrapolate),
+            "lump" => Ok(Self::Lump),
+            "exclude" => Ok(Self::Exclude),
+            _ => Err(Error::InvalidInput(format!(
+                "boundary_rule must be 'extrapolate', 'lump' or 'exclude', got {name:?}"
+            ))),
+        }
+    }
+
+    /// The name [`MassBoundaryRule::from_name`] parses.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Extrapolate => "extrapolate",
+            Self::Lump => "lump",
+            Self::Exclude => "exclude",
+        }
+    }
+}
+
 /// Mass matrix used on the right-hand side of the Poisson problem.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum MassKind {
@@ -74,6 +101,22 @@ pub enum MassKind {
     Lumped,
     /// `m g` with the consistent mass matrix.
     Full,
+}
+
+impl MassKind {
+    /// Parse `"lumped"` or `"full"`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for any other name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "lumped" => Ok(Self::Lumped),
+            "full" => Ok(Self::Full),
+            _ => Err(Error::InvalidInput(format!(
+                "mass must be 'lumped' or 'full', got {name:?}"
+            ))),
+        }
+    }
 }
 
 /// Interior/boundary split of the nodes: `interior[k]` is the node of compact index `k`,

@@ -44,10 +44,10 @@
 
 use rayon::prelude::*;
 
-use crate::geometry::kdtree::{KdTree, DEFAULT_LEAFSIZE};
 pub use crate::kernels::Kernel;
 use crate::linalg::sparse::Csr;
 use crate::particles::relabel::Relabel;
+use crate::particles::ParticleSet;
 use crate::{Error, Result};
 
 mod ops;
@@ -75,6 +75,22 @@ pub enum GradientForm {
     Difference,
 }
 
+impl GradientForm {
+    /// Parse `"symmetric"` or `"difference"`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for any other name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "symmetric" => Ok(Self::Symmetric),
+            "difference" => Ok(Self::Difference),
+            _ => Err(Error::InvalidInput(format!(
+                "SPH gradient form must be \"symmetric\" or \"difference\", got {name:?}"
+            ))),
+        }
+    }
+}
+
 /// Form of the SPH Laplacian.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LaplacianForm {
@@ -84,6 +100,22 @@ pub enum LaplacianForm {
     Direct,
 }
 
+impl LaplacianForm {
+    /// Parse `"brookshaw"` or `"direct"`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for any other name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "brookshaw" => Ok(Self::Brookshaw),
+            "direct" => Ok(Self::Direct),
+            _ => Err(Error::InvalidInput(format!(
+                "SPH Laplacian form must be \"brookshaw\" or \"direct\", got {name:?}"
+            ))),
+        }
+    }
+}
+
 /// Particles with their smoothing lengths, symmetric neighbour lists and SPH volumes: the
 /// set-up every SPH operator shares.
 ///
@@ -91,7 +123,7 @@ pub enum LaplacianForm {
 /// use _core::operators::sph::{Kernel, Smoothing, Sph, LaplacianForm};
 /// let pts: Vec<[f64; 1]> = (0..40).map(|i| [f64::from(i) * 0.1]).collect();
 /// let sph = Sph::new(&pts, Kernel::WendlandC2, Smoothing::Fixed(0.15)).unwrap();
-/// let lap = sph.laplacian(LaplacianForm::Brookshaw);
+/// let lap = sph.laplacian(LaplacianForm::Brookshaw, None).unwrap();
 /// let f: Vec<f64> = pts.iter().map(|p| 3.0).collect();
 /// assert!(lap.matvec(&f).iter().all(|v| v.abs() < 1e-9)); // constants are in the kernel
 /// ```
@@ -109,8 +141,6 @@ pub struct Sph<const D: usize> {
     nb_idx: Vec<usize>,
     volume: Vec<f64>,
     relabel: Relabel,
-    /// User rows that every operator leaves empty ([`Sph::set_empty_rows`]).
-    empty: Option<Vec<bool>>,
 }
 
 /// Pair geometry: `x_a − x_b`, `r_ab`, `h_ab`.
@@ -134,9 +164,27 @@ impl<const D: usize> Sph<D> {
     /// [`Error::NonFinite`] for a bad coordinate; [`Error::Duplicate`] if duplicate points
     /// make a local spacing zero.
     pub fn new(points: &[[f64; D]], kernel: Kernel, smoothing: Smoothing) -> Result<Self> {
+        Self::from_particles(&ParticleSet::new(points.to_vec(), None)?, kernel, smoothing)
+    }
+
+    /// [`Sph::new`] on a particle set, reusing its kd-tree and local spacing. Periodic
+    /// domains are not supported (the kernel sums would need the images).
+    ///
+    /// # Errors
+    /// As [`Sph::new`]; [`Error::InvalidInput`] for a periodic domain.
+    pub fn from_particles(
+        set: &ParticleSet<D>,
+        kernel: Kernel,
+        smoothing: Smoothing,
+    ) -> Result<Self> {
+        if set.domain().is_some_and(|d| d.any_periodic()) {
+            return Err(Error::InvalidInput(
+                "SPH operators on a periodic domain are not implemented".into(),
+            ));
+        }
         // relabel in leaf order: the queries below then walk the tree in memory order, and
         // every row reads its neighbours from nearby memory
-        let (tree, order) = KdTree::build(points, DEFAULT_LEAFSIZE)?.into_leaf_labels();
+        let (tree, order) = set.tree()?.clone().into_leaf_labels();
         let relabel = Relabel::from_order(order);
         let owned = tree.leaf_points().to_vec();
         let points = owned.as_slice();
@@ -145,7 +193,7 @@ impl<const D: usize> Sph<D> {
             Smoothing::Fixed(h) => {
                 if !(h.is_finite() && h > 0.0) {
                     return Err(Error::InvalidInput(format!(
-                        "SPH smoothing length h must be finite and > 0, got {h}"
+                        "h must be a finite positive number (the SPH smoothing length), got {h}"
                     )));
                 }
                 vec![h; n]
@@ -153,25 +201,17 @@ impl<const D: usize> Sph<D> {
             Smoothing::Adaptive { eta, k } => {
                 if !(eta.is_finite() && eta > 0.0) {
                     return Err(Error::InvalidInput(format!(
-                        "SPH eta must be finite and > 0, got {eta}"
+                        "eta must be a finite positive number (h = eta times the local spacing), got {eta}"
                     )));
                 }
-                let mut h = tree.local_h(k)?;
-                if let Some(a) = h.iter().position(|&v| v <= 0.0) {
-                    // k + 1 coincident points: name the two smallest (user) labels of
-                    // the point
-                    let mut same: Vec<usize> = (0..n)
-                        .filter(|&b| points[b] == points[a])
-                        .map(|b| relabel.user(b))
-                        .collect();
-                    same.sort_unstable();
-                    return Err(Error::Duplicate {
-                        first: same[0],
-                        second: *same.get(1).unwrap_or(&same[0]),
-                    });
-                }
-                h.iter_mut().for_each(|v| *v *= eta);
-                h
+                // the set's spacing (shared with the other methods), in leaf labels;
+                // k + 1 coincident points are reported by it with the caller's indices
+                let spacing = set.spacing(k)?;
+                relabel
+                    .gather(&spacing)
+                    .into_iter()
+                    .map(|v| eta * v)
+                    .collect()
             }
         };
         let s = kernel.support();
@@ -231,7 +271,6 @@ impl<const D: usize> Sph<D> {
             nb_idx,
             volume: Vec::new(),
             relabel,
-            empty: None,
         };
         sph.volume = (0..n)
             .into_par_iter()
@@ -273,27 +312,24 @@ impl<const D: usize> Sph<D> {
         nb
     }
 
-    /// Leave the rows where `rows[a]` is true empty in every operator built from now on
-    /// (boundary particles: they are neighbours, but nothing is evaluated on them).
-    ///
-    /// # Errors
-    /// [`Error::InvalidInput`] if `rows` does not have one entry per particle.
-    pub fn set_empty_rows(&mut self, rows: &[bool]) -> Result<()> {
-        if rows.len() != self.points.len() {
-            return Err(Error::InvalidInput(format!(
+    /// Check a mask of rows to leave empty (boundary particles: they are neighbours, but
+    /// nothing is evaluated on them): one entry per particle, in the caller's labels.
+    fn check_empty(&self, empty: Option<&[bool]>) -> Result<()> {
+        match empty {
+            Some(rows) if rows.len() != self.points.len() => Err(Error::InvalidInput(format!(
                 "boundary mask has length {}, expected one entry per particle ({})",
                 rows.len(),
                 self.points.len()
-            )));
+            ))),
+            _ => Ok(()),
         }
-        self.empty = Some(rows.to_vec());
-        Ok(())
     }
 
-    /// An operator filled into the neighbour pattern (internal labels), in user labels.
-    fn to_user(&self, data: &[f64]) -> Csr {
+    /// An operator filled into the neighbour pattern (internal labels), in user labels,
+    /// with the rows where `empty` is true left empty.
+    fn to_user(&self, data: &[f64], empty: Option<&[bool]>) -> Csr {
         self.relabel
-            .parts_to_user(&self.nb_ptr, &self.nb_idx, data, self.empty.as_deref())
+            .parts_to_user(&self.nb_ptr, &self.nb_idx, data, empty)
     }
 
     /// Neighbours of internal particle `a`, in internal labels.

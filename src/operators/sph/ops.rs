@@ -4,12 +4,14 @@
 
 use super::{pair, GradientForm, LaplacianForm, Sph};
 use crate::linalg::sparse::{fill_rows, Csr};
+use crate::Result;
 
 impl<const D: usize> Sph<D> {
     /// Build one operator row by row; `term(a, b, dx, r, h_ab)` is called for each
     /// neighbour `b != a` and returns `(off-diagonal entry, diagonal contribution)`.
     fn assemble(
         &self,
+        empty: Option<&[bool]>,
         term: impl Fn(usize, usize, &[f64; D], f64, f64) -> (f64, f64) + Sync,
     ) -> Csr {
         // the neighbour pattern (with `a` itself) is the operator's pattern
@@ -27,47 +29,57 @@ impl<const D: usize> Sph<D> {
             }
             vals[at] = diag;
         });
-        self.to_user(&data)
+        self.to_user(&data, empty)
     }
 
     /// Gradient operators `[G_x, G_y, …]`: `(∇f)_i ≈ G_i f`.
-    #[must_use]
-    pub fn gradient(&self, form: GradientForm) -> [Csr; D] {
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidInput`] if `empty` (rows left empty) does not have one entry
+    /// per particle.
+    pub fn gradient(&self, form: GradientForm, empty: Option<&[bool]>) -> Result<[Csr; D]> {
+        self.check_empty(empty)?;
         let (k, v) = (self.kernel, &self.volume);
-        std::array::from_fn(|i| match form {
+        Ok(std::array::from_fn(|i| match form {
             // eq. 4.17: off-diagonal V_b²/V_a F (x_a−x_b)_i, diagonal V_a Σ F (x_a−x_b)_i
-            GradientForm::Symmetric => self.assemble(|a, b, dx, r, hab| {
+            GradientForm::Symmetric => self.assemble(empty, |a, b, dx, r, hab| {
                 let g = k.f(r, hab, D) * dx[i];
                 (v[b] * v[b] / v[a] * g, v[a] * g)
             }),
             // Σ V_b (f_b − f_a) F (x_a−x_b)_i
-            GradientForm::Difference => self.assemble(|_, b, dx, r, hab| {
+            GradientForm::Difference => self.assemble(empty, |_, b, dx, r, hab| {
                 let g = v[b] * k.f(r, hab, D) * dx[i];
                 (g, -g)
             }),
-        })
+        }))
     }
 
     /// Divergence operators `[D_x, D_y, …]`: `∇·v ≈ Σ_i D_i v_i`, with
     /// `(∇·v)_a = −V_a Σ_b ∇_a W_ab · (v_a − v_b)` (eq. 4.7; see the module docs on eq. 4.16).
-    #[must_use]
-    pub fn divergence(&self) -> [Csr; D] {
+    ///
+    /// # Errors
+    /// As [`Sph::gradient`].
+    pub fn divergence(&self, empty: Option<&[bool]>) -> Result<[Csr; D]> {
+        self.check_empty(empty)?;
         let (k, v) = (self.kernel, &self.volume);
-        std::array::from_fn(|i| {
-            self.assemble(|a, _, dx, r, hab| {
+        Ok(std::array::from_fn(|i| {
+            self.assemble(empty, |a, _, dx, r, hab| {
                 let g = v[a] * k.f(r, hab, D) * dx[i];
                 (g, -g)
             })
-        })
+        }))
     }
 
     /// Laplacian operator.
-    #[must_use]
-    pub fn laplacian(&self, form: LaplacianForm) -> Csr {
+    ///
+    /// # Errors
+    /// As [`Sph::gradient`].
+    pub fn laplacian(&self, form: LaplacianForm, empty: Option<&[bool]>) -> Result<Csr> {
+        self.check_empty(empty)?;
         let (k, v) = (self.kernel, &self.volume);
-        match form {
+        Ok(match form {
             // 2 Σ V_b (f_a − f_b) F_ab
-            LaplacianForm::Brookshaw => self.assemble(|_, b, _, r, hab| {
+            LaplacianForm::Brookshaw => self.assemble(empty, |_, b, _, r, hab| {
                 let c = 2.0 * v[b] * k.f(r, hab, D);
                 (-c, c)
             }),
@@ -80,8 +92,8 @@ impl<const D: usize> Sph<D> {
                         *val = v[b] * k.laplacian(r, hab, D);
                     }
                 });
-                self.to_user(&data)
+                self.to_user(&data, empty)
             }
-        }
+        })
     }
 }

@@ -210,20 +210,24 @@ fn oracle_suite<const D: usize>(n: usize, seed: u64) {
                 let nb = sph.neighbours(a);
                 assert!(nb.windows(2).all(|w| w[0] < w[1]) && nb.contains(&a));
             }
-            let gs = sph.gradient(GradientForm::Symmetric);
-            let gd = sph.gradient(GradientForm::Difference);
-            let dv = sph.divergence();
+            let gs = sph.gradient(GradientForm::Symmetric, None).unwrap();
+            let gd = sph.gradient(GradientForm::Difference, None).unwrap();
+            let dv = sph.divergence(None).unwrap();
             for i in 0..D {
                 assert_dense_eq(&gs[i], &d.grad_sym[i], "gradient eq. 4.17");
                 assert_dense_eq(&gd[i], &d.grad_diff[i], "gradient, difference");
                 assert_dense_eq(&dv[i], &d.div[i], "divergence");
             }
             assert_dense_eq(
-                &sph.laplacian(LaplacianForm::Brookshaw),
+                &sph.laplacian(LaplacianForm::Brookshaw, None).unwrap(),
                 &d.brook,
                 "Brookshaw",
             );
-            assert_dense_eq(&sph.laplacian(LaplacianForm::Direct), &d.direct, "direct");
+            assert_dense_eq(
+                &sph.laplacian(LaplacianForm::Direct, None).unwrap(),
+                &d.direct,
+                "direct",
+            );
         }
     }
 }
@@ -245,9 +249,9 @@ fn constants_are_annihilated_on_random_clouds() {
     let one = vec![1.0; pts.len()];
     for k in KERNELS {
         let sph = Sph::new(&pts, k, Smoothing::Adaptive { eta: 1.3, k: 6 }).unwrap();
-        let mut ops: Vec<Csr> = sph.gradient(GradientForm::Difference).into();
-        ops.extend(sph.divergence());
-        ops.push(sph.laplacian(LaplacianForm::Brookshaw));
+        let mut ops: Vec<Csr> = sph.gradient(GradientForm::Difference, None).unwrap().into();
+        ops.extend(sph.divergence(None).unwrap());
+        ops.push(sph.laplacian(LaplacianForm::Brookshaw, None).unwrap());
         for op in &ops {
             let y = op.matvec(&one);
             for a in 0..pts.len() {
@@ -261,7 +265,7 @@ fn constants_are_annihilated_on_random_clouds() {
             }
         }
         // Brookshaw: positive off-diagonals, non-positive diagonal (F < 0)
-        let l = sph.laplacian(LaplacianForm::Brookshaw);
+        let l = sph.laplacian(LaplacianForm::Brookshaw, None).unwrap();
         for a in 0..pts.len() {
             let (c, v) = l.row(a);
             for (&b, &x) in c.iter().zip(v) {
@@ -349,7 +353,7 @@ fn lattice_2d_linear_fields_and_quadratic_laplacian() {
         let sph = Sph::new(&pts, k, Smoothing::Fixed(h)).unwrap();
         let f: Vec<f64> = pts.iter().map(|p| 2.0 * p[0] - 3.0 * p[1] + 1.0).collect();
         for form in [GradientForm::Symmetric, GradientForm::Difference] {
-            let [gx, gy] = sph.gradient(form);
+            let [gx, gy] = sph.gradient(form, None).unwrap();
             let (fx, fy) = (gx.matvec(&f), gy.matvec(&f));
             for &a in &deep {
                 assert!(
@@ -373,7 +377,7 @@ fn lattice_2d_linear_fields_and_quadratic_laplacian() {
                 );
             }
         }
-        let [dxo, dyo] = sph.divergence();
+        let [dxo, dyo] = sph.divergence(None).unwrap();
         let vx: Vec<f64> = pts.iter().map(|p| p[0]).collect();
         let vy: Vec<f64> = pts.iter().map(|p| p[1]).collect();
         let (ax, ay) = (dxo.matvec(&vx), dyo.matvec(&vy));
@@ -382,7 +386,10 @@ fn lattice_2d_linear_fields_and_quadratic_laplacian() {
         }
         // Brookshaw of x² + y²: 4 R (≈ 4)
         let q: Vec<f64> = pts.iter().map(|p| p[0] * p[0] + p[1] * p[1]).collect();
-        let lq = sph.laplacian(LaplacianForm::Brookshaw).matvec(&q);
+        let lq = sph
+            .laplacian(LaplacianForm::Brookshaw, None)
+            .unwrap()
+            .matvec(&q);
         for &a in &deep {
             assert!(
                 (lq[a] - 4.0 * r).abs() < 1e-8 * 4.0,
@@ -391,7 +398,10 @@ fn lattice_2d_linear_fields_and_quadratic_laplacian() {
             );
         }
         // direct eq. 5.4 of x² + y²: V (|x_a|² S0 + 2 S2); not translation invariant (S0 ≠ 0)
-        let ld = sph.laplacian(LaplacianForm::Direct).matvec(&q);
+        let ld = sph
+            .laplacian(LaplacianForm::Direct, None)
+            .unwrap()
+            .matvec(&q);
         let v = 1.0 / sw;
         for &a in &deep {
             let want = v * (q[a] * slap + 2.0 * slapx2);
@@ -427,14 +437,20 @@ fn brookshaw_of_x_squared_on_1d_grid_is_2() {
         assert!((r - 1.0).abs() < bound, "{k:?}: R - 1 = {}", r - 1.0);
         let sph = Sph::new(&pts, k, Smoothing::Fixed(h)).unwrap();
         let f: Vec<f64> = pts.iter().map(|p| p[0] * p[0]).collect();
-        let y = sph.laplacian(LaplacianForm::Brookshaw).matvec(&f);
+        let y = sph
+            .laplacian(LaplacianForm::Brookshaw, None)
+            .unwrap()
+            .matvec(&f);
         for &a in &deep {
             assert!((y[a] - 2.0 * r).abs() < 1e-8, "{k:?} at {a}: {}", y[a]);
             assert!((y[a] - 2.0).abs() < 2.0 * bound);
         }
         // adaptive h on a regular grid (k = 2: spacing = dx) is the same operator
         let ad = Sph::new(&pts, k, Smoothing::Adaptive { eta: hf, k: 2 }).unwrap();
-        let ya = ad.laplacian(LaplacianForm::Brookshaw).matvec(&f);
+        let ya = ad
+            .laplacian(LaplacianForm::Brookshaw, None)
+            .unwrap()
+            .matvec(&f);
         for &a in &deep {
             assert!((ya[a] - y[a]).abs() < 1e-8);
         }
