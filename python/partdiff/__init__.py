@@ -25,6 +25,7 @@ from .kdtree import KDTree, local_h
 from .layouts import layout, periodic_layout, test_function
 from .maxent import shape_functions
 from .operators import divergence, gradient, laplacian
+from .sweep import sweep
 from .voronoi import Voronoi
 
 try:
@@ -50,6 +51,7 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
+    "sweep",
     "symmetry_defect",
     "test_function",
 ]

@@ -1,8 +1,10 @@
-"""The ``partdiff`` command: ``demo``, ``convergence``, ``bench``."""
+"""The ``partdiff`` command: ``demo``, ``convergence``, ``sweep``, ``bench``."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import os
 import sys
 import time
@@ -18,23 +20,109 @@ def _strs(s: str):
     return [x for x in s.split(",") if x]
 
 
-def cmd_convergence(args) -> int:
-    from .convergence import STUDIES, convergence, save
+@contextlib.contextmanager
+def _log_to_stderr(quiet: bool):
+    """Show the library's INFO messages (cluster start, dashboard) on stderr for one command."""
+    log = logging.getLogger("partdiff")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("partdiff: %(message)s"))
+    old_level = log.level
+    log.addHandler(handler)
+    log.setLevel(logging.WARNING if quiet else logging.INFO)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(old_level)
 
-    res = convergence(
-        args.study,
-        methods=args.methods,
-        layouts=args.layouts,
-        sizes=args.sizes,
-        seeds=args.seeds,
-        workers=args.workers,
-        progress=not args.quiet,
-    )
-    paths = save(res, args.out)
-    print(f"# {STUDIES[args.study].description}")
-    print(res.exponent_table(args.metric))
-    print("\nwrote " + ", ".join(sorted(paths.values())))
+
+def _failed_note(cases) -> int:
+    """Exit status of a run: 1 (and a note on stderr) if some cases raised."""
+    if cases and cases["failed"]:
+        print(
+            f"{cases['failed']} of {cases['total']} case(s) raised: see the 'error' column; "
+            "rerun the same command to retry them",
+            file=sys.stderr,
+        )
+        return 1
     return 0
+
+
+def cmd_convergence(args) -> int:
+    from .convergence import convergence
+
+    with _log_to_stderr(args.quiet):
+        res = convergence(
+            args.study,
+            methods=args.methods,
+            layouts=args.layouts,
+            sizes=args.sizes,
+            seeds=args.seeds,
+            workers=args.workers,
+            progress=not args.quiet,
+            out=args.out,
+            scheduler=args.scheduler,
+            resume=not args.fresh,
+        )
+    print(f"# {res.study.description}")
+    print(res.exponent_table(args.metric))
+    c = res.cases
+    print(
+        f"\n{c['total']} cases: {c['computed']} computed, {c['loaded']} loaded from "
+        f"{os.path.join(args.out, 'cases')}"
+    )
+    print("wrote " + ", ".join(sorted(res.paths.values())))
+    return _failed_note(c)
+
+
+def _value(text: str):
+    """A grid value from the command line: int, then float, then the string itself."""
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False, "none": None}.get(text.lower(), text)
+
+
+def _grid_item(text: str):
+    key, sep, values = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=V1,V2,…, got {text!r}")
+    return key.strip(), [_value(v.strip()) for v in values.split(",") if v.strip()]
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import SWEEPABLE, sweep
+
+    if args.list:
+        for name, entry in SWEEPABLE.items():
+            sig = ", ".join(str(p) for p in entry.parameters.values())
+            print(f"{name}({sig})\n    {entry.description}")
+        return 0
+    if args.function is None:
+        raise ValueError("name the function to sweep (partdiff sweep --list shows them)")
+    if not args.grid:
+        raise ValueError("give the grid as --grid NAME=V1,V2,… (once per parameter)")
+    grid = {}
+    for key, values in args.grid:
+        if key in grid:
+            raise ValueError(f"--grid {key}=… is given twice")
+        grid[key] = values
+    with _log_to_stderr(args.quiet):
+        res = sweep(
+            args.function,
+            grid,
+            out=args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            progress=not args.quiet,
+            resume=not args.fresh,
+        )
+    c = res.cases
+    print(f"{c['total']} cases: {c['computed']} computed, {c['loaded']} loaded")
+    print(f"wrote {os.path.join(args.out, 'summary.csv')} and summary.json")
+    return _failed_note(c)
 
 
 def _geometry_picture(out: str, n: int = 300, seed: int = 0) -> str:
@@ -112,6 +200,19 @@ def cmd_bench(args) -> int:
     return bench_main(sizes=args.sizes, repeat=args.repeat)
 
 
+def _scheduler_arguments(p) -> None:
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS|local[:N]",
+        help="run the cases on Dask: 'local:N' starts N worker processes here, "
+        "'tcp://host:port' uses a running scheduler (needs the 'distributed' extra)",
+    )
+    p.add_argument(
+        "--fresh", action="store_true", help="recompute every case, ignoring finished ones"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .convergence import STUDIES
 
@@ -131,11 +232,37 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--layouts", type=_strs, default=None, help="comma-separated layouts")
     c.add_argument("--sizes", type=_ints, default=None, help="comma-separated N values")
     c.add_argument("--seeds", type=_ints, default=None, help="comma-separated seeds")
-    c.add_argument("--workers", type=int, default=2)
+    c.add_argument("--workers", type=int, default=2, help="threads (without --scheduler)")
+    _scheduler_arguments(c)
     c.add_argument("--metric", default="L2_all", help="metric of the printed exponent table")
-    c.add_argument("--out", default="partdiff-convergence", help="output folder")
+    c.add_argument(
+        "--out",
+        default="partdiff-convergence",
+        help="output folder; finished cases are kept in OUT/cases and not rerun",
+    )
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=cmd_convergence)
+
+    w = sub.add_parser(
+        "sweep",
+        help="run a registered function over a parameter grid (every combination)",
+        description="Run a registered function over the cartesian product of --grid "
+        "values; one folder per case under --out, summary.csv and summary.json beside them.",
+    )
+    w.add_argument("function", nargs="?", help="registered function (see --list)")
+    w.add_argument(
+        "--grid",
+        type=_grid_item,
+        action="append",
+        metavar="NAME=V1,V2,…",
+        help="a parameter and its values (repeat for each parameter)",
+    )
+    w.add_argument("--list", action="store_true", help="list the registered functions")
+    w.add_argument("--workers", type=int, default=2, help="threads (without --scheduler)")
+    _scheduler_arguments(w)
+    w.add_argument("--out", default="partdiff-sweep", help="output folder")
+    w.add_argument("--quiet", action="store_true")
+    w.set_defaults(func=cmd_sweep)
 
     b = sub.add_parser("bench", help="time partdiff against scipy in this process")
     b.add_argument("--sizes", type=_ints, default=None, help="comma-separated point counts")
@@ -149,7 +276,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, RuntimeError) as exc:
+    except (ValueError, RuntimeError, ConnectionError, ImportError) as exc:
         print(f"partdiff {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

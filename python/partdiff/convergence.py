@@ -22,20 +22,29 @@ Studies (``STUDIES``): ``fem1d`` (Fig. 5.5), ``poisson1d`` (Fig. 5.6), ``fem2d``
 
 from __future__ import annotations
 
-import csv
 import json
+import logging
 import math
 import os
-import sys
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ._io import atomic_write, atomic_write_json, write_csv
 from .operators import LAPLACIANS
 
-__all__ = ["STUDIES", "ConvergenceResult", "Study", "convergence", "fit_exponent"]
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "STUDIES",
+    "ConvergenceResult",
+    "Study",
+    "convergence",
+    "convergence_case",
+    "fit_exponent",
+    "run_case",
+]
 
 METRICS = ("L2_all", "L2_deep", "L1", "med", "p99", "max")
 
@@ -210,12 +219,20 @@ class ConvergenceResult:
     ----------
     study : Study
     table : list of dict
-        One row per (quantity, function, method, layout, N, seed) with the columns
-        ``quantity, function, method, dim, layout, N, seed, L2_all, L2_deep, L1,
-        med, p99, max, failed, seconds``.
+        One row per (quantity, function, method, layout, N, seed), sorted by them, with
+        the columns ``quantity, function, method, dim, layout, N, seed, L2_all, L2_deep,
+        L1, med, p99, max, failed, seconds, error``. ``failed``: interior particles
+        left out because their max-ent solve failed; ``seconds``: wall time of the case
+        (shared among its rows); ``error``: ``""``, or the message of the exception the
+        case raised (its errors are then NaN and ``failed`` None).
     exponents : list of dict
         Fitted exponents: ``quantity, function, method, layout, metric, exponent,
-        N_min, N_max``.
+        N_min, N_max`` (NaN errors are left out of the fits).
+    cases : dict or None
+        Set by :func:`convergence`: ``total``, ``loaded`` (from ``out/cases``),
+        ``computed`` and ``failed`` case counts.
+    paths : dict or None
+        Set by :func:`convergence` with ``out``: the files :func:`save` wrote.
     """
 
     COLUMNS = (
@@ -229,6 +246,7 @@ class ConvergenceResult:
         *METRICS,
         "failed",
         "seconds",
+        "error",
     )
 
     def __init__(self, study: Study, table: list[dict]):
@@ -245,6 +263,13 @@ class ConvergenceResult:
             ),
         )
         self.exponents = self._fit()
+        self.cases = None
+        self.paths = None
+
+    @property
+    def errors(self) -> list[dict]:
+        """The rows of cases that raised (non-empty ``error``)."""
+        return [r for r in self.table if r.get("error")]
 
     @classmethod
     def from_json(cls, path) -> ConvergenceResult:
@@ -309,7 +334,7 @@ class ConvergenceResult:
     # -- output ---------------------------------------------------------------------
     def to_csv(self, path) -> None:
         """Write the table as CSV (atomically)."""
-        _atomic_write(path, lambda f: _write_csv(f, self.COLUMNS, self.table))
+        atomic_write(path, lambda f: write_csv(f, self.COLUMNS, self.table))
 
     def to_json(self, path) -> None:
         """Write study definition, table and exponents as JSON (atomically)."""
@@ -318,7 +343,7 @@ class ConvergenceResult:
             "table": self.table,
             "exponents": self.exponents,
         }
-        _atomic_write(path, lambda f: json.dump(doc, f, indent=1, default=_json_default))
+        atomic_write_json(path, doc)
 
     def exponent_table(self, metric="L2_all") -> str:
         """The fitted exponents of one metric as a Markdown table."""
@@ -401,38 +426,69 @@ class ConvergenceResult:
         return fig
 
 
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, tuple | set):
-        return list(o)
-    raise TypeError(type(o))
-
-
-def _write_csv(f, columns, rows):
-    w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
-    w.writeheader()
-    w.writerows(rows)
-
-
-def _atomic_write(path, write) -> None:
-    path = os.fspath(path)
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", newline="") as f:
-        write(f)
-    os.replace(tmp, path)
-
-
 # -- one task ------------------------------------------------------------------------
 
 
-def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[dict]:
-    """Run one (method, layout, N, seed) case of ``study``; returns table rows."""
-    from . import layouts
-    from .operators import divergence, gradient, laplacian
+def _row_labels(study: Study) -> list[tuple[str, str]]:
+    """The (quantity, function) of the rows one case of ``study`` gives, in order."""
+    if study.quantity == "graddiv":
+        return [("gradient", "P"), ("divergence", "v")]
+    return [(study.quantity, f) for f in study.functions]
 
-    opts = {**_METHOD_OPTIONS.get(method, {}), **study.options.get(method, {})}
-    rows = []
+
+def _method_options(study: Study, method: str) -> dict:
+    return {**_METHOD_OPTIONS.get(method, {}), **study.options.get(method, {})}
+
+
+def _gradient_and_divergence(pts, method: str, opts: dict):
+    """The gradient and divergence operators of one cloud, from one geometry if possible.
+
+    The Voronoi dual (periodic closure, the study's default) and the FEM mesh are built
+    once and give both operators, exactly as :func:`partdiff.gradient` and
+    :func:`partdiff.divergence` would build them one at a time; other methods and
+    options (SPH, Voronoi box closure) have no shared set-up and are built one at a time.
+    """
+    from .operators import divergence, gradient
+
+    periodic = opts.get("closure") == "periodic"
+    if method == "voronoi" and periodic and set(opts) <= {"closure", "box"}:
+        from .voronoi import Voronoi
+
+        vor = Voronoi(pts, closure="periodic", box=opts.get("box", (0.0, 0.0, 1.0, 1.0)))
+        return vor.gradient(), vor.divergence()
+    if method == "fem" and set(opts) <= {"simplices", "boundary", "closure", "box"}:
+        from ._sparse import csr_from_parts
+        from ._validate import as_optional_mask
+        from .fem import _mesh
+
+        mesh, p = _mesh(pts, opts.get("simplices"), opts.get("closure"), opts.get("box"))
+        mask = as_optional_mask(opts.get("boundary"), len(p))
+        grad = tuple(csr_from_parts(m) for m in mesh.gradient(mask))
+        div = tuple(csr_from_parts(m) for m in mesh.divergence(mask))
+        return grad, div
+    return gradient(pts, method=method, **opts), divergence(pts, method=method, **opts)
+
+
+def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[dict]:
+    """Run one (method, layout, N, seed) case of ``study``; returns its table rows.
+
+    The cloud is built from ``(layout, N, seed)`` alone, so it is the same for every
+    test function of the study; the operator of ``method`` on it is built once and
+    applied to each function (``graddiv``: the gradient and divergence come from one
+    Voronoi dual or FEM mesh). Poisson studies solve one Dirichlet problem per function.
+
+    Returns
+    -------
+    list of dict
+        One row per ``(quantity, function)`` of the study (see
+        :attr:`ConvergenceResult.COLUMNS`); ``seconds`` is the case's wall time
+        shared equally among its rows, ``error`` is ``""``.
+    """
+    from . import layouts
+    from .operators import laplacian
+
+    opts = _method_options(study, method)
+    results = []  # (metrics, failed) in the order of _row_labels(study)
     t0 = time.perf_counter()
     if study.quantity == "graddiv":
         if method == "voronoi":
@@ -442,80 +498,171 @@ def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[
         else:
             # the mesh methods use the ring layout; errors over the interior
             cloud = layouts.layout(layout, n, study.dim, seed=seed)
-        pts = cloud.points
+        pts, ev, deep = cloud.points, cloud.interior, cloud.deep[cloud.interior]
         P = layouts.test_function("P")
         v = layouts.test_function("v")
-        ev = cloud.interior
-        G = gradient(pts, method=method, **opts)
+        G, D = _gradient_and_divergence(pts, method, opts)
         approx = np.column_stack([(g @ P.value(pts)) for g in G])[ev]
-        rows.append(
-            ("gradient", "P", error_metrics(approx, P.gradient(pts)[ev], cloud.deep[ev]), 0)
-        )
-        D = divergence(pts, method=method, **opts)
+        results.append((error_metrics(approx, P.gradient(pts)[ev], deep), 0))
         vv = v.value(pts)
         approx = sum(d @ vv[:, i] for i, d in enumerate(D))[ev]
-        rows.append(
-            ("divergence", "v", error_metrics(approx, v.divergence(pts)[ev], cloud.deep[ev]), 0)
-        )
+        results.append((error_metrics(approx, v.divergence(pts)[ev], deep), 0))
     else:
-        for fname in study.functions:
-            cloud = layouts.layout(layout, n, study.dim, seed=seed)
-            pts = cloud.points
-            fn = layouts.test_function(fname)
-            f = fn.value(pts)
-            g = fn.laplacian(pts)
-            ev = cloud.interior.copy()
-            if study.quantity == "poisson":
-                from .fem import fem_poisson
+        # one cloud per (layout, N, seed): layouts.layout does not depend on the function
+        cloud = layouts.layout(layout, n, study.dim, seed=seed)
+        pts = cloud.points
+        fns = [layouts.test_function(f) for f in study.functions]
+        if study.quantity == "poisson":
+            from .fem import fem_poisson
 
+            ev = cloud.interior
+            for fn in fns:
+                f = fn.value(pts)
                 approx = fem_poisson(
-                    pts, g, cloud.boundary, f[cloud.boundary], mass=method.split("-")[1]
+                    pts,
+                    fn.laplacian(pts),
+                    cloud.boundary,
+                    f[cloud.boundary],
+                    mass=method.split("-")[1],
                 )
-                rows.append(("poisson", fname, error_metrics(approx[ev], f[ev], cloud.deep[ev]), 0))
-                continue
-            L = laplacian(pts, method=method, boundary=cloud.boundary, **opts)
+                results.append((error_metrics(approx[ev], f[ev], cloud.deep[ev]), 0))
+        else:
+            L = laplacian(pts, method=method, boundary=cloud.boundary, **opts)  # built once
+            ev = cloud.interior.copy()
             failed = np.asarray(getattr(L, "failed", np.zeros(0, dtype=int)), dtype=int)
             if failed.size:
                 ev[failed] = False
-            approx = L @ f
-            rows.append(
-                (
-                    "laplacian",
-                    fname,
-                    error_metrics(approx[ev], g[ev], cloud.deep[ev]),
-                    int(np.count_nonzero(cloud.interior) - np.count_nonzero(ev)),
+            dropped = int(np.count_nonzero(cloud.interior) - np.count_nonzero(ev))
+            for fn in fns:
+                approx = L @ fn.value(pts)
+                results.append(
+                    (error_metrics(approx[ev], fn.laplacian(pts)[ev], cloud.deep[ev]), dropped)
                 )
-            )
     dt = time.perf_counter() - t0
-    out = []
-    for quantity, fname, errs, failed in rows:
-        out.append(
-            {
-                "quantity": quantity,
-                "function": fname,
-                "method": method,
-                "dim": study.dim,
-                "layout": layout,
-                "N": n,
-                "seed": seed,
-                **errs,
-                "failed": failed,
-                "seconds": dt / len(rows),
-            }
-        )
-    return out
+    return [
+        {
+            "quantity": quantity,
+            "function": fname,
+            "method": method,
+            "dim": study.dim,
+            "layout": layout,
+            "N": n,
+            "seed": seed,
+            **errs,
+            "failed": failed,
+            "seconds": dt / len(results),
+            "error": "",
+        }
+        for (quantity, fname), (errs, failed) in zip(_row_labels(study), results, strict=True)
+    ]
 
 
-def _progress(done, total, label, t0, stream):
-    if stream is None:
-        return
-    width = 30
-    k = int(width * done / total) if total else width
-    el = time.perf_counter() - t0
-    stream.write(f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total} {el:6.1f}s {label[:40]:<40}")
-    if done == total:
-        stream.write("\n")
-    stream.flush()
+def _error_rows(study: Study, method, layout, n, seed, error: str, seconds) -> list[dict]:
+    """The rows of a case that raised: NaN errors, ``failed`` None, the message in ``error``."""
+    labels = _row_labels(study)
+    return [
+        {
+            "quantity": quantity,
+            "function": fname,
+            "method": method,
+            "dim": study.dim,
+            "layout": layout,
+            "N": n,
+            "seed": seed,
+            **dict.fromkeys(METRICS, math.nan),
+            "failed": None,
+            "seconds": (seconds or 0.0) / len(labels),
+            "error": error,
+        }
+        for quantity, fname in labels
+    ]
+
+
+def case_definition(study: Study, method: str, layout: str, n: int, seed: int) -> dict:
+    """Everything that determines the rows of one case (the input of its key)."""
+    return {
+        "format": 1,
+        "study": study.name,
+        "dim": study.dim,
+        "quantity": study.quantity,
+        "functions": list(study.functions),
+        "method": method,
+        "options": _method_options(study, method),
+        "layout": layout,
+        "N": int(n),
+        "seed": int(seed),
+    }
+
+
+def _case_key(study: Study, method, layout, n, seed) -> str:
+    from .distributed import case_key
+
+    return case_key(
+        f"{study.name} {method} {layout} N={n} seed={seed}",
+        case_definition(study, method, layout, n, seed),
+    )
+
+
+def _allowed_methods(quantity: str) -> tuple[str, ...]:
+    from .operators import DIVERGENCES, GRADIENTS
+
+    if quantity == "poisson":
+        return ("fem-full", "fem-lumped")
+    if quantity == "graddiv":
+        return tuple(m for m in GRADIENTS if m in DIVERGENCES)
+    return LAPLACIANS
+
+
+def _resolve_study(study, methods=None, layouts=None, sizes=None, seeds=None) -> Study:
+    """The study with its overrides, validated (every problem is a ValueError)."""
+    from .layouts import KINDS, TEST_FUNCTIONS
+
+    if isinstance(study, str):
+        if study not in STUDIES:
+            raise ValueError(f"unknown study {study!r}; choose one of {', '.join(STUDIES)}")
+        study = STUDIES[study]
+    elif not isinstance(study, Study):
+        raise TypeError(f"study must be a study name or a Study, got {type(study).__name__}")
+
+    def ints(values, name):
+        out = []
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, int | np.integer):
+                raise TypeError(f"{name} must be integers, got {v!r}")
+            out.append(int(v))
+        return tuple(out)
+
+    study = replace(
+        study,
+        methods=tuple(methods) if methods is not None else study.methods,
+        layouts=tuple(layouts) if layouts is not None else study.layouts,
+        sizes=ints(sizes, "sizes") if sizes is not None else study.sizes,
+        seeds=ints(seeds, "seeds") if seeds is not None else study.seeds,
+    )
+    if not study.methods or not study.layouts or not study.sizes or not study.seeds:
+        raise ValueError("methods, layouts, sizes and seeds must all be non-empty")
+    if any(s < 2 for s in study.sizes):
+        raise ValueError("sizes must be >= 2")
+    if any(s < 0 for s in study.seeds):
+        raise ValueError("seeds must be >= 0")
+    allowed = _allowed_methods(study.quantity)
+    for m in study.methods:
+        if m not in allowed:
+            raise ValueError(
+                f"unknown method {m!r} for a {study.quantity} study; choose from "
+                f"{', '.join(allowed)}"
+            )
+    for lay in study.layouts:
+        if lay not in KINDS:
+            raise ValueError(f"unknown layout {lay!r}; choose one of {', '.join(KINDS)}")
+    for f in study.functions:
+        if f not in TEST_FUNCTIONS:
+            raise ValueError(f"unknown test function {f!r} in study {study.name!r}")
+    for name in ("methods", "layouts", "sizes", "seeds"):
+        values = getattr(study, name)
+        if len(set(values)) != len(values):
+            raise ValueError(f"{name} has repeated values: {list(values)}")
+    return study
 
 
 def convergence(
@@ -528,8 +675,15 @@ def convergence(
     workers: int = 2,
     progress: bool = True,
     out=None,
+    scheduler=None,
+    resume: bool = True,
 ) -> ConvergenceResult:
     """Run a convergence study over methods × layouts × sizes × seeds.
+
+    Each (method, layout, N, seed) is one task (:func:`run_case`) that builds its cloud
+    from its seed where it runs, so the table does not depend on where or in which
+    order the cases ran: it equals the serial one row for row (rows sorted by quantity,
+    function, method, layout, N, seed; only ``seconds`` is a measurement).
 
     Parameters
     ----------
@@ -540,33 +694,33 @@ def convergence(
     methods, layouts, sizes, seeds : sequence, optional
         Override the study's defaults.
     workers : int
-        Cases run concurrently in threads (the Rust core releases the GIL and is
-        itself parallel, so 2 suffices on a 2-core machine).
+        With ``scheduler=None``: cases run concurrently in this many threads (the Rust
+        core releases the GIL and is itself parallel, so 2 suffices on a 2-core machine).
     progress : bool
-        Print a progress bar to stderr.
+        A progress bar on stderr (and the dashboard address of a local cluster).
     out : path, optional
         Folder to write ``<study>.csv``, ``<study>.json``, ``<study>_exponents.md``
-        and ``<study>.png``.
+        and ``<study>.png``; every finished case is also written, as it completes, to
+        ``out/cases/<key>.json`` (key: study, method, layout, N, seed and options).
+    scheduler : None, str or distributed.Client
+        ``None``: threads in this process. ``"local"`` / ``"local:N"``: a Dask
+        ``LocalCluster`` of N worker processes for this run. ``"tcp://host:port"``: a
+        running Dask scheduler. A ``distributed.Client``: its cluster. See
+        :mod:`partdiff.distributed` (needs the ``distributed`` extra).
+    resume : bool
+        With ``out``: load the cases already in ``out/cases`` and run only the others
+        (cases recorded with an error run again). False runs every case.
 
     Returns
     -------
     ConvergenceResult
+        A case that raised gives rows with NaN errors and its message in the ``error``
+        column (logged as a warning); the other cases are unaffected.
     """
-    if isinstance(study, str):
-        if study not in STUDIES:
-            raise ValueError(f"unknown study {study!r}; choose one of {', '.join(STUDIES)}")
-        study = STUDIES[study]
-    study = replace(
-        study,
-        methods=tuple(methods) if methods is not None else study.methods,
-        layouts=tuple(layouts) if layouts is not None else study.layouts,
-        sizes=tuple(int(s) for s in sizes) if sizes is not None else study.sizes,
-        seeds=tuple(int(s) for s in seeds) if seeds is not None else study.seeds,
-    )
-    if not study.methods or not study.layouts or not study.sizes or not study.seeds:
-        raise ValueError("methods, layouts, sizes and seeds must all be non-empty")
-    if any(s < 2 for s in study.sizes):
-        raise ValueError("sizes must be >= 2")
+    from .distributed import CaseStore, Task, parse_scheduler, run_tasks
+
+    study = _resolve_study(study, methods, layouts, sizes, seeds)
+    parse_scheduler(scheduler)  # a bad scheduler fails before any work
     cases = [
         (m, lay, n, s)
         for n in sorted(study.sizes)
@@ -574,19 +728,107 @@ def convergence(
         for lay in study.layouts
         for s in study.seeds
     ]
-    stream = sys.stderr if progress else None
+    store = CaseStore(os.path.join(out, "cases")) if out is not None else None
     rows: list[dict] = []
-    t0 = time.perf_counter()
-    with ThreadPoolExecutor(max_workers=max(1, int(workers))) as pool:
-        futs = {pool.submit(run_case, study, *c): c for c in cases}
-        for done, fut in enumerate(as_completed(futs), 1):
-            rows.extend(fut.result())
-            m, lay, n, s = futs[fut]
-            _progress(done, len(cases), f"{m} {lay} N={n} seed={s}", t0, stream)
+    tasks, loaded = [], 0
+    for case in cases:
+        key = _case_key(study, *case)
+        rec = store.load(key) if store is not None and resume else None
+        if (
+            rec is not None
+            and not rec.get("error")
+            and rec.get("definition") == case_definition(study, *case)
+        ):
+            rows.extend(rec["rows"])
+            loaded += 1
+            continue
+        m, lay, n, s = case
+        tasks.append(Task(key, run_case, (study, *case), label=f"{m} {lay} N={n} seed={s}"))
+    by_key = {t.key: t for t in tasks}
+    failures = []
+
+    def on_done(task, outcome):
+        case = by_key[task.key].args[1:]
+        if outcome["error"] is None:
+            case_rows = outcome["value"]
+        else:
+            seconds = (outcome["run"] or {}).get("seconds")
+            case_rows = _error_rows(study, *case, outcome["error"], seconds)
+            failures.append((task.label, outcome["error"]))
+        rows.extend(case_rows)
+        if store is not None:
+            store.save(
+                task.key,
+                {
+                    "definition": case_definition(study, *case),
+                    "rows": case_rows,
+                    "error": outcome["error"],
+                    "traceback": outcome["traceback"],
+                    "run": outcome["run"],
+                },
+            )
+
+    run_tasks(
+        tasks, on_done, scheduler=scheduler, workers=workers, progress=progress, desc=study.name
+    )
+    if failures:
+        logger.warning(
+            "%d of %d case(s) of %s raised (rows with NaN errors and the message in the "
+            "'error' column); first: %s: %s",
+            len(failures),
+            len(cases),
+            study.name,
+            *failures[0],
+        )
     res = ConvergenceResult(study, rows)
+    res.cases = {
+        "total": len(cases),
+        "loaded": loaded,
+        "computed": len(tasks),
+        "failed": len(failures),
+    }
     if out is not None:
-        save(res, out)
+        res.paths = save(res, out)
     return res
+
+
+# -- one case as a sweepable function ---------------------------------------------------
+
+
+def convergence_case(study: str, method: str, layout: str, n: int, seed: int = 0) -> list[dict]:
+    """One case of a convergence study, named by plain values (for :func:`partdiff.sweep`).
+
+    Parameters
+    ----------
+    study : str
+        A key of ``STUDIES``.
+    method, layout : str
+        A method of that study's quantity and a layout (``regular``, ``perturbed``,
+        ``random``).
+    n, seed : int
+        Interior particles (>= 2) and seed (>= 0).
+
+    Returns
+    -------
+    list of dict
+        The case's rows, as :func:`run_case` gives them.
+    """
+    st = check_convergence_case(study, method, layout, n, seed)
+    return run_case(st, method, layout, n, seed)
+
+
+def check_convergence_case(study, method, layout, n, seed=0) -> Study:
+    """Validate the parameters of :func:`convergence_case`; returns the study."""
+    return _resolve_study(study, methods=[method], layouts=[layout], sizes=[n], seeds=[seed])
+
+
+def case_summary(rows: list[dict]) -> dict:
+    """The rows of one case as flat columns ``<quantity>.<function>.<metric>`` (and ``.failed``)."""
+    out = {}
+    for r in rows:
+        for col in (*METRICS, "failed"):
+            out[f"{r['quantity']}.{r['function']}.{col}"] = r[col]
+    return out
 
 
 def save(res: ConvergenceResult, out) -> dict:
@@ -603,7 +845,7 @@ def save(res: ConvergenceResult, out) -> dict:
     md = []
     for metric in METRICS:
         md.append(f"## {metric}\n\n{res.exponent_table(metric)}\n")
-    _atomic_write(paths["exponents"], lambda f: f.write("\n".join(md)))
+    atomic_write(paths["exponents"], lambda f: f.write("\n".join(md)))
     import matplotlib
 
     matplotlib.use("Agg", force=False)
