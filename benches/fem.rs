@@ -1,8 +1,8 @@
-//! FEM assembly throughput (SPEC §7): mesh set-up, stiffness, lumped Laplacian, gradient,
+//! FEM assembly throughput (docs/definitions.md §7): mesh set-up, stiffness, lumped Laplacian, gradient,
 //! div∘grad, and the factorisation of the full-mass Laplacian, on perturbed grids of
 //! 10⁴ to 10⁶ nodes (two triangles per grid cell). Run with `cargo bench --bench fem`.
 
-use _core::fem::{MassBoundaryRule, Mesh};
+use _core::operators::fem::{MassBoundaryRule, Mesh};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

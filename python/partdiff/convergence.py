@@ -1,6 +1,6 @@
 """Convergence studies: methods × layouts × sizes × seeds, as reproducible runs.
 
-Every definition is fixed by SPEC §4 so that numbers are comparable with the
+Every definition is fixed by docs/definitions.md §4 so that numbers are comparable with the
 document's figures:
 
 * domain [0, 1] (1D) or [0, 1]² (2D); layouts ``regular``, ``perturbed``,
@@ -452,14 +452,14 @@ def _gradient_and_divergence(pts, method: str, opts: dict):
 
     periodic = opts.get("closure") == "periodic"
     if method == "voronoi" and periodic and set(opts) <= {"closure", "box"}:
-        from .voronoi import Voronoi
+        from .geometry.voronoi import Voronoi
 
         vor = Voronoi(pts, closure="periodic", box=opts.get("box", (0.0, 0.0, 1.0, 1.0)))
         return vor.gradient(), vor.divergence()
     if method == "fem" and set(opts) <= {"simplices", "boundary", "closure", "box"}:
         from ._sparse import csr_from_parts
         from ._validate import as_optional_mask
-        from .fem import _mesh
+        from .operators.fem import _mesh
 
         mesh, p = _mesh(pts, opts.get("simplices"), opts.get("closure"), opts.get("box"))
         mask = as_optional_mask(opts.get("boundary"), len(p))
@@ -492,7 +492,7 @@ def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[
     t0 = time.perf_counter()
     if study.quantity == "graddiv":
         if method == "voronoi":
-            # Fig. 5.2 is measured on the periodic unit square (SPEC §4)
+            # Fig. 5.2 is measured on the periodic unit square (docs/definitions.md §4)
             cloud = layouts.periodic_layout(layout, n, seed=seed)
             opts = {"closure": "periodic", "box": (0.0, 0.0, 1.0, 1.0), **opts}
         else:
@@ -513,7 +513,7 @@ def run_case(study: Study, method: str, layout: str, n: int, seed: int) -> list[
         pts = cloud.points
         fns = [layouts.test_function(f) for f in study.functions]
         if study.quantity == "poisson":
-            from .fem import fem_poisson
+            from .operators.fem import fem_poisson
 
             ev = cloud.interior
             for fn in fns:
