@@ -24,7 +24,7 @@ from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
-from .sweep import sweep
+from .sweeps import sweep
 
 try:
     __version__ = version("partdiff")

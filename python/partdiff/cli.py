@@ -93,11 +93,14 @@ def _grid_item(text: str):
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import SWEEPABLE, sweep
+    from .sweeps import SWEEPABLE, sweep
 
     if args.list:
         for name, entry in SWEEPABLE.items():
-            sig = ", ".join(str(p) for p in entry.parameters.values())
+            sig = ", ".join(
+                p.name if p.default is p.empty else f"{p.name}={p.default!r}"
+                for p in entry.parameters.values()
+            )
             print(f"{name}({sig})\n    {entry.description}")
         return 0
     if args.function is None:

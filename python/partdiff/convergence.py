@@ -579,7 +579,14 @@ def _error_rows(study: Study, method, layout, n, seed, error: str, seconds) -> l
 
 
 def case_definition(study: Study, method: str, layout: str, n: int, seed: int) -> dict:
-    """Everything that determines the rows of one case (the input of its key)."""
+    """Everything that determines the rows of one case (the input of its key), as it
+    reads back from JSON (tuples as lists), so a stored definition compares equal."""
+    from ._io import json_default
+
+    return json.loads(json.dumps(_definition(study, method, layout, n, seed), default=json_default))
+
+
+def _definition(study, method, layout, n, seed) -> dict:
     return {
         "format": 1,
         "study": study.name,

@@ -197,6 +197,25 @@ def execute(fn, args=(), kwargs=None) -> dict:
     }
 
 
+class _Call:
+    """A task as one opaque callable for Dask: its arguments are not scanned for keys
+    (Dask would run a tuple whose first element is callable as a task of its own)."""
+
+    __slots__ = ("args", "fn", "kwargs")
+
+    def __init__(self, fn, args, kwargs):
+        self.fn, self.args, self.kwargs = fn, args, kwargs
+
+    def __call__(self) -> dict:
+        return execute(self.fn, self.args, self.kwargs)
+
+    def __getstate__(self):
+        return (self.fn, self.args, self.kwargs)
+
+    def __setstate__(self, state):
+        self.fn, self.args, self.kwargs = state
+
+
 def _failure(exc: BaseException) -> dict:
     """Outcome of a task the cluster could not run (worker killed too often, …)."""
     return {
@@ -376,7 +395,7 @@ def _run_dask(client, tasks, on_done, progress, desc) -> None:
     token = uuid.uuid4().hex[:8]  # fresh keys: never collide with a cancelled earlier run
     by_key, futures = {}, []
     for t in tasks:
-        fut = client.submit(execute, t.fn, t.args, t.kwargs, key=f"{t.key}-{token}", pure=False)
+        fut = client.submit(_Call(t.fn, t.args, t.kwargs), key=f"{t.key}-{token}", pure=False)
         by_key[fut.key] = t
         futures.append(fut)
     bar = tqdm(
