@@ -115,14 +115,17 @@ def test_fem2d_on_a_local_cluster_equals_the_serial_table_row_for_row(cluster):
     assert any("LocalCluster of 2 worker" in m and "dashboard http://" in m for m in messages)
 
 
-def test_a_scheduler_address_runs_on_that_cluster_and_equals_serial(cluster):
+def test_a_scheduler_address_runs_on_that_cluster_and_equals_serial(cluster, capsys):
     client, _ = cluster
     address = client.scheduler.address
     assert address.startswith("tcp://127.0.0.1:")
-    kw = {"sizes": [100, 400], "seeds": [3], "progress": False}
-    serial = pdf.convergence("graddiv", **kw)
-    dist = pdf.convergence("graddiv", scheduler=address, **kw)
+    kw = {"sizes": [100, 400], "seeds": [3]}
+    serial = pdf.convergence("graddiv", progress=False, **kw)
+    dist = pdf.convergence("graddiv", scheduler=address, progress=True, **kw)
     assert _values(dist.table) == _values(serial.table)
+    # with progress on, the connection is announced on stderr (tqdm stays quiet: no tty)
+    err = capsys.readouterr().err
+    assert f"partdiff: connected to the Dask scheduler at {address}: 2 worker(s)" in err
     assert {(r["quantity"], r["function"]) for r in dist.table} == {
         ("gradient", "P"),
         ("divergence", "v"),
@@ -551,6 +554,7 @@ def test_bad_convergence_arguments_fail_before_any_case(tmp_path):
         ({**GRID, "n": [float("nan")]}, "finite"),
         ({**GRID, "method": ["nope"]}, "unknown method 'nope'"),
         ({**GRID, "study": ["nope"]}, "unknown study"),
+        ({**GRID, "n": [100.5]}, "sizes must be integers"),
     ],
 )
 def test_bad_grids_are_value_errors(tmp_path, grid, match):

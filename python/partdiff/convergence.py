@@ -18,6 +18,13 @@ Studies (``STUDIES``): ``fem1d`` (Fig. 5.5), ``poisson1d`` (Fig. 5.6), ``fem2d``
 (Fig. 5.9), ``graddiv`` (Fig. 5.2 and the FEM gradient/divergence of §5.3.3),
 ``laplacians2d`` (every Laplacian on the same clouds), ``maxent1d`` (Fig. 7.2),
 ``maxent2d`` (Fig. 7.3).
+
+Running: each (method, layout, N, seed) is one task (:func:`run_case`) that builds its
+cloud from its seed, builds the method's operator once and applies it to every test
+function of the study. Tasks run in threads or on a Dask cluster
+(:mod:`partdiff.distributed`); with ``out`` each finished case is recorded in
+``out/cases/`` and a rerun computes only the missing ones. Rows are sorted canonically,
+so the table is the same whatever ran where.
 """
 
 from __future__ import annotations

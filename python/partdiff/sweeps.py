@@ -3,7 +3,8 @@
 >>> import tempfile, partdiff as pdf
 >>> grid = {"study": ["fem2d"], "method": ["fem-full", "fem-lumped"],
 ...         "layout": ["random"], "n": [100], "seed": [0, 1]}
->>> res = pdf.sweep("convergence-case", grid, out=tempfile.mkdtemp(), progress=False)
+>>> with tempfile.TemporaryDirectory() as out:
+...     res = pdf.sweep("convergence-case", grid, out=out, progress=False)
 >>> len(res.rows), res.columns[:6]
 (4, ('case', 'study', 'method', 'layout', 'n', 'seed'))
 
@@ -351,7 +352,10 @@ def sweep(
     cases = [dict(zip(values, combo, strict=True)) for combo in itertools.product(*values.values())]
     if entry.check is not None:
         for params in cases:
-            entry.check(**params)
+            try:
+                entry.check(**params)
+            except TypeError as exc:  # a value of the wrong type is a bad grid too
+                raise ValueError(f"{function} with {params}: {exc}") from exc
     out = os.fspath(out)
     store = CaseStore(out, filename="result.json")
     names = [_case_name(function, p) for p in cases]
