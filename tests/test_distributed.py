@@ -495,6 +495,26 @@ def test_a_killed_worker_has_its_case_rescheduled(cluster, tmp_path):
     assert _values(res.rows) == _values(serial.rows)
 
 
+# -- the task runner -------------------------------------------------------------------
+
+
+def test_run_tasks_reports_every_outcome_and_checks_its_arguments():
+    got = {}
+    tasks = [pdd.Task(f"t{i}", math.sqrt, (x,)) for i, x in enumerate([4.0, -1.0, 9.0])]
+    pdd.run_tasks(tasks, lambda t, o: got.update({t.key: o}), workers=2, progress=False)
+    assert got["t0"]["value"] == 2.0 and got["t2"]["value"] == 3.0
+    assert got["t1"]["value"] is None and got["t1"]["error"] == "ValueError: math domain error"
+    assert "Traceback" in got["t1"]["traceback"]
+    assert {o["run"]["pid"] for o in got.values()} == {os.getpid()}
+    assert len({o["run"]["id"] for o in got.values()}) == 3
+    with pytest.raises(ValueError, match="unique"):
+        pdd.run_tasks([tasks[0], tasks[0]], lambda t, o: None, progress=False)
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        pdd.run_tasks(tasks, lambda t, o: None, workers=0)
+    with pytest.raises(ValueError, match="needs a Dask scheduler"), pdd.client_for(None):
+        pass
+
+
 # -- bad input -------------------------------------------------------------------------
 
 

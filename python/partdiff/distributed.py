@@ -55,6 +55,7 @@ __all__ = [
     "CaseStore",
     "Task",
     "case_key",
+    "client_for",
     "execute",
     "parse_scheduler",
     "run_tasks",
