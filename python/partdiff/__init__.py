@@ -25,6 +25,7 @@ from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
 from .particles import Particles
+from .sweeps import sweep
 
 try:
     __version__ = version("partdiff")
@@ -50,6 +51,7 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
+    "sweep",
     "symmetry_defect",
     "test_function",
 ]
