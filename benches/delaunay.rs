@@ -1,6 +1,6 @@
 //! Delaunay triangulation throughput (criterion): uniform random points from 10^3
-//! to 10^6 (and 4·10^6 with `DELAUNAY_BENCH_LARGE=1`), a regular grid, and batch
-//! point location. Single-thread numbers: run with `RAYON_NUM_THREADS=1`.
+//! to 10^6 (and 4·10^6 with `DELAUNAY_BENCH_LARGE=1`), a regular grid, degenerate input
+//! (points on a circle, a collinear run plus one apex), and batch point location. Single-thread numbers: run with `RAYON_NUM_THREADS=1`.
 
 use _core::geometry::delaunay::Triangulation;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -45,6 +45,30 @@ fn triangulate(c: &mut Criterion) {
     g.finish();
 }
 
+/// Degenerate input that a naive walk or insertion order would make quadratic: points
+/// rounded onto a circle and a collinear run plus one apex (10^5 each).
+fn degenerate(c: &mut Criterion) {
+    let n = 100_000;
+    let circle: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            [a.cos(), a.sin()]
+        })
+        .collect();
+    let mut line: Vec<[f64; 2]> = (0..n).map(|i| [i as f64, 0.5 * i as f64]).collect();
+    line.push([3.0, 1e5]);
+    let mut g = c.benchmark_group("delaunay/degenerate");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function("circle", |b| {
+        b.iter(|| Triangulation::new(black_box(&circle)).unwrap())
+    });
+    g.bench_function("collinear_plus_one", |b| {
+        b.iter(|| Triangulation::new(black_box(&line)).unwrap());
+    });
+    g.finish();
+}
+
 fn locate(c: &mut Criterion) {
     let tri = Triangulation::new(&uniform(100_000, 1)).unwrap();
     let queries = uniform(100_000, 2);
@@ -56,5 +80,5 @@ fn locate(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, triangulate, locate);
+criterion_group!(benches, triangulate, degenerate, locate);
 criterion_main!(benches);

@@ -2,6 +2,7 @@
 //! triangulators; several hold duplicates, merged here), `robust1.json` rescaled,
 //! and large regular / perturbed grids (1000 × 1000) with the diagonal check.
 
+use _core::geometry::delaunay::hilbert::hilbert_order;
 use _core::geometry::delaunay::{DuplicatePolicy, Triangulation};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -131,7 +132,9 @@ fn perturbed_grid_1000x1000() {
 }
 
 /// Points rounded onto a circle (nearly cocircular everywhere) and a long
-/// collinear run plus one apex: degenerate but must stay fast and valid.
+/// collinear run plus one apex: degenerate, and valid with the exact triangle count
+/// (their build time is in the criterion bench `benches/delaunay.rs`, group
+/// `degenerate`, not asserted here: timings are not tests).
 #[test]
 fn circle_and_collinear_plus_one_large() {
     let n = 100_000;
@@ -141,21 +144,20 @@ fn circle_and_collinear_plus_one_large() {
             [a.cos(), a.sin()]
         })
         .collect();
-    let start = std::time::Instant::now();
     let t = merged_ok(&circle, "circle");
-    eprintln!("circle {n}: {:.3} s", start.elapsed().as_secs_f64());
     assert_eq!(t.num_triangles() + 2 + t.hull.len(), 2 * n);
     let mut line: Vec<[f64; 2]> = (0..n).map(|i| [i as f64, 0.5 * i as f64]).collect();
     line.push([3.0, 1e5]);
-    let start = std::time::Instant::now();
     let t = merged_ok(&line, "collinear plus one");
-    eprintln!("collinear+1 {n}: {:.3} s", start.elapsed().as_secs_f64());
     assert_eq!(t.num_triangles(), n - 1);
 }
 
 /// A dense cluster far below the Hilbert grid resolution of the bounding box:
 /// 10^5 points in a 1e-9 square plus two far corners. The insertion order must
-/// still be spatially coherent (the cell is refined recursively).
+/// still be spatially coherent (the cell is refined recursively): the tour through the
+/// cluster in insertion order is as short as a space-filling curve's, `O(√n · s)` for
+/// `n` points in a square of side `s` (about `0.7 √n s`), where an order that ignored
+/// the cluster's structure (index order, i.e. random here) would be `≈ 0.52 n s`.
 #[test]
 fn tiny_cluster_in_a_large_box() {
     let mut rng = SmallRng::seed_from_u64(7);
@@ -170,7 +172,22 @@ fn tiny_cluster_in_a_large_box() {
     pts.push([0.0, 0.0]);
     pts.push([1.0, 1.0]);
     pts.push([0.0, 1.0]);
-    let start = std::time::Instant::now();
     merged_ok(&pts, "tiny cluster");
-    eprintln!("tiny cluster: {:.3} s", start.elapsed().as_secs_f64());
+    let order = hilbert_order(&pts);
+    let cluster: Vec<[f64; 2]> = order
+        .iter()
+        .map(|&i| pts[i as usize])
+        .filter(|p| p[0] > 0.25 && p[0] < 0.75)
+        .collect();
+    let tour: f64 = cluster
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum();
+    let n = cluster.len() as f64;
+    let side = 1e-9;
+    assert!(
+        tour < 2.0 * n.sqrt() * side,
+        "insertion tour {tour:e} is not spatially coherent (random order: {:e})",
+        0.52 * n * side
+    );
 }

@@ -99,6 +99,20 @@ def test_fig_5_6_poisson1d_exponents():
             assert res.exponent(m, layout) == pytest.approx(-2.0, abs=0.2)
 
 
+def _largest_n_error(res, method, layout, metric, quantity=None, function=None) -> float:
+    """Geometric mean over seeds of ``metric`` at the largest N of one curve."""
+    rows = [
+        r
+        for r in res.table
+        if r["method"] == method
+        and r["layout"] == layout
+        and (quantity is None or r["quantity"] == quantity)
+        and (function is None or r["function"] == function)
+    ]
+    n = max(r["N"] for r in rows)
+    return float(np.exp(np.mean([np.log(r[metric]) for r in rows if r["N"] == n])))
+
+
 @pytest.mark.slow
 def test_fig_5_9_fem2d_exponents():
     res = pdf.convergence(
@@ -106,9 +120,17 @@ def test_fig_5_9_fem2d_exponents():
     )
     assert res.exponent("fem-lumped", "regular") == pytest.approx(-1.0, abs=0.2)
     assert res.exponent("fem-full", "regular") == pytest.approx(-1.0, abs=0.2)
-    for layout in ("random", "perturbed"):
-        for m in ("fem-full", "fem-lumped"):
-            assert res.exponent(m, layout) == pytest.approx(0.0, abs=0.2)
+    # "does not converge": a flat error, at the level measured (relative L2 at N = 25 600);
+    # a zero operator (error 1 at every N) or a broken one fails the level bands
+    levels = {
+        ("fem-lumped", "random"): (0.45, 0.9),
+        ("fem-full", "random"): (1.1, 1.8),
+        ("fem-lumped", "perturbed"): (0.1, 0.3),
+        ("fem-full", "perturbed"): (0.35, 0.65),
+    }
+    for (m, layout), (lo, hi) in levels.items():
+        assert res.exponent(m, layout) == pytest.approx(0.0, abs=0.2)
+        assert lo < _largest_n_error(res, m, layout, "L2_all") < hi
 
 
 @pytest.mark.slow
@@ -122,6 +144,8 @@ def test_fig_5_2_gradient_converges_divergence_does_not():
     assert res.exponent("voronoi", "random", "L1", quantity="divergence") == pytest.approx(
         0.0, abs=0.2
     )
+    # flat at the measured level (L1 ≈ 1.2; a zero operator gives mean |2π cos 2πx| = 4)
+    assert 0.8 < _largest_n_error(res, "voronoi", "random", "L1", quantity="divergence") < 1.6
     assert res.exponent("fem", "random", "L1", quantity="gradient") == pytest.approx(-0.5, abs=0.2)
     assert res.exponent("fem", "random", "L1", quantity="divergence") == pytest.approx(
         -0.5, abs=0.2
@@ -139,9 +163,12 @@ def test_divgrad_and_constant_neighbour_sph_do_not_converge_on_random_points():
         progress=False,
     )
     # "does not converge": the error does not fall with N (for constant-neighbour
-    # SPH it even grows, as |∇f| · disorder / h ~ N^(1/2))
-    assert res.exponent("fem-divgrad", "random") > -0.2
-    assert res.exponent("sph", "random") > -0.2
+    # SPH it even grows, as |∇f| · disorder / h ~ N^(1/2)); two-sided bands around the
+    # measured exponents, and the level of the flat fem-divgrad error (relative L2 ≈ 0.45;
+    # a zero operator gives 1)
+    assert res.exponent("fem-divgrad", "random") == pytest.approx(0.0, abs=0.2)
+    assert 0.3 < _largest_n_error(res, "fem-divgrad", "random", "L2_all") < 0.8
+    assert res.exponent("sph", "random") == pytest.approx(0.47, abs=0.2)
 
 
 @pytest.mark.slow
@@ -155,7 +182,10 @@ def test_fig_7_3_sme_converges_on_random_2d_points_lme_does_not():
     )
     for fn in ("cos2d_x", "cos2d"):
         assert res.exponent("sme", "random", "med", function=fn) <= -0.4
-        assert res.exponent("lme", "random", "med", function=fn) >= -0.1
+        # LME does not converge: flat (measured -0.07) at a median error of ~0.2 of
+        # rms(∇²f) (a zero operator gives ~1)
+        assert -0.1 <= res.exponent("lme", "random", "med", function=fn) <= 0.15
+        assert 0.1 < _largest_n_error(res, "lme", "random", "med", function=fn) < 0.4
 
 
 def test_result_round_trips_through_json(tmp_path):

@@ -407,7 +407,8 @@ def test_2d_convergence_claims_of_figure_5_9():
         d = (L @ fn.value(cl.points))[cl.interior] - g
         rnd.append(np.sqrt(np.sum(d**2) / np.sum(g**2)))
     assert _slope(ns, reg) == pytest.approx(-1.0, abs=0.1)
-    assert abs(_slope(ns, rnd)) < 0.2 and min(rnd) > 0.3
+    # flat at the measured level (relative L2 0.45-0.66); a zero operator gives 1
+    assert abs(_slope(ns, rnd)) < 0.2 and min(rnd) > 0.3 and max(rnd) < 0.8
 
 
 def test_boundary_rules_on_functions_with_and_without_a_boundary_laplacian():

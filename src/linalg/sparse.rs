@@ -369,19 +369,6 @@ impl Csr {
         })
     }
 
-    /// Keep only the rows where `keep[i]` is true (others become empty).
-    #[must_use]
-    pub fn with_rows_cleared(&self, clear: &[bool]) -> Csr {
-        Csr::from_row_fn(self.nrows, self.ncols, |i, b| {
-            if !clear[i] {
-                let (c, v) = self.row(i);
-                for (&j, &a) in c.iter().zip(v) {
-                    b.push(j, a);
-                }
-            }
-        })
-    }
-
     /// Dense copy, row-major (tests and tiny problems only).
     #[must_use]
     pub fn to_dense(&self) -> Vec<f64> {

@@ -19,11 +19,13 @@ problem ``Λ f = m g`` with Dirichlet nodes (the document's §5.3.1 swaps ``f`` 
 
 Boundary nodes (a ``boundary`` mask) carry known values and act as neighbours, but
 nothing is evaluated on them: their rows are zero. ``closure="periodic"`` meshes a
-periodic cell instead (no boundary). The Rust core (``src/fem``) has
-the derivations; the tests check every exactness claim.
+periodic cell instead (no boundary), triangulated in Rust from the points and their
+ghost images (``operators::fem::periodic_triangles``). Every builder takes positions or a
+:class:`partdiff.Particles`, whose mesh is built once and shared. The Rust core
+(``src/operators/fem``) has the derivations; the tests check every exactness claim.
 
-Also here: operator diagnostics that apply to any method (consistency residuals,
-symmetry, largest eigenvalue of the symmetric part; docs/definitions.md §3 item 6).
+Diagnostics that apply to any operator (consistency residuals, symmetry, largest
+eigenvalue of the symmetric part) are in :mod:`partdiff.diagnostics`.
 """
 
 from __future__ import annotations

@@ -171,7 +171,7 @@ impl<const D: usize> KdTree<D> {
     ///
     /// Two passes so that the output is allocated exactly once: the count pass computes
     /// every distance once and keeps the accepted candidates of each query as a bitmask
-    /// over its run's candidate buffer ([`Accepted`], a few words per query); the fill
+    /// over its run's candidate buffer (`Accepted`, a few words per query); the fill
     /// pass rebuilds each run's candidate indices from the recorded leaf list and expands
     /// the bits, without computing distances again.
     ///

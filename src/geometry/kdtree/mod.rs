@@ -52,7 +52,7 @@ mod groups;
 mod query;
 
 use crate::{Error, Result};
-pub use batch::DEFAULT_LEAFSIZE;
+pub use batch::{NeighbourIndex, DEFAULT_LEAFSIZE};
 use rayon::prelude::*;
 
 /// One neighbour of a query point.

@@ -578,12 +578,6 @@ impl Mesh {
         self.elements.len()
     }
 
-    /// Length (1D) or area (2D) of element `e`.
-    #[must_use]
-    pub fn element_measure(&self, e: usize) -> f64 {
-        self.measure[e]
-    }
-
     /// Vertices of element `e` (two in 1D, three in 2D).
     #[must_use]
     pub fn element(&self, e: usize) -> Vec<usize> {
@@ -591,13 +585,6 @@ impl Mesh {
             .iter()
             .map(|&i| self.user(i))
             .collect()
-    }
-
-    /// Constant gradient of the local basis function `local` on element `e`
-    /// (`d` components).
-    #[must_use]
-    pub fn basis_gradient(&self, e: usize, local: usize) -> &[f64] {
-        &self.grads[e][local][..self.dim]
     }
 
     /// Assemble a node-by-node matrix in parallel, in user labels: row `a` collects
