@@ -201,6 +201,16 @@ impl PyFemFullLaplacian {
         self.0.rule().name()
     }
 
+    /// `Lᵀ y` (the boundary entries of `y` are ignored).
+    fn apply_transpose<'py>(
+        &self,
+        py: Python<'py>,
+        y: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let y = as_slice(&y)?;
+        Ok(py.detach(|| self.0.apply_transpose(y))?.into_pyarray(py))
+    }
+
     /// `g = m⁻¹ Λ f` (0 at boundary nodes).
     fn apply<'py>(
         &self,

@@ -271,6 +271,17 @@ class FemFullLaplacian(LinearOperator):
     The output is 0 at boundary nodes. Without a mask, ``m g = Λ f`` is solved over
     all nodes.
 
+    ``m⁻¹ Λ`` is a dense matrix, so this is a :class:`scipy.sparse.linalg.LinearOperator`,
+    not a sparse matrix. What works: ``L @ f`` and ``L.dot(f)`` (one sparse solve per
+    vector, or per column of a 2-D array), ``L.T @ y`` / ``L.H @ y`` (the transposed
+    solve), products and sums with other operators (``L @ M``, ``2 * L``, ``L + K``, lazy
+    :class:`LinearOperator` compositions), iterative solvers that take a
+    ``LinearOperator`` (``scipy.sparse.linalg.gmres(L, b)``, ``bicgstab``, ``eigs``), and
+    :meth:`toarray` for small ``n`` (``n`` solves; refused above ``TOARRAY_MAX`` nodes).
+    What does not: sparse-matrix methods (``.nnz``, ``.tocsr()``, indexing) and direct
+    sparse solvers such as ``scipy.sparse.linalg.spsolve``, which need the matrix
+    entries; use ``L.toarray()`` (small ``n``) or an iterative solver instead.
+
     Attributes
     ----------
     stiffness : (n, n) scipy.sparse.csr_array
@@ -302,9 +313,41 @@ class FemFullLaplacian(LinearOperator):
             self._mass = csr_from_parts(self._core.mass())
         return self._mass
 
+    #: Largest ``n`` for which :meth:`toarray` builds the dense matrix.
+    TOARRAY_MAX = 5000
+
     def _matvec(self, f):
         f = np.ascontiguousarray(np.asarray(f, dtype=np.float64).reshape(-1))
         return self._core.apply(f)
+
+    def _rmatvec(self, y):
+        y = np.ascontiguousarray(np.asarray(y, dtype=np.float64).reshape(-1))
+        return self._core.apply_transpose(y)
+
+    def _adjoint(self):
+        # real operator: the adjoint is the transpose (scipy's default would build it
+        # from _rmatvec too; this keeps .T and .H one object type)
+        return _Transposed(self)
+
+    def _transpose(self):
+        return _Transposed(self)
+
+    def toarray(self) -> np.ndarray:
+        """The dense ``(n, n)`` matrix ``m⁻¹ Λ`` (``n`` solves), for ``n <=`` ``TOARRAY_MAX``.
+
+        Raises
+        ------
+        ValueError
+            For larger ``n``: the matrix is dense (``n²`` entries); apply the operator
+            instead.
+        """
+        n = self.shape[0]
+        if n > self.TOARRAY_MAX:
+            raise ValueError(
+                f"fem-full's m⁻¹Λ is dense: {n} × {n} would need {8 * n * n / 1e9:.1f} GB; "
+                f"toarray() is limited to n <= {self.TOARRAY_MAX} (apply L @ f instead)"
+            )
+        return self.matmat(np.eye(n))
 
     def apply(self, f, g_boundary=None) -> np.ndarray:
         """Apply the operator, optionally with the Laplacian known on the boundary.
@@ -328,6 +371,29 @@ class FemFullLaplacian(LinearOperator):
             return self._core.apply(f)
         gb = _boundary_values(g_boundary, self.boundary, "g_boundary")
         return self._core.apply_with_boundary(f, gb)
+
+
+class _Transposed(LinearOperator):
+    """``Lᵀ`` of a :class:`FemFullLaplacian` (the transposed sparse solve)."""
+
+    def __init__(self, full: FemFullLaplacian):
+        self._full = full
+        super().__init__(dtype=np.float64, shape=full.shape)
+
+    def _matvec(self, y):
+        return self._full._rmatvec(y)
+
+    def _rmatvec(self, f):
+        return self._full._matvec(f)
+
+    def _transpose(self):
+        return self._full
+
+    _adjoint = _transpose
+
+    def toarray(self) -> np.ndarray:
+        """The dense transpose (see :meth:`FemFullLaplacian.toarray`)."""
+        return self._full.toarray().T
 
 
 def _boundary_values(values, boundary: np.ndarray, name: str) -> np.ndarray:

@@ -207,6 +207,8 @@ enum Factor {
         symmetric: bool,
         what: &'static str,
         fallback: OnceLock<std::result::Result<Box<Factor>, Error>>,
+        /// `aᵀ`, made on the first transposed solve of a non-symmetric system.
+        transposed: OnceLock<Csr>,
     },
 }
 
@@ -226,6 +228,7 @@ impl Factor {
                     symmetric,
                     what,
                     fallback: OnceLock::new(),
+                    transposed: OnceLock::new(),
                 });
             }
         }
@@ -249,11 +252,18 @@ impl Factor {
             .map_err(|e| Error::Singular(format!("{what} is singular ({e:?})")))
     }
 
-    fn solve_in_place(&self, rhs: &mut [f64]) -> Result<()> {
+    /// Solve `A x = rhs` (`transpose`: `Aᵀ x = rhs`) in place.
+    fn solve_in_place(&self, rhs: &mut [f64], transpose: bool) -> Result<()> {
         match self {
             Factor::Llt(l) => solve_in_place(l, rhs),
+            // the LU is of Aᵀ: its transposed solve solves A x = b
             Factor::LuOfTranspose(lu) => {
-                lu.solve_transpose_in_place(faer::ColMut::from_slice_mut(rhs));
+                let col = faer::ColMut::from_slice_mut(rhs);
+                if transpose {
+                    lu.solve_in_place(col);
+                } else {
+                    lu.solve_transpose_in_place(col);
+                }
             }
             Factor::Krylov {
                 a,
@@ -261,19 +271,26 @@ impl Factor {
                 symmetric,
                 what,
                 fallback,
+                transposed,
             } => {
                 let solve = if *symmetric {
                     crate::linalg::krylov::pcg
                 } else {
                     crate::linalg::krylov::bicgstab
                 };
-                match solve(a, inv_diag, rhs, KRYLOV_TOL, KRYLOV_MAX_ITER) {
+                // diag(Aᵀ) = diag(A): the same Jacobi preconditioner
+                let m = if transpose && !*symmetric {
+                    transposed.get_or_init(|| a.transpose())
+                } else {
+                    a
+                };
+                match solve(m, inv_diag, rhs, KRYLOV_TOL, KRYLOV_MAX_ITER) {
                     Some((x, _)) => rhs.copy_from_slice(&x),
                     None => {
                         let f = fallback
                             .get_or_init(|| Self::direct(a, *symmetric, what).map(Box::new));
                         match f {
-                            Ok(f) => f.solve_in_place(rhs)?,
+                            Ok(f) => f.solve_in_place(rhs, transpose)?,
                             Err(e) => return Err(e.clone()),
                         }
                     }
@@ -655,6 +672,29 @@ impl FullLaplacian {
         self.solve(f, Some(g_boundary))
     }
 
+    /// The transpose: `Lᵀ y = Λ E A⁻ᵀ R y`, where `L f = E A⁻¹ R Λ f` is [`FullLaplacian::apply`]
+    /// (`R` restricts to the interior nodes, `E` extends by zeros, `A` is the interior mass
+    /// system of the boundary rule, `Λ` is symmetric). `y` has one entry per node; its
+    /// boundary entries are ignored, as `L` has empty boundary rows.
+    ///
+    /// # Errors
+    /// As [`FullLaplacian::apply`].
+    pub fn apply_transpose(&self, y: &[f64]) -> Result<Vec<f64>> {
+        check_values(y, self.n, "y")?;
+        let mut z: Vec<f64> = self.split.interior.iter().map(|&a| y[a]).collect();
+        self.factor.solve_in_place(&mut z, true)?;
+        if z.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Singular(
+                "the interior mass system produced non-finite values (singular factor)".into(),
+            ));
+        }
+        let mut full = vec![0.0; self.n];
+        for (k, &a) in self.split.interior.iter().enumerate() {
+            full[a] = z[k];
+        }
+        Ok(self.stiffness.matvec(&full))
+    }
+
     fn solve(&self, f: &[f64], g_boundary: Option<&[f64]>) -> Result<Vec<f64>> {
         check_values(f, self.n, "f")?;
         let lf = self.stiffness.matvec(f);
@@ -675,7 +715,7 @@ impl FullLaplacian {
                 r
             })
             .collect();
-        self.factor.solve_in_place(&mut rhs)?;
+        self.factor.solve_in_place(&mut rhs, false)?;
         if rhs.iter().any(|v| !v.is_finite()) {
             return Err(Error::Singular(
                 "the interior mass system produced non-finite values (singular factor)".into(),

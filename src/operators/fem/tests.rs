@@ -1009,3 +1009,48 @@ fn iterative_mass_solves_equal_the_direct_factorisation() {
         }
     }
 }
+
+#[test]
+fn transpose_of_the_full_laplacian_is_its_adjoint() {
+    // <L f, y> = <f, Lᵀ y> for every rule and both solvers (the extrapolated system is not
+    // symmetric, so the transposed solve is exercised), and Lᵀ on unit vectors is the
+    // transpose of L on unit vectors
+    let pts = random_points_2d(300, SEED + 3);
+    let mesh = Mesh::delaunay(&pts).unwrap();
+    let hull = crate::geometry::delaunay::Triangulation::new(&pts)
+        .unwrap()
+        .hull;
+    let mut b = vec![false; pts.len()];
+    for &h in &hull {
+        b[h] = true;
+    }
+    let f: Vec<f64> = pts.iter().map(|p| (3.0 * p[0]).sin() + p[1] * p[1]).collect();
+    let y: Vec<f64> = pts.iter().map(|p| (2.0 * p[1]).cos() - p[0]).collect();
+    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
+    for solver in [MassSolver::Direct, MassSolver::Iterative] {
+        for (rule, mask) in [
+            (MassBoundaryRule::Extrapolate, Some(b.as_slice())),
+            (MassBoundaryRule::Lump, Some(b.as_slice())),
+            (MassBoundaryRule::Exclude, Some(b.as_slice())),
+            (MassBoundaryRule::Extrapolate, None),
+        ] {
+            let lap = mesh.full_laplacian_with(mask, rule, solver).unwrap();
+            let (lf, lty) = (lap.apply(&f).unwrap(), lap.apply_transpose(&y).unwrap());
+            let (p, q) = (dot(&lf, &y), dot(&f, &lty));
+            assert!((p - q).abs() <= 1e-10 * p.abs().max(1.0), "{rule:?} {solver:?}: {p} vs {q}");
+        }
+    }
+    let lap = mesh
+        .full_laplacian_with(Some(&b), MassBoundaryRule::Extrapolate, MassSolver::Direct)
+        .unwrap();
+    let n = pts.len();
+    let unit = |j: usize| (0..n).map(|i| f64::from(u8::from(i == j))).collect::<Vec<f64>>();
+    let cols: Vec<Vec<f64>> = (0..n).map(|j| lap.apply(&unit(j)).unwrap()).collect();
+    for i in (0..n).step_by(37) {
+        // Lᵀ e_i is row i of L, whose entry j is (L e_j)_i
+        let row = lap.apply_transpose(&unit(i)).unwrap();
+        for j in 0..n {
+            assert!((row[j] - cols[j][i]).abs() <= 1e-9 * (1.0 + cols[j][i].abs()));
+        }
+    }
+}
