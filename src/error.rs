@@ -32,7 +32,9 @@ pub enum Error {
         n: usize,
     },
     /// Two points coincide exactly.
-    #[error("points {first} and {second} are duplicates (identical coordinates); remove or merge them (Delaunay(..., duplicates=\"merge\"))")]
+    #[error(
+        "points {first} and {second} are duplicates (identical coordinates); remove one of them"
+    )]
     Duplicate {
         /// The earlier index.
         first: usize,

@@ -24,7 +24,7 @@ from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
-from .particles import Particles
+from .particles import NearDuplicateWarning, Particles
 from .sweeps import sweep
 
 try:
@@ -38,6 +38,7 @@ __all__ = [
     "Delaunay",
     "GeometryError",
     "KDTree",
+    "NearDuplicateWarning",
     "Particles",
     "Voronoi",
     "__version__",

@@ -57,6 +57,12 @@ def as_mask(mask, n: int, *, name: str = "boundary") -> np.ndarray:
         return np.ascontiguousarray(a)
     if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
         raise ValueError(f"{name} must be a boolean mask of shape ({n},) or an index array")
+    if a.size == n and a.size and np.all((a == 0) | (a == 1)):
+        raise ValueError(
+            f"{name} is an integer array of 0s and 1s of length {n}: a mask or an index list? "
+            f"Pass a bool array as a mask (e.g. {name}.astype(bool)) or the indices "
+            f"(np.flatnonzero({name}))"
+        )
     if a.size and (a.min() < 0 or a.max() >= n):
         raise ValueError(f"{name} indices must lie in [0, {n})")
     out = np.zeros(n, dtype=bool)

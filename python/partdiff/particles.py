@@ -15,12 +15,22 @@ The free functions (:func:`partdiff.laplacian`, :func:`partdiff.gradient`, ...) 
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from . import _core
 from ._validate import as_points
 
-__all__ = ["Particles", "as_particles"]
+__all__ = ["NearDuplicateWarning", "Particles", "as_particles"]
+
+#: Particles closer than this fraction of their local spacing are near-duplicates.
+NEAR_DUPLICATE_FRACTION = 1e-8
+
+
+class NearDuplicateWarning(UserWarning):
+    """Two particles are much closer than the local spacing: operator entries scale like
+    the inverse of their distance (or its square) and can reach 1e16 without an error."""
 
 _CLOSURES = (None, "box", "periodic")
 
@@ -146,6 +156,38 @@ class Particles:
             self._cache[key] = h
         return self._cache[key]
 
+    @property
+    def hull(self) -> np.ndarray:
+        """(K,) indices of the particles on the boundary of the convex hull, collinear
+        ones included (2D: counter-clockwise; 1D: the two ends; 3D: Qhull's vertices and
+        the points on its facets). Empty with a periodic closure. Their operator rows
+        are one-sided: the operators leave them empty by default."""
+        if "hull" not in self._cache:
+            if self.dim == 3 and self.closure != "periodic":
+                from scipy.spatial import ConvexHull
+
+                q = ConvexHull(self._points, qhull_options="Qc")
+                h = np.union1d(q.vertices, q.coplanar[:, 0]).astype(np.intp)
+            else:
+                h = self._set.hull()
+            h.flags.writeable = False
+            self._cache["hull"] = h
+        return self._cache["hull"]
+
+    @property
+    def boundary_layer(self) -> np.ndarray:
+        """(K,) sorted indices of the particles whose operator rows are one-sided: the
+        :attr:`hull` particles and, in 2D, those closer to the hull's boundary than their
+        local spacing :attr:`h` (they stand on the slivers along the hull of the Delaunay
+        mesh). The operators leave these rows empty by default (``boundary="hull"``).
+        Empty with a periodic closure."""
+        if "boundary_layer" not in self._cache:
+            b = self.hull if self.dim == 3 else self._set.boundary_layer()
+            b = np.sort(b)
+            b.flags.writeable = False
+            self._cache["boundary_layer"] = b
+        return self._cache["boundary_layer"]
+
     def neighbours(self, r):
         """Every particle within ``r`` of each particle (periodic images included).
 
@@ -234,6 +276,26 @@ class Particles:
         if key not in self._cache:
             self._cache[key] = build()
         return self._cache[key]
+
+    def _warn_near_duplicates(self) -> None:
+        """Warn (once per set) if two particles are closer than
+        ``NEAR_DUPLICATE_FRACTION`` times the local spacing."""
+        if "near_duplicate" in self._cache or self.n <= {1: 2, 2: 6, 3: 12}[self.dim]:
+            return
+        try:
+            found = self._set.near_duplicate(NEAR_DUPLICATE_FRACTION)
+        except ValueError:
+            found = None  # exact duplicates: the builders raise with their indices
+        self._cache["near_duplicate"] = found
+        if found is not None:
+            a, b, r, h = found
+            warnings.warn(
+                f"particles {min(a, b)} and {max(a, b)} are {r:.3g} apart, "
+                f"{r / h:.1e} times the local spacing {h:.3g}: operator entries near "
+                f"them scale like 1/distance (or its square); merge or remove one",
+                NearDuplicateWarning,
+                stacklevel=4,
+            )
 
     def _fem_mesh(self):
         return self._cached("fem_mesh", self._set.fem_mesh)

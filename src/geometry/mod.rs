@@ -5,7 +5,9 @@
 //! * [`kdtree`]: k-nearest and radius queries (const-generic dimension), `local_h`.
 //! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
 //! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
+//! * [`hull`]: the convex hull, collinear boundary points included.
 
 pub mod delaunay;
+pub mod hull;
 pub mod kdtree;
 pub mod voronoi;

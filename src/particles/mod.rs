@@ -41,6 +41,9 @@ pub const fn default_spacing_k(dim: usize) -> usize {
     }
 }
 
+/// The default spacing and, per particle, its nearest other particle (index, distance).
+type SpacingCache = (Vec<f64>, Vec<(usize, f64)>);
+
 /// A set of particles in `D` dimensions and the geometry derived from them.
 ///
 /// ```
@@ -56,8 +59,12 @@ pub struct ParticleSet<const D: usize> {
     points: Vec<[f64; D]>,
     domain: Option<Domain<D>>,
     tree: OnceLock<KdTree<D>>,
-    /// `local_h` for [`default_spacing_k`].
-    spacing: OnceLock<Vec<f64>>,
+    /// `local_h` for [`default_spacing_k`], and the nearest other particle (index, distance).
+    spacing: OnceLock<SpacingCache>,
+    /// [`ParticleSet::hull`].
+    hull: OnceLock<Arc<[usize]>>,
+    /// [`ParticleSet::boundary_layer`].
+    boundary_layer: OnceLock<Arc<[usize]>>,
     /// Neighbour lists within `c · h_a`, for the largest `c` asked so far.
     scaled: std::sync::Mutex<Option<(f64, Arc<NeighbourLists>)>>,
     /// 2D only: labels along the Hilbert curve and the geometry stored on them.
@@ -72,6 +79,8 @@ impl<const D: usize> Clone for ParticleSet<D> {
             domain: self.domain,
             tree: OnceLock::new(),
             spacing: self.spacing.clone(),
+            hull: self.hull.clone(),
+            boundary_layer: self.boundary_layer.clone(),
             scaled: std::sync::Mutex::new(None),
             cells: cells::Cells::default(),
             verlet: self.verlet.clone(),
@@ -101,6 +110,8 @@ impl<const D: usize> ParticleSet<D> {
             domain,
             tree: OnceLock::new(),
             spacing: OnceLock::new(),
+            hull: OnceLock::new(),
+            boundary_layer: OnceLock::new(),
             scaled: std::sync::Mutex::new(None),
             cells: cells::Cells::default(),
             verlet: None,
@@ -160,24 +171,58 @@ impl<const D: usize> ParticleSet<D> {
     /// As [`KdTree::local_h`]; [`Error::Duplicate`] naming the two smallest indices of a
     /// point with `k` or more coincident copies (its spacing would be zero).
     pub fn spacing(&self, k: usize) -> Result<Arc<[f64]>> {
-        let compute = || -> Result<Vec<f64>> {
+        let duplicate = |a: usize| {
+            let mut same = (0..self.len()).filter(|&b| self.points[b] == self.points[a]);
+            let first = same.next().unwrap_or(a);
+            let second = same.next().unwrap_or(first);
+            Error::Duplicate { first, second }
+        };
+        if k != default_spacing_k(D) {
             let h = self.tree()?.local_h(k)?;
             if let Some(a) = h.iter().position(|&v| v <= 0.0) {
-                let mut same = (0..self.len()).filter(|&b| self.points[b] == self.points[a]);
-                let first = same.next().unwrap_or(a);
-                let second = same.next().unwrap_or(first);
-                return Err(Error::Duplicate { first, second });
+                return Err(duplicate(a));
             }
-            Ok(h)
-        };
-        if k == default_spacing_k(D) {
-            if let Some(h) = self.spacing.get() {
-                return Ok(Arc::from(h.as_slice()));
-            }
-            let h = compute()?;
-            return Ok(Arc::from(self.spacing.get_or_init(|| h).as_slice()));
+            return Ok(Arc::from(h));
         }
-        Ok(Arc::from(compute()?))
+        if let Some((h, _)) = self.spacing.get() {
+            return Ok(Arc::from(h.as_slice()));
+        }
+        // one k+1-nearest pass gives the spacing and the nearest other particle
+        crate::geometry::kdtree::check_local_h_args(self.len(), k)?;
+        let tree = self.tree()?;
+        let (dist, idx) = tree.knn_batch(&self.points, k + 1);
+        let n = self.len();
+        let h: Vec<f64> = (0..n).map(|a| dist[a * (k + 1) + k]).collect();
+        if let Some(a) = h.iter().position(|&v| v <= 0.0) {
+            return Err(duplicate(a));
+        }
+        let nearest: Vec<(usize, f64)> = (0..n)
+            .map(|a| {
+                let row = a * (k + 1)..(a + 1) * (k + 1);
+                row.clone()
+                    .find(|&j| idx[j] != a)
+                    .map_or((a, f64::INFINITY), |j| (idx[j], dist[j]))
+            })
+            .collect();
+        let (h, _) = self.spacing.get_or_init(|| (h, nearest));
+        Ok(Arc::from(h.as_slice()))
+    }
+
+    /// The first particle closer to another than `fraction` times its local spacing, but
+    /// not at the same position (near-duplicates: operator entries scale like the inverse
+    /// distance, or its square; exact duplicates are the builders' error), as
+    /// `(a, b, r_ab, h_a)` with `b` the nearest other particle of `a`.
+    ///
+    /// # Errors
+    /// As [`ParticleSet::spacing`].
+    pub fn near_duplicate(&self, fraction: f64) -> Result<Option<(usize, usize, f64, f64)>> {
+        self.spacing(default_spacing_k(D))?;
+        let Some((h, nearest)) = self.spacing.get() else {
+            return Ok(None);
+        };
+        Ok((0..self.len())
+            .find(|&a| nearest[a].1 > 0.0 && nearest[a].1 < fraction * h[a])
+            .map(|a| (a, nearest[a].0, nearest[a].1, h[a])))
     }
 
     /// Neighbour lists within `c · h_a` of each particle, `h` the default
@@ -253,6 +298,102 @@ impl<const D: usize> ParticleSet<D> {
             indptr,
             indices: rows.concat(),
         }
+    }
+
+    /// The particles on the boundary of the cloud's convex hull (collinear ones
+    /// included), whose operator rows are one-sided: in 2D counter-clockwise
+    /// ([`crate::geometry::hull::convex_hull`]), in 1D the smallest and the largest
+    /// coordinate. Empty for a periodic domain (no boundary). Cached.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] in 3D (not implemented).
+    pub fn hull(&self) -> Result<Arc<[usize]>> {
+        if let Some(h) = self.hull.get() {
+            return Ok(Arc::clone(h));
+        }
+        let h: Vec<usize> = if self.domain.is_some_and(|d| d.any_periodic()) {
+            Vec::new()
+        } else {
+            match D {
+                1 => {
+                    let key = |a: &usize| self.points[*a][0];
+                    let lo = (0..self.len()).min_by(|a, b| key(a).total_cmp(&key(b)));
+                    let hi =
+                        (0..self.len()).max_by(|a, b| key(a).total_cmp(&key(b)).then(b.cmp(a)));
+                    let mut h: Vec<usize> = lo.into_iter().chain(hi).collect();
+                    h.dedup();
+                    h
+                }
+                2 => {
+                    let p2: Vec<[f64; 2]> = self.points.iter().map(|p| [p[0], p[1]]).collect();
+                    crate::geometry::hull::convex_hull(&p2)?
+                }
+                _ => {
+                    return Err(Error::InvalidInput(format!(
+                        "the convex hull is implemented in 1D and 2D, not {D}D"
+                    )))
+                }
+            }
+        };
+        Ok(Arc::clone(self.hull.get_or_init(|| Arc::from(h))))
+    }
+
+    /// The boundary layer of the cloud: the [`ParticleSet::hull`] particles and, in 2D,
+    /// every particle closer to the hull's boundary than its local spacing `h_a`
+    /// ([`ParticleSet::spacing`] with the default `k`). These are the particles whose
+    /// operator rows are one-sided or stand on the slivers along the hull of a Delaunay
+    /// mesh; the operators leave them empty by default. Sorted indices; empty for a
+    /// periodic domain.
+    ///
+    /// The distance is exact: every hull edge is sampled at spacing `h_max / 2` and the
+    /// particles within `1.03 h_max` of a sample (a superset of those within `h_max` of
+    /// the edge) are measured against that edge; the edge nearest to a particle within
+    /// `h_a ≤ h_max` of the boundary is among those that find it.
+    ///
+    /// # Errors
+    /// As [`ParticleSet::hull`] and [`ParticleSet::spacing`].
+    pub fn boundary_layer(&self) -> Result<Arc<[usize]>> {
+        if let Some(b) = self.boundary_layer.get() {
+            return Ok(Arc::clone(b));
+        }
+        let hull = self.hull()?;
+        let mut layer: Vec<usize> = hull.to_vec();
+        if D == 2 && hull.len() >= 3 && self.len() > default_spacing_k(D) {
+            let h = self.spacing(default_spacing_k(D))?;
+            let hmax = h.iter().copied().fold(0.0, f64::max);
+            let tree = self.tree()?;
+            let p = |i: usize| [self.points[i][0], self.points[i][1]];
+            let mut dist = vec![f64::INFINITY; self.len()];
+            let mut found = Vec::new();
+            for k in 0..hull.len() {
+                let (a, b) = (p(hull[k]), p(hull[(k + 1) % hull.len()]));
+                let e = [b[0] - a[0], b[1] - a[1]];
+                let len = e[0].hypot(e[1]);
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                let samples = (2.0 * len / hmax).ceil().max(1.0) as usize;
+                for s in 0..=samples {
+                    #[allow(clippy::cast_precision_loss)]
+                    let t = s as f64 / samples as f64;
+                    let mut q = [0.0; D];
+                    q[0] = a[0] + t * e[0];
+                    q[1] = a[1] + t * e[1];
+                    tree.within(&q, 1.03 * hmax, &mut found);
+                    for &i in &found {
+                        let x = p(i);
+                        let u = ((x[0] - a[0]) * e[0] + (x[1] - a[1]) * e[1]) / (len * len);
+                        let u = u.clamp(0.0, 1.0);
+                        let d = (x[0] - a[0] - u * e[0]).hypot(x[1] - a[1] - u * e[1]);
+                        dist[i] = dist[i].min(d);
+                    }
+                }
+            }
+            layer.extend((0..self.len()).filter(|&i| dist[i] < h[i]));
+        }
+        layer.sort_unstable();
+        layer.dedup();
+        Ok(Arc::clone(
+            self.boundary_layer.get_or_init(|| Arc::from(layer)),
+        ))
     }
 
     /// Replace the positions (same number of particles); periodic axes are wrapped into
@@ -337,6 +478,8 @@ impl<const D: usize> ParticleSet<D> {
     fn invalidate(&mut self) {
         self.tree = OnceLock::new();
         self.spacing = OnceLock::new();
+        self.hull = OnceLock::new();
+        self.boundary_layer = OnceLock::new();
         self.scaled = std::sync::Mutex::new(None);
         self.cells = cells::Cells::default();
     }
@@ -424,5 +567,73 @@ mod scaled_tests {
             }
         );
         assert!(set.spacing(3).is_ok());
+    }
+}
+
+#[cfg(test)]
+mod boundary_tests {
+    use super::*;
+    use crate::geometry::delaunay::predicates::orient2d;
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+
+    fn brute_layer(pts: &[[f64; 2]], hull: &[usize], h: &[f64]) -> Vec<usize> {
+        let seg = |x: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let u = (((x[0] - a[0]) * e[0] + (x[1] - a[1]) * e[1]) / (e[0] * e[0] + e[1] * e[1]))
+                .clamp(0.0, 1.0);
+            (x[0] - a[0] - u * e[0]).hypot(x[1] - a[1] - u * e[1])
+        };
+        (0..pts.len())
+            .filter(|&i| {
+                hull.contains(&i)
+                    || (0..hull.len())
+                        .any(|k| seg(pts[i], pts[hull[k]], pts[hull[(k + 1) % hull.len()]]) < h[i])
+            })
+            .collect()
+    }
+
+    #[test]
+    fn boundary_layer_equals_brute_force() {
+        let mut rng = SmallRng::seed_from_u64(99);
+        for n in [50, 400, 2000] {
+            let pts: Vec<[f64; 2]> = (0..n).map(|_| [rng.random(), rng.random()]).collect();
+            let set = ParticleSet::new(pts.clone(), None).unwrap();
+            let hull = set.hull().unwrap();
+            // the hull is convex and counter-clockwise, every point inside or on it
+            for k in 0..hull.len() {
+                let (a, b) = (pts[hull[k]], pts[hull[(k + 1) % hull.len()]]);
+                assert!(pts.iter().all(|&p| orient2d(a, b, p) >= 0.0));
+            }
+            let h = set.spacing(6).unwrap();
+            assert_eq!(
+                &*set.boundary_layer().unwrap(),
+                brute_layer(&pts, &hull, &h).as_slice()
+            );
+        }
+        // a grid: the hull is the outer ring with its collinear points; the next ring, one
+        // spacing in, has h = 2 spacings (6th neighbour) and so belongs to the layer too
+        let g: Vec<[f64; 2]> = (0..100)
+            .map(|k| [f64::from(k % 10), f64::from(k / 10)])
+            .collect();
+        let set = ParticleSet::new(g.clone(), None).unwrap();
+        assert_eq!(set.hull().unwrap().len(), 36);
+        let h = set.spacing(6).unwrap();
+        let layer = set.boundary_layer().unwrap();
+        assert_eq!(
+            &*layer,
+            brute_layer(&g, &set.hull().unwrap(), &h).as_slice()
+        );
+        // 1D: the two ends; periodic: none
+        let x: Vec<[f64; 1]> = [0.3, 0.1, 0.9, 0.5].iter().map(|&v| [v]).collect();
+        assert_eq!(
+            &*ParticleSet::new(x, None).unwrap().boundary_layer().unwrap(),
+            &[1, 2]
+        );
+        let per = ParticleSet::new(
+            g.iter().map(|p| [p[0] / 10.0, p[1] / 10.0]).collect(),
+            Some(Domain::periodic([0.0; 2], [1.0; 2]).unwrap()),
+        )
+        .unwrap();
+        assert!(per.boundary_layer().unwrap().is_empty());
     }
 }

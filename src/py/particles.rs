@@ -191,6 +191,32 @@ impl PyParticleSet {
         with_set!(&*guard, s => points_to_py(py, s.points()))
     }
 
+    /// Indices of the particles on the convex hull (1D: the two ends; periodic: none).
+    fn hull<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<isize>>> {
+        let guard = self.read()?;
+        let h = py.detach(|| with_set!(&*guard, s => s.hull()))?;
+        Ok(usize_to_numpy(py, h.to_vec()))
+    }
+
+    /// Indices of the boundary layer: the hull and the particles closer to it than their
+    /// local spacing (1D: the two ends; periodic: none).
+    fn boundary_layer<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<isize>>> {
+        let guard = self.read()?;
+        let b = py.detach(|| with_set!(&*guard, s => s.boundary_layer()))?;
+        Ok(usize_to_numpy(py, b.to_vec()))
+    }
+
+    /// `(a, b, r_ab, h_a)`: the first particle closer to another than `fraction` times its
+    /// local spacing, or None.
+    fn near_duplicate(
+        &self,
+        py: Python<'_>,
+        fraction: f64,
+    ) -> PyResult<Option<(usize, usize, f64, f64)>> {
+        let guard = self.read()?;
+        Ok(py.detach(|| with_set!(&*guard, s => s.near_duplicate(fraction)))?)
+    }
+
     /// Local spacing: distance to the `k`-th nearest other particle.
     fn spacing<'py>(&self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let guard = self.read()?;

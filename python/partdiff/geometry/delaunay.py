@@ -92,7 +92,15 @@ class Delaunay:
         if duplicates not in _DUPLICATES:
             raise ValueError(f"duplicates must be one of {_DUPLICATES}, got {duplicates!r}")
         pts = as_points(points, dims=(2,), min_points=3)
-        tri = _core.delaunay(pts, merge_duplicates=duplicates == "merge")
+        try:
+            tri = _core.delaunay(pts, merge_duplicates=duplicates == "merge")
+        except _core.GeometryError as e:
+            if "duplicates" in str(e):
+                raise _core.GeometryError(
+                    f"{e}, or pass duplicates='merge' to merge them (the smallest index is "
+                    "kept)"
+                ) from None
+            raise
         if pts is points or not pts.flags.owndata:  # never alias the caller's array
             pts = pts.copy()
         pts.flags.writeable = False

@@ -92,28 +92,34 @@ def _periodic_triangles(points: np.ndarray, box) -> tuple[np.ndarray, np.ndarray
     return _core.fem_periodic_triangles(np.ascontiguousarray(points, dtype=np.float64), box)
 
 
+def _particles(points, closure=None, box=None) -> Particles:
+    """``points`` as a :class:`partdiff.Particles` with FEM's closure rules: None or
+    ``"periodic"`` (default box: the unit cell); a box closure does not apply to raw
+    points (FEM meshes the points themselves). A :class:`Particles` is used as it is."""
+    if isinstance(points, Particles):
+        return as_particles(points, closure, box)
+    if closure not in (None, "periodic"):
+        if closure == "box":
+            raise ValueError(
+                "closure='box' does not apply to FEM, which meshes the points themselves; "
+                "add a boundary ring (partdiff.layouts) or use closure='periodic'"
+            )
+        raise ValueError(f"closure must be None or 'periodic', got {closure!r}")
+    if closure is None and box is not None:
+        raise ValueError("box is only used with closure='periodic'")
+    pts = as_points(points, dims=(1, 2), min_points=2)
+    if closure == "periodic" and box is None:
+        box = (0.0,) * pts.shape[1] + (1.0,) * pts.shape[1]  # the unit cell
+    return Particles(pts, closure, box)
+
+
 def _mesh(points, simplices=None, closure=None, box=None):
     """The core mesh and the points: ``(mesh, points)``.
 
     ``points`` may be a :class:`partdiff.Particles`, whose mesh is built once and kept
     (its closure decides: periodic meshes the torus, a box is not used by FEM).
     """
-    if isinstance(points, Particles):
-        P = as_particles(points, closure, box)
-    else:
-        if closure not in (None, "periodic"):
-            if closure == "box":
-                raise ValueError(
-                    "closure='box' does not apply to FEM, which meshes the points themselves; "
-                    "add a boundary ring (partdiff.layouts) or use closure='periodic'"
-                )
-            raise ValueError(f"closure must be None or 'periodic', got {closure!r}")
-        if closure is None and box is not None:
-            raise ValueError("box is only used with closure='periodic'")
-        pts = as_points(points, dims=(1, 2), min_points=2)
-        if closure == "periodic" and box is None:
-            box = (0.0,) * pts.shape[1] + (1.0,) * pts.shape[1]  # the unit cell
-        P = Particles(pts, closure, box)
+    P = _particles(points, closure, box)
     if simplices is None:
         return P._fem_mesh(), P.points
     pts = P.points

@@ -119,6 +119,17 @@ class MaxEntShapeFunctions:
         return int(np.count_nonzero((self.status == 0) & (self.gap_scale < 1.0)))
 
 
+def _particles(points, closure=None, box=None):
+    """``points`` as a :class:`partdiff.Particles`; max-ent takes no closure (checked by
+    the builders, which raise a ValueError for one)."""
+    from ..particles import as_particles
+
+    if closure is not None or box is not None:
+        # the builders' own check (periodic max-ent is not implemented)
+        _evaluation_rows(None, None, closure, box, 0)
+    return as_particles(points)
+
+
 def _positions(points):
     """The positions of a :class:`partdiff.Particles`, or ``points`` as given."""
     from ..particles import Particles

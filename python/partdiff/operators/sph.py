@@ -43,6 +43,13 @@ KERNELS = ("wendland", "cubic", "gaussian")
 _DEFAULT_K = {1: 2, 2: 6, 3: 12}
 
 
+def _particles(points, closure=None, box=None):
+    """``points`` as a :class:`partdiff.Particles` (SPH takes no closure)."""
+    if closure is not None or box is not None:
+        raise TypeError("the SPH operators take no closure or box")
+    return as_particles(points)
+
+
 def _setup(points, kernel, h, eta, k):
     """The SPH set-up of ``points`` (a :class:`partdiff.Particles` or positions), built
     once per particle set and parameters; the core checks the parameters."""

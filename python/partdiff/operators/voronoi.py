@@ -27,6 +27,19 @@ __all__ = [
 ]
 
 
+def _particles(points, closure=None, box=None) -> Particles:
+    """``points`` as a :class:`partdiff.Particles` with the Voronoi closure rules: "box"
+    (the default) or "periodic", default box ``(0, 0, 1, 1)``. A :class:`Particles` is
+    used as it is."""
+    if isinstance(points, Particles):
+        return as_particles(points, closure, box)
+    closure = "box" if closure is None else closure
+    if closure not in ("box", "periodic"):
+        raise ValueError(f"closure must be one of ('box', 'periodic'), got {closure!r}")
+    pts = as_points(points, dims=(2,), min_points=3 if closure == "box" else 1)
+    return Particles(pts, closure, (0.0, 0.0, 1.0, 1.0) if box is None else box)
+
+
 def _operators(points, closure, box, which: str, boundary=None):
     """The operator matrices ``which`` (a list of csr_array), with the rows of the
     ``boundary`` particles empty.
@@ -35,14 +48,7 @@ def _operators(points, closure, box, which: str, boundary=None):
     labels along the Hilbert curve (cache locality) and shared by every operator of one
     :class:`partdiff.Particles`; nothing of the dual is materialised in numpy.
     """
-    if isinstance(points, Particles):
-        P = as_particles(points, closure, box)
-    else:
-        closure = "box" if closure is None else closure
-        if closure not in ("box", "periodic"):
-            raise ValueError(f"closure must be one of ('box', 'periodic'), got {closure!r}")
-        pts = as_points(points, dims=(2,), min_points=3 if closure == "box" else 1)
-        P = Particles(pts, closure, (0.0, 0.0, 1.0, 1.0) if box is None else box)
+    P = _particles(points, closure, box)
     mask = as_optional_mask(boundary, P.n)
     return [csr_from_parts(m) for m in P._set.voronoi_operators(which, mask)]
 

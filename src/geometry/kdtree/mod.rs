@@ -159,7 +159,7 @@ pub fn local_h<const D: usize>(points: &[[f64; D]], k: usize) -> Result<Vec<f64>
     KdTree::build(points, DEFAULT_LEAFSIZE)?.local_h(k)
 }
 
-fn check_local_h_args(n: usize, k: usize) -> Result<()> {
+pub(crate) fn check_local_h_args(n: usize, k: usize) -> Result<()> {
     if k == 0 {
         return Err(Error::InvalidInput("local_h: k must be at least 1".into()));
     }

@@ -165,6 +165,22 @@ type AlongCurve = (Vec<u32>, Vec<[f64; 2]>, Vec<[usize; 3]>);
 /// See [`AlongCurve`].
 fn delaunay_along_curve(points: &[[f64; 2]]) -> Result<AlongCurve> {
     crate::error::check_finite(points)?;
+    // collinear input: the same error as the triangulation's (the shear below could round
+    // a line into a sliver of flattened triangles, which the re-orientation then drops)
+    if let Some(&p0) = points.first() {
+        if let Some(&p1) = points.iter().find(|&&p| p != p0) {
+            let c = |p: [f64; 2]| robust::Coord { x: p[0], y: p[1] };
+            if points
+                .iter()
+                .all(|&p| robust::orient2d(c(p0), c(p1), c(p)) == 0.0)
+            {
+                let mut distinct = points.to_vec();
+                distinct.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+                distinct.dedup();
+                return Err(Error::Collinear { n: distinct.len() });
+            }
+        }
+    }
     let ymin = points.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
     let sheared: Vec<[f64; 2]> = points
         .par_iter()

@@ -208,7 +208,7 @@ enum Factor {
         what: &'static str,
         fallback: OnceLock<std::result::Result<Box<Factor>, Error>>,
         /// `aᵀ`, made on the first transposed solve of a non-symmetric system.
-        transposed: OnceLock<Csr>,
+        transposed: OnceLock<Box<Csr>>,
     },
 }
 
@@ -280,7 +280,7 @@ impl Factor {
                 };
                 // diag(Aᵀ) = diag(A): the same Jacobi preconditioner
                 let m = if transpose && !*symmetric {
-                    transposed.get_or_init(|| a.transpose())
+                    transposed.get_or_init(|| Box::new(a.transpose()))
                 } else {
                     a
                 };
