@@ -113,8 +113,10 @@ def test_duplicates_single_point_and_shapes():
     assert tree.n == 4 and tree.m == 2
     data = tree.data
     np.testing.assert_array_equal(data, pts)
-    data[0, 0] = 99.0  # a copy
-    assert tree.data[0, 0] == 0.0
+    # one read-only array, kept once (no copy per access)
+    assert tree.data is data and not data.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        data[0, 0] = 99.0
 
 
 def test_copy_and_noncontiguous_input():
@@ -178,10 +180,9 @@ def test_local_h_1d_input_and_duplicates():
 @pytest.mark.parametrize(
     "bad, match",
     [
-        (np.zeros((5, 4)), "d in"),
+        (np.zeros((5, 7)), "d in"),
         (np.zeros((2, 3, 2)), "shape"),
         (np.array([[0.0, np.nan], [1.0, 1.0]]), "non-finite"),
-        (np.zeros((0, 2)), "at least 1"),
         ([["a", "b"]], "numeric"),
     ],
 )

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 
 use super::convert::{as_mask, as_points, as_triangles, csr_to_py, CsrParts};
 use crate::geometry::delaunay::Triangulation;
+use crate::geometry::voronoi::diagram::{cell_polygons, Diagram};
 use crate::geometry::voronoi::{
     periodic_extension, Dual, PeriodicExtension, PeriodicOutcome, Rect,
 };
@@ -258,8 +259,91 @@ fn voronoi_box_operators<'py>(
     Ok(mats.into_iter().map(|m| csr_to_py(py, m)).collect())
 }
 
+/// `usize` index to intp, the "none" sentinel to −1.
+#[allow(clippy::cast_possible_wrap)]
+fn intp_or_minus_one(x: usize) -> isize {
+    if x == usize::MAX {
+        -1
+    } else {
+        x as isize
+    }
+}
+
+/// The unbounded Voronoi diagram of `points` in scipy's layout
+/// (`crate::geometry::voronoi::diagram`): `(vertices (V, 2), ridge_points (R, 2),
+/// ridge_vertices (R, 2), region_ptr (N + 1,), region_vertices)`, −1 at infinity.
+#[allow(clippy::type_complexity)]
+#[pyfunction]
+fn voronoi_diagram<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<isize>>,
+    Bound<'py, PyArray2<isize>>,
+    Bound<'py, PyArray1<isize>>,
+    Bound<'py, PyArray1<isize>>,
+)> {
+    let pts = as_points::<2>(&points)?;
+    let d =
+        py.detach(|| -> crate::Result<Diagram> { Ok(Diagram::new(&Triangulation::new(pts)?)) })?;
+    let nr = d.ridge_points.len();
+    let rp: Vec<isize> = d
+        .ridge_points
+        .as_flattened()
+        .iter()
+        .map(|&x| intp_or_minus_one(x))
+        .collect();
+    let rv: Vec<isize> = d
+        .ridge_vertices
+        .as_flattened()
+        .iter()
+        .map(|&x| intp_or_minus_one(x))
+        .collect();
+    let reg: Vec<isize> = d
+        .region_vertices
+        .iter()
+        .map(|&x| intp_or_minus_one(x))
+        .collect();
+    Ok((
+        vec2_to_py(py, &d.vertices)?,
+        rp.into_pyarray(py).reshape([nr, 2])?,
+        rv.into_pyarray(py).reshape([nr, 2])?,
+        super::convert::usize_to_numpy(py, d.region_ptr),
+        reg.into_pyarray(py),
+    ))
+}
+
+/// Closed cell polygons `(indptr, vertices (K, 2))` of the first `ncells` points of a
+/// triangulation, each `start = (x0, y0, x1, y1)` clipped by its bisectors.
+#[allow(clippy::type_complexity)]
+#[pyfunction]
+fn voronoi_cells<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+    triangles: PyReadonlyArray2<'_, isize>,
+    ncells: usize,
+    start: (f64, f64, f64, f64),
+) -> PyResult<(Bound<'py, PyArray1<isize>>, Bound<'py, PyArray2<f64>>)> {
+    let pts = as_points::<2>(&points)?;
+    let tri = as_triangles(&triangles, "triangles")?;
+    if ncells > pts.len() {
+        return Err(PyValueError::new_err(format!(
+            "ncells ({ncells}) exceeds the number of points ({})",
+            pts.len()
+        )));
+    }
+    let (ptr, verts) = py.detach(|| cell_polygons(pts, &tri, ncells, rect(start)))?;
+    Ok((
+        super::convert::usize_to_numpy(py, ptr),
+        vec2_to_py(py, &verts)?,
+    ))
+}
+
 /// Register the classes and functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(voronoi_diagram, m)?)?;
+    m.add_function(wrap_pyfunction!(voronoi_cells, m)?)?;
     m.add_function(wrap_pyfunction!(voronoi_box_operators, m)?)?;
     m.add_class::<PyDual>()?;
     m.add_class::<PyPeriodicExtension>()?;

@@ -50,6 +50,12 @@ class Delaunay:
     merged : (N,) ndarray of intp
         ``merged[i]`` is the representative of point ``i`` (``i`` if it is not a
         duplicate).
+    ndim : int
+        2.
+    transform, vertex_to_simplex, coplanar, equations : ndarray
+        scipy's barycentric transforms, a triangle per vertex, the merged duplicates and
+        the lifted plane equations (see each attribute; docs/scipy-parity.md lists
+        the differences from :class:`scipy.spatial.Delaunay`).
 
     Raises
     ------
@@ -88,6 +94,11 @@ class Delaunay:
     -1
     """
 
+    ndim = 2
+    furthest_site = False
+    paraboloid_scale = 1.0
+    paraboloid_shift = 0.0
+
     def __init__(self, points, duplicates: str = "raise"):
         if duplicates not in _DUPLICATES:
             raise ValueError(f"duplicates must be one of {_DUPLICATES}, got {duplicates!r}")
@@ -101,6 +112,11 @@ class Delaunay:
         self.neighbors = self._tri.neighbors()
         self.hull = self._tri.hull()
         self.merged = self._tri.merged()
+        self._duplicates = duplicates
+
+    def __reduce__(self):
+        # rebuilt from the points: the triangulation depends only on the point set
+        return (_rebuild, (self.points, self._duplicates))
 
     @property
     def npoints(self) -> int:
@@ -135,13 +151,129 @@ class Delaunay:
         """
         return self._tri.vertex_neighbor_vertices()
 
-    def find_simplex(self, xi) -> np.ndarray:
+    @property
+    def min_bound(self) -> np.ndarray:
+        """Smallest coordinates of the points, ``(2,)``."""
+        return self.points.min(axis=0)
+
+    @property
+    def max_bound(self) -> np.ndarray:
+        """Largest coordinates of the points, ``(2,)``."""
+        return self.points.max(axis=0)
+
+    @cached_property
+    def transform(self) -> np.ndarray:
+        """(M, 3, 2) ndarray: affine maps to barycentric coordinates (scipy's layout).
+
+        For triangle ``s`` with vertices ``v0, v1, v2``, ``T = transform[s, :2]`` is the
+        inverse of ``[v0 - v2, v1 - v2]`` (as columns) and ``r = transform[s, 2]`` is
+        ``v2``, so ``c = T @ (x - r)`` are the first two barycentric coordinates of ``x``
+        and ``1 - c.sum()`` the third. As scipy, a triangle whose matrix is too badly
+        conditioned for the inverse to mean anything (reciprocal 1-norm condition
+        number below ``1000 * eps``, a sliver) gets NaN (every triangle has positive
+        area by the exact orientation test, but a sliver's transform is noise).
+        """
+        v = self.points[self.simplices]
+        r = v[:, 2, :]
+        a = v[:, 0, :] - r  # first column
+        b = v[:, 1, :] - r  # second column
+        det = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
+        out = np.empty((self.nsimplex, 3, 2))
+        out[:, 0, 0] = b[:, 1] / det
+        out[:, 0, 1] = -b[:, 0] / det
+        out[:, 1, 0] = -a[:, 1] / det
+        out[:, 1, 1] = a[:, 0] / det
+        out[:, 2, :] = r
+        norm = np.maximum(np.abs(a).sum(axis=1), np.abs(b).sum(axis=1))  # ||A||_1
+        inv = np.abs(out[:, :2, :]).sum(axis=1).max(axis=1)  # ||A^-1||_1
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rcond = 1.0 / (norm * inv)
+        out[~(rcond >= 1000 * np.finfo(float).eps)] = np.nan
+        return out
+
+    @cached_property
+    def vertex_to_simplex(self) -> np.ndarray:
+        """(N,) ndarray of intp: a triangle holding each vertex (the lowest-numbered one);
+        a merged duplicate gets the triangle of its representative."""
+        n = self.npoints
+        v2s = np.full(n, self.nsimplex, dtype=np.intp)
+        ids = np.repeat(np.arange(self.nsimplex, dtype=np.intp), 3)
+        np.minimum.at(v2s, self.simplices.ravel(), ids)
+        return v2s[self.merged]
+
+    @cached_property
+    def coplanar(self) -> np.ndarray:
+        """(K, 3) ndarray of intp: the merged duplicates as scipy reports coplanar points,
+        rows ``(point, a triangle of its representative, representative)``; empty
+        unless ``duplicates="merge"`` merged some."""
+        dup = np.flatnonzero(self.merged != np.arange(self.npoints))
+        rep = self.merged[dup]
+        return np.column_stack([dup, self.vertex_to_simplex[rep], rep]).astype(np.intp)
+
+    def lift_points(self, x) -> np.ndarray:
+        """Lift points onto the paraboloid: ``(x, y) -> (x, y, x² + y²)``.
+
+        Parameters
+        ----------
+        x : (..., 2) array_like
+
+        Returns
+        -------
+        z : (..., 3) ndarray
+        """
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim == 0 or x.shape[-1] != 2:
+            raise ValueError(f"x must have shape (..., 2), got {x.shape}")
+        sq = (x**2).sum(axis=-1, keepdims=True)
+        return np.concatenate(
+            [x, self.paraboloid_scale * sq + self.paraboloid_shift], axis=-1
+        )
+
+    @cached_property
+    def equations(self) -> np.ndarray:
+        """(M, 4) ndarray: plane ``n · z + offset = 0`` of each lifted triangle, ``n`` a
+        unit normal pointing down (negative last component)."""
+        z = self.lift_points(self.points)[self.simplices]
+        nrm = np.cross(z[:, 0] - z[:, 2], z[:, 1] - z[:, 2])
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        nrm *= -np.sign(nrm[:, 2:3])
+        off = -(nrm * z[:, 2]).sum(axis=1)
+        return np.column_stack([nrm, off])
+
+    def plane_distance(self, xi) -> np.ndarray:
+        """Signed distance of the lifted point ``xi`` to the lifted plane of every triangle.
+
+        Parameters
+        ----------
+        xi : (2,) array_like
+
+        Returns
+        -------
+        d : (M,) ndarray
+            ``equations[:, :3] @ lift(xi) + equations[:, 3]``; positive for the triangles
+            whose circumcircle holds ``xi`` (its lift lies below their plane).
+        """
+        x = np.asarray(xi, dtype=np.float64)
+        if x.shape != (2,):
+            raise ValueError(f"xi must have shape (2,), got {x.shape}")
+        eq = self.equations
+        return eq[:, :3] @ self.lift_points(x) + eq[:, 3]
+
+    def find_simplex(self, xi, bruteforce: bool = False, tol: float | None = None) -> np.ndarray:
         """Triangle containing each query point (walking point location).
 
         Parameters
         ----------
         xi : (..., 2) array_like
             Finite query coordinates.
+        bruteforce : bool, optional
+            Accepted for scipy compatibility. The walk uses exact orientation tests, so it
+            never misses a containing triangle and a brute-force scan would give the
+            same answer.
+        tol : float, optional
+            If given (>= 0), a point outside the hull is assigned a hull triangle in
+            which all its barycentric coordinates are ``>= -tol`` (the lowest-numbered
+            such triangle), as scipy's tolerance does; ``None`` (default): exact.
 
         Returns
         -------
@@ -150,12 +282,30 @@ class Delaunay:
             edge or vertex get one of the incident triangles), ``-1`` outside the
             convex hull.
         """
+        del bruteforce
         x = np.asarray(xi, dtype=np.float64)
         if x.ndim == 0 or x.shape[-1] != 2:
             raise ValueError(f"xi must have shape (..., 2), got {x.shape}")
         shape = x.shape[:-1]
         flat = as_points(x.reshape(-1, 2), name="xi", dims=(2,), min_points=0)
-        return self._tri.find_simplex(flat).reshape(shape)
+        res = self._tri.find_simplex(flat)
+        if tol is not None:
+            tol = float(tol)
+            if not (np.isfinite(tol) and tol >= 0):
+                raise ValueError(f"tol must be finite and >= 0, got {tol}")
+            out = np.flatnonzero(res == -1)
+            if out.size and tol > 0:
+                hull_t = np.flatnonzero((self.neighbors == -1).any(axis=1))
+                tr = self.transform[hull_t]
+                for c0 in range(0, out.size, 1024):
+                    at = out[c0 : c0 + 1024]
+                    d = flat[at][:, None, :] - tr[None, :, 2, :]
+                    c2 = np.einsum("tij,qtj->qti", tr[:, :2, :], d)
+                    c = np.concatenate([c2, 1.0 - c2.sum(axis=-1, keepdims=True)], axis=-1)
+                    ok = (c >= -tol).all(axis=-1)
+                    has = ok.any(axis=1)
+                    res[at[has]] = hull_t[ok.argmax(axis=1)[has]]
+        return res.reshape(shape)
 
     def sanity_check(self) -> None:
         """Check every invariant of the triangulation with exact predicates.
@@ -176,3 +326,8 @@ class Delaunay:
 
     def __repr__(self) -> str:
         return f"Delaunay(npoints={self.npoints}, nsimplex={self.nsimplex}, nhull={self.hull.size})"
+
+
+def _rebuild(points, duplicates):
+    """Unpickle a :class:`Delaunay` (``Delaunay.__reduce__``)."""
+    return Delaunay(points, duplicates=duplicates)

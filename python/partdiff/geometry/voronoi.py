@@ -23,6 +23,7 @@ Operators (all ``(N, N)`` CSR acting on nodal values):
 
 from __future__ import annotations
 
+import itertools
 import math
 from functools import cached_property
 
@@ -34,7 +35,17 @@ from .._validate import as_points
 
 __all__ = ["Voronoi"]
 
-_CLOSURES = ("box", "periodic")
+_CLOSURES = ("box", "periodic", "unbounded")
+_DUAL_ATTRS = (
+    "areas",
+    "edges",
+    "face_lengths",
+    "face_midpoints",
+    "unit_vectors",
+    "distances",
+    "c",
+    "wall_vectors",
+)
 
 
 def _triangulate(points: np.ndarray) -> np.ndarray:
@@ -60,17 +71,24 @@ def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:
     return b
 
 
-def _periodic_dual(points: np.ndarray, period) -> _core.VoronoiDual:
-    """Periodic dual: grow the ghost margin until the triangulation closes every cell."""
+def _periodic_parts(points: np.ndarray, period):
+    """Periodic dual, ghost extension and its triangles: grow the ghost margin until the
+    triangulation closes every cell."""
     x0, y0, x1, y1 = period
     margin = 4.0 * math.sqrt((x1 - x0) * (y1 - y0) / len(points))
     for _ in range(10):
         ext = _core.PeriodicExtension(points, period, margin)
-        dual, need = _core.VoronoiDual.try_periodic(ext, _triangulate(ext.points))
+        tri = _triangulate(ext.points)
+        dual, need = _core.VoronoiDual.try_periodic(ext, tri)
         if dual is not None:
-            return dual
+            return dual, ext, tri
         margin = max(2.0 * margin, 1.05 * need) if math.isfinite(need) else 2.0 * margin
     raise ValueError(f"periodic Voronoi: no ghost margin up to {margin} closes every cell")
+
+
+def _periodic_dual(points: np.ndarray, period) -> _core.VoronoiDual:
+    """Periodic dual: grow the ghost margin until the triangulation closes every cell."""
+    return _periodic_parts(points, period)[0]
 
 
 class Voronoi:
@@ -81,10 +99,12 @@ class Voronoi:
     points : (N, 2) array_like
         Particle positions. For ``closure="box"`` they must lie in the box, for
         ``closure="periodic"`` in ``[x0, x1) x [y0, y1)``.
-    closure : {"box", "periodic", None}, optional
+    closure : {"box", "periodic", "unbounded", None}, optional
         ``"box"`` (or ``None``) clips the cells to ``box`` (walls are not faces; a face the box
         clips away keeps its edge with length 0). ``"periodic"`` makes ``box`` the
-        period and closes the cells with ghost images. Default ``"box"``.
+        period and closes the cells with ghost images. ``"unbounded"``: only the
+        unclipped diagram of scipy's attributes (points anywhere, ``box`` unused; the
+        dual attributes and operators need a closure). Default ``"box"``.
     box : (4,) tuple of float, optional
         ``(x0, y0, x1, y1)``. Default ``(0, 0, 1, 1)``.
 
@@ -112,6 +132,22 @@ class Voronoi:
         ``sum_b A_ab u_ab + wall_vectors[a] = 0`` for every cell (it is zero for cells
         off the walls and in the periodic closure).
 
+    Notes
+    -----
+    scipy's attributes describe the **unbounded** Voronoi diagram of ``points`` for every
+    closure (computed on first access, in Rust; docs/scipy-parity.md):
+
+    * ``vertices`` (V, 2): circumcentres of the Delaunay triangles, one per exactly
+      cocircular cluster (a grid square gives one vertex);
+    * ``ridge_points`` (R, 2) and ``ridge_vertices`` (list of ``[v1, v2]``): a ridge per
+      Delaunay edge of non-zero face length, ``-1`` for the vertex at infinity;
+    * ``regions`` (list of lists, counter-clockwise, ``-1`` where a hull cell opens)
+      and ``point_region`` (``regions[point_region[a]]`` is the region of point ``a``;
+      here ``point_region[a] == a``), ``ridge_dict``, ``furthest_site = False``;
+
+    so :func:`scipy.spatial.voronoi_plot_2d` draws the diagram. ``cells`` gives the
+    closed cells of the closure as polygons.
+
     Examples
     --------
     >>> import numpy as np
@@ -126,15 +162,23 @@ class Voronoi:
         if closure not in _CLOSURES:
             raise ValueError(f"closure must be one of {_CLOSURES}, got {closure!r}")
         b = _as_box(box)
-        pts = as_points(points, dims=(2,), min_points=3 if closure == "box" else 1)
+        pts = as_points(points, dims=(2,), min_points=1 if closure == "periodic" else 3)
+        if pts is points or not pts.flags.owndata:  # never alias the caller's array
+            pts = pts.copy()
+        pts.flags.writeable = False
         self.points = pts
         self.closure = closure
         self.box = b
+        self._ext = self._ext_tri = None
+        if closure == "unbounded":
+            self._dual = None
+            _ = self._diagram  # triangulate now: bad input fails here
+            return
         if closure == "box":
             # triangulated in Rust: no round trip of the triangles through numpy
             self._dual = _core.VoronoiDual.from_points_box(pts, b)
         else:
-            self._dual = _periodic_dual(pts, b)
+            self._dual, self._ext, self._ext_tri = _periodic_parts(pts, b)
         d = self._dual
         self.areas = d.areas
         self.edges = d.edges
@@ -145,10 +189,108 @@ class Voronoi:
         self.c = d.c
         self.wall_vectors = d.wall_vectors
 
+    def __reduce__(self):
+        # rebuilt from the points and options (the construction is deterministic)
+        return (_rebuild, (self.points, self.closure, self.box))
+
+    def __getattr__(self, name):
+        # only called for missing attributes: the dual ones of the unbounded diagram
+        if name in _DUAL_ATTRS:
+            raise AttributeError(
+                f"Voronoi.{name} needs a closed diagram (closure='box' or 'periodic'), "
+                f"this one has closure={self.closure!r}"
+            )
+        raise AttributeError(f"'Voronoi' object has no attribute {name!r}")
+
+    def _require_dual(self):
+        if self._dual is None:
+            raise ValueError(
+                "the Voronoi operators need a closed diagram (closure='box' or 'periodic'), "
+                f"this one has closure={self.closure!r}"
+            )
+        return self._dual
+
     @property
     def n(self) -> int:
         """Number of particles ``N``."""
-        return self._dual.n
+        return int(self.points.shape[0])
+
+    # -- scipy.spatial.Voronoi attributes (the unbounded diagram) -----------------------
+
+    ndim = 2
+    furthest_site = False
+
+    @property
+    def npoints(self) -> int:
+        """Number of input points."""
+        return self.n
+
+    @property
+    def min_bound(self) -> np.ndarray:
+        """Smallest coordinates of the points, ``(2,)``."""
+        return self.points.min(axis=0)
+
+    @property
+    def max_bound(self) -> np.ndarray:
+        """Largest coordinates of the points, ``(2,)``."""
+        return self.points.max(axis=0)
+
+    @cached_property
+    def _diagram(self):
+        return _core.voronoi_diagram(self.points)
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(V, 2) ndarray: Voronoi vertices of the unbounded diagram."""
+        return self._diagram[0]
+
+    @property
+    def ridge_points(self) -> np.ndarray:
+        """(R, 2) ndarray of intp: the two points ``a < b`` each ridge separates."""
+        return self._diagram[1]
+
+    @cached_property
+    def ridge_vertices(self) -> list[list[int]]:
+        """List of ``[v1, v2]`` per ridge (vertex indices, ``-1`` at infinity, first)."""
+        return self._diagram[2].tolist()
+
+    @cached_property
+    def regions(self) -> list[list[int]]:
+        """Vertex indices of each point's region, counter-clockwise; ``-1`` marks where a
+        region is unbounded. ``regions[point_region[a]]`` belongs to point ``a``."""
+        ptr, verts = self._diagram[3], self._diagram[4]
+        flat, p = verts.tolist(), ptr.tolist()
+        return [flat[a:b] for a, b in itertools.pairwise(p)]
+
+    @cached_property
+    def point_region(self) -> np.ndarray:
+        """(N,) ndarray of intp: index of each point's region in ``regions`` (the identity)."""
+        return np.arange(self.n, dtype=np.intp)
+
+    @cached_property
+    def ridge_dict(self) -> dict:
+        """``{(a, b): [v1, v2]}`` for every ridge."""
+        return dict(zip(map(tuple, self.ridge_points.tolist()), self.ridge_vertices, strict=True))
+
+    @cached_property
+    def cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """Closed cells of the closure as polygons, CSR ``(indptr, vertices)``.
+
+        Cell ``a`` is ``vertices[indptr[a]:indptr[a + 1]]``, a ``(k, 2)`` counter-clockwise
+        polygon: clipped to ``box`` for ``closure="box"``; for ``closure="periodic"`` the
+        periodic cell around point ``a`` in the plane (it may reach across the period
+        boundary; its area is ``areas[a]``). Not available for ``"unbounded"``.
+        """
+        if self.closure == "unbounded":
+            raise ValueError("cells needs a closed diagram (closure='box' or 'periodic')")
+        if self.closure == "box":
+            from .delaunay import Delaunay
+
+            return _core.voronoi_cells(self.points, Delaunay(self.points).simplices, self.n, self.box)
+        m = self._ext.margin
+        x0, y0, x1, y1 = self.box
+        start = (x0 - 2 * m, y0 - 2 * m, x1 + 2 * m, y1 + 2 * m)
+        return _core.voronoi_cells(self._ext.points, self._ext_tri, self.n, start)
 
     @cached_property
     def volume_gradient(self):
@@ -158,7 +300,7 @@ class Voronoi:
         particle moved: ``A_ab (u_ab/2 - c_ab/r_ab)`` for ``b != a`` and
         ``-sum_{b != a} dV_b/dr_a`` on the diagonal. Columns sum to zero.
         """
-        x, y = self._dual.volume_gradient()
+        x, y = self._require_dual().volume_gradient()
         return csr_from_parts(x), csr_from_parts(y)
 
     def gradient(self):
@@ -169,7 +311,7 @@ class Voronoi:
         Gx, Gy : (N, N) scipy.sparse.csr_array
             ``grad p ~ (Gx @ p, Gy @ p)``.
         """
-        x, y = self._dual.gradient()
+        x, y = self._require_dual().gradient()
         return csr_from_parts(x), csr_from_parts(y)
 
     def divergence(self):
@@ -180,16 +322,21 @@ class Voronoi:
         Dx, Dy : (N, N) scipy.sparse.csr_array
             ``div v ~ Dx @ vx + Dy @ vy``.
         """
-        x, y = self._dual.divergence()
+        x, y = self._require_dual().divergence()
         return csr_from_parts(x), csr_from_parts(y)
 
     def divgrad(self):
         """The div-grad Laplacian ``Dx @ Gx + Dy @ Gy``, an ``(N, N)`` csr_array."""
-        return csr_from_parts(self._dual.divgrad())
+        return csr_from_parts(self._require_dual().divgrad())
 
     def covolume_laplacian(self):
         """Covolume Laplacian ``(1/V_a) sum_b (A_ab/r_ab)(f_b - f_a)``, ``(N, N)`` csr_array."""
-        return csr_from_parts(self._dual.covolume_laplacian())
+        return csr_from_parts(self._require_dual().covolume_laplacian())
 
     def __repr__(self) -> str:
         return f"Voronoi(n={self.n}, closure={self.closure!r}, box={self.box})"
+
+
+def _rebuild(points, closure, box):
+    """Unpickle a :class:`Voronoi` (``Voronoi.__reduce__``)."""
+    return Voronoi(points, closure=closure, box=box)

@@ -49,10 +49,16 @@
 mod batch;
 mod build;
 mod groups;
+mod metric;
+mod pairs;
+mod periodic;
 mod query;
+mod search;
 
 use crate::{Error, Result};
 pub use batch::DEFAULT_LEAFSIZE;
+pub use metric::{Metric, Minkowski};
+pub use pairs::NodeWeights;
 use rayon::prelude::*;
 
 /// One neighbour of a query point.
@@ -222,3 +228,5 @@ impl<const D: usize> KdTree<D> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_metric;

@@ -71,6 +71,7 @@
 //! total area is fixed.
 
 pub(crate) mod clip;
+pub mod diagram;
 mod faces;
 pub mod periodic;
 pub(crate) mod stencil;
