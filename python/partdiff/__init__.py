@@ -24,6 +24,8 @@ from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
+from .particles import Particles
+from .sweeps import sweep
 
 try:
     __version__ = version("partdiff")
@@ -36,6 +38,7 @@ __all__ = [
     "Delaunay",
     "GeometryError",
     "KDTree",
+    "Particles",
     "Voronoi",
     "__version__",
     "consistency_residuals",
@@ -48,6 +51,7 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
+    "sweep",
     "symmetry_defect",
     "test_function",
 ]

@@ -56,7 +56,7 @@ mod query;
 mod search;
 
 use crate::{Error, Result};
-pub use batch::DEFAULT_LEAFSIZE;
+pub use batch::{NeighbourIndex, DEFAULT_LEAFSIZE};
 pub use metric::{Metric, Minkowski};
 pub use pairs::NodeWeights;
 use rayon::prelude::*;

@@ -277,6 +277,53 @@ pub fn cell_polygons(
     Ok((ptr, rows.into_iter().flatten().collect()))
 }
 
+/// Cell polygons of `points` clipped to `rect` (points inside it), triangulating here.
+///
+/// # Errors
+/// As [`Triangulation::new`] and [`cell_polygons`]; points outside `rect`.
+pub fn box_cell_polygons(points: &[[f64; 2]], rect: Rect) -> Result<(Vec<usize>, Vec<[f64; 2]>)> {
+    rect.validate()?;
+    super::check_inside(points, rect)?;
+    let tri = Triangulation::new(points)?;
+    cell_polygons(points, &tri.triangles, points.len(), rect)
+}
+
+/// Periodic cell polygons of `points` in the period `rect`: ghost images within a
+/// margin are triangulated with the originals, the margin growing until the periodic
+/// module's test says every original's triangles are those of the periodic tiling
+/// (`PeriodicExtension::margin_needed`), then the originals' cells are clipped out of
+/// the rectangle grown by twice the margin (they are closed by their neighbours).
+///
+/// # Errors
+/// As [`super::periodic_extension`] and [`Triangulation::new`]; no margin up to ten
+/// doublings closes the cells.
+pub fn periodic_cell_polygons(
+    points: &[[f64; 2]],
+    rect: Rect,
+) -> Result<(Vec<usize>, Vec<[f64; 2]>)> {
+    rect.validate()?;
+    #[allow(clippy::cast_precision_loss)]
+    let mut m = 4.0 * (rect.area() / points.len().max(1) as f64).sqrt();
+    for _ in 0..10 {
+        let ext = super::periodic_extension(points, rect, m)?;
+        let tri = Triangulation::new(&ext.points)?;
+        let needed = ext.margin_needed(&tri.triangles)?;
+        if needed <= ext.margin {
+            let g = 2.0 * ext.margin;
+            let start = Rect::new(rect.x0 - g, rect.y0 - g, rect.x1 + g, rect.y1 + g);
+            return cell_polygons(&ext.points, &tri.triangles, points.len(), start);
+        }
+        m = if needed.is_finite() {
+            (2.0 * m).max(1.05 * needed)
+        } else {
+            2.0 * m
+        };
+    }
+    Err(crate::Error::InvalidInput(format!(
+        "periodic cells: no ghost margin up to {m} gives a closed triangulation"
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -306,6 +353,25 @@ mod tests {
         let corner = &d.region_vertices[d.region_ptr[0]..d.region_ptr[1]];
         assert_eq!(corner.len(), 2);
         assert_eq!(corner[1], NONE);
+    }
+
+    #[test]
+    fn periodic_cells_tile_the_period() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        let mut rng = SmallRng::seed_from_u64(5);
+        let pts: Vec<[f64; 2]> = (0..200).map(|_| [rng.random(), rng.random()]).collect();
+        let (ptr, verts) = periodic_cell_polygons(&pts, Rect::new(0.0, 0.0, 1.0, 1.0)).unwrap();
+        let mut total = 0.0;
+        for a in 0..pts.len() {
+            let poly = &verts[ptr[a]..ptr[a + 1]];
+            let mut a2 = 0.0;
+            for i in 0..poly.len() {
+                let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+                a2 += p[0] * q[1] - p[1] * q[0];
+            }
+            total += 0.5 * a2;
+        }
+        assert!((total - 1.0).abs() < 1e-12);
     }
 
     #[test]
