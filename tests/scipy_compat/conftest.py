@@ -85,170 +85,122 @@ QHULL = types.SimpleNamespace(
 
 # (module, regex on the test id after "::", reason). Every group says why partdiff has
 # no such feature or differs on purpose.
+_KD, _QH = "kdtree", "qhull"
 NOT_APPLICABLE = [
+    # ---- test_scipy_kdtree.py
     (
-        'kdtree',
-        (
-            '^Test_rectangle::|^test_distance_(l2|l1|linf|vectorization)$|^test_dis'
-            'tance_matrix(_looping)?$'
-        ),
-        (
-            "tests scipy's own helpers (Rectangle, minkowski_distance, distance_matrix), "
-            'no kd-tree: they would run scipy, not partdiff'
-        ),
+        _KD,
+        (r"^Test_rectangle::|^test_distance_(l2|l1|linf|vectorization)$"
+        r"|^test_distance_matrix(_looping)?$"),
+        ("tests scipy's own helpers (Rectangle, minkowski_distance, distance_matrix), "
+        "no kd-tree: they would run scipy, not partdiff"),
     ),
     (
-        'kdtree',
-        (
-            '^test_kdtree_comparisons$|^test_ckdtree_view$|^test_kdtree_tree_access'
-            '$|^test_kdtree_duplicated_inputs\\['
-        ),
-        (
-            "node objects (tree, size, KDTree.node, cKDTreeNode): partdiff's tree is "
-            'implicit (no node objects)'
-        ),
+        _KD,
+        (r"^test_kdtree_comparisons$|^test_ckdtree_view$|^test_kdtree_tree_access$"
+        r"|^test_kdtree_duplicated_inputs\["),
+        ("node objects (tree, size, KDTree.node, cKDTreeNode): partdiff's tree is "
+        "implicit (no node objects)"),
     ),
     (
-        'kdtree',
-        '^test_kdtree_attributes$',
-        (
-            "partdiff's default leafsize is 16 (not 10) and data is a read-only copy (not"
-            " the caller's array)"
-        ),
+        _KD,
+        r"^test_kdtree_attributes$",
+        ("partdiff's default leafsize is 16 (not 10) and data is a read-only copy "
+        "(not the caller's array)"),
     ),
     (
-        'kdtree',
-        '^Test_vectorization_KDTree::test_single_query$',
-        (
-            "a single query's index is a Python int (cKDTree's convention), not a numpy "
-            'integer'
-        ),
+        _KD,
+        r"^Test_vectorization_KDTree::test_single_query$",
+        ("a single query's index is a Python int (cKDTree's convention), not a numpy "
+        "integer"),
     ),
     (
-        'kdtree',
-        '^test_ckdtree_parallel\\[',
-        (
-            "workers=-1 uses rayon's pool; partdiff never asks os.cpu_count (no "
-            'NotImplementedError)'
-        ),
+        _KD,
+        r"^test_ckdtree_parallel\[",
+        ("workers=-1 uses rayon's pool; partdiff never asks os.cpu_count (no "
+        "NotImplementedError)"),
     ),
     (
-        'kdtree',
-        '^test_kdtree_complex_data$|^test_kdtree_nan$|^test_nonfinite_inputs_gh_18223$',
-        (
-            "error wording: partdiff's input coercion raises ValueError('... non-finite "
-            "coordinates ...') and rejects complex input through numpy's cast, not "
-            "scipy's messages"
-        ),
+        _KD,
+        r"^test_kdtree_complex_data$|^test_kdtree_nan$|^test_nonfinite_inputs_gh_18223$",
+        ("error wording: partdiff's input coercion raises ValueError('... non-finite "
+        "coordinates ...') and rejects complex input through numpy's cast, not with "
+        "scipy's messages"),
     ),
     (
-        'kdtree',
-        '^Test_sorted_query_ball_point_c?KDTree::test_return_sorted_(None|True)$',
-        (
-            '1-D trees: an (M,) query array is M points on the line in partdiff, so a '
-            '(1,) query returns a length-1 array of lists, not one list'
-        ),
+        _KD,
+        r"^Test_sorted_query_ball_point_c?KDTree::test_return_sorted_(None|True)$",
+        ("1-D trees: an (M,) query array is M points on the line in partdiff, so a (1,) "
+        "query returns a length-1 array of lists, not one list"),
+    ),
+    # ---- test_scipy_qhull.py
+    (_QH, r"^Test_Qhull::", "Qhull internals (_Qhull object)"),
+    (
+        _QH,
+        (r"^TestUtilities::test_(volume_area|random_volume_area"
+        r"|incremental_volume_area_random_input)$|^TestConvexHull::"),
+        ("ConvexHull: partdiff has no convex-hull class (Delaunay.hull / convex_hull "
+        "give the 2-D hull)"),
+    ),
+    (_QH, r"^Test_HalfspaceIntersection::", "HalfspaceIntersection: not offered"),
+    (
+        _QH,
+        (r"^TestUtilities::test_find_simplex$|^TestUtilities::test_convex_hull$"
+        r"|^TestDelaunay::test_2d_square$"),
+        ("Qhull's triangle (and hull edge) numbering and vertex order: partdiff's "
+        "triangles are the same set, counter-clockwise, in its own order"),
     ),
     (
-        'qhull',
-        '^Test_Qhull::',
-        'Qhull internals (_Qhull object)',
+        _QH,
+        r"^TestUtilities::test_more_barycentric_transforms$|^TestDelaunay::test_nd_simplex$",
+        "Delaunay in 3 or more dimensions: partdiff triangulates in 2-D only",
     ),
     (
-        'qhull',
-        (
-            '^TestUtilities::test_(volume_area|random_volume_area|incremental_volum'
-            'e_area_random_input)$|^TestConvexHull::'
-        ),
-        (
-            'ConvexHull: partdiff has no convex-hull class (Delaunay.hull / convex_hull '
-            'give the 2-D hull)'
-        ),
+        _QH,
+        (r"^TestDelaunay::test_joggle$|^TestDelaunay::test_furthest_site$"
+        r"|^TestDelaunay::test_incremental\[|^TestVoronoi::test_incremental\["
+        r"|^TestVoronoi::test_furthest_site(_flag)?$"),
+        "Qhull modes: joggled input (QJ), furthest-site and incremental construction",
     ),
     (
-        'qhull',
-        '^Test_HalfspaceIntersection::',
-        'HalfspaceIntersection: not offered',
-    ),
-    (
-        'qhull',
-        (
-            '^TestUtilities::test_find_simplex$|^TestUtilities::test_convex_hull$|^'
-            'TestDelaunay::test_2d_square$'
-        ),
-        (
-            "Qhull's triangle (and hull edge) numbering and vertex order: partdiff's "
-            'triangles are the same set, counter-clockwise, in its own order'
-        ),
-    ),
-    (
-        'qhull',
-        (
-            '^TestUtilities::test_more_barycentric_transforms$|^TestDelaunay::test_'
-            'nd_simplex$'
-        ),
-        'Delaunay in 3 or more dimensions: partdiff triangulates in 2-D only',
-    ),
-    (
-        'qhull',
-        (
-            '^TestDelaunay::test_joggle$|^TestDelaunay::test_furthest_site$|^TestDe'
-            'launay::test_incremental\\[|^TestVoronoi::test_incremental\\[|^TestVoron'
-            'oi::test_furthest_site(_flag)?$'
-        ),
-        'Qhull modes: joggled input (QJ), furthest-site and incremental construction',
-    ),
-    (
-        'qhull',
-        (
-            '^TestVoronoi::test_point_region_structure\\[3-|^TestVoronoi::test_ridge'
-            's\\[random-[3-8]d\\]$'
-        ),
+        _QH,
+        (r"^TestVoronoi::test_point_region_structure\[3-"
+        r"|^TestVoronoi::test_ridges\[random-[3-8]d\]$"),
         "Voronoi in 3 or more dimensions: partdiff's diagram is 2-D",
     ),
     (
-        'qhull',
-        '^TestVoronoi::test_point_region_structure\\[2-\\d+-Qbb Qc Qz-1\\]$',
-        (
-            "Qhull's Qz option adds a point at infinity with an empty region; partdiff's "
-            'regions are exactly one per input point'
-        ),
+        _QH,
+        r"^TestVoronoi::test_point_region_structure\[2-\d+-Qbb Qc Qz-1\]$",
+        ("Qhull's Qz option adds a point at infinity with an empty region; partdiff's "
+        "regions are exactly one per input point"),
     ),
     (
-        'qhull',
-        '^TestUtilities::test_degenerate_barycentric_transforms$',
-        (
-            "asserts Qhull's count of NaN transforms (< 23): the exact Delaunay of this "
-            'point set has 31 slivers (reciprocal condition <= 14 eps, the next triangle '
-            'at 2e13 eps) that Qhull partly merges away; tests/test_parity.py runs the '
-            "test's other checks on the same points"
-        ),
+        _QH,
+        r"^TestUtilities::test_degenerate_barycentric_transforms$",
+        ("asserts Qhull's count of NaN transforms (< 23): the exact Delaunay of this "
+        "point set has 31 slivers (reciprocal condition <= 14 eps, the next triangle "
+        "at 2e13 eps) that Qhull partly merges away; tests/test_parity.py runs the "
+        "test's other checks on the same points"),
     ),
     (
-        'qhull',
-        '^TestVoronoi::test_ridges\\[pathological-2\\]$',
-        (
-            "partdiff's exact Delaunay keeps the eps-thin triangle (0, 3, 6) that Qhull "
-            "merges away; its Voronoi vertex lies at y = -4.5e15, where the test's 1e-6 "
-            'nudge is below the float resolution (the ridge itself is exact)'
-        ),
+        _QH,
+        r"^TestVoronoi::test_ridges\[pathological-2\]$",
+        ("partdiff's exact Delaunay keeps the eps-thin triangle (0, 3, 6) that Qhull "
+        "merges away; its Voronoi vertex lies at y = -4.5e15, where the test's 1e-6 "
+        "nudge is below the float resolution (the ridge itself is exact)"),
     ),
     (
-        'qhull',
-        '^TestVoronoi::test_simple$',
-        (
-            "compares Qhull's vertex numbering and the starting vertex of each region; "
-            "partdiff's vertices are the same set (test_parity checks them), numbered by "
-            'triangle'
-        ),
+        _QH,
+        r"^TestVoronoi::test_simple$",
+        ("compares Qhull's vertex numbering and the starting vertex of each region; "
+        "partdiff's vertices are the same set (tests/test_parity.py checks them), "
+        "numbered by triangle"),
     ),
     (
-        'qhull',
-        '^test_gh_20623\\[|^test_gh_21286$',
-        (
-            "error wording/type for malformed input: partdiff raises ValueError('... "
-            "shape (n, d) ...') where scipy says 'dimensions' or raises IndexError"
-        ),
+        _QH,
+        r"^test_gh_20623\[|^test_gh_21286$",
+        ("error wording/type for malformed input: partdiff raises ValueError('... shape "
+        "(n, d) ...') where scipy says 'dimensions' or raises IndexError"),
     ),
 ]
 
