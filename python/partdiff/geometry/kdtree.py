@@ -115,8 +115,8 @@ class KDTree:
     ----------
     data : (n, m) array_like, or (n,) for points on a line
         The points, ``m`` in 1..6; ``n = 0`` gives an empty tree (every query finds
-        nothing). The tree keeps its own read-only copy: later changes to ``data`` do
-        not affect it.
+        nothing). The tree keeps its own copy: later changes to ``data`` do not affect
+        it.
     leafsize : int, optional
         Maximum number of points in a leaf bucket. Default: 16.
     compact_nodes, copy_data, balanced_tree : bool, optional
@@ -132,7 +132,8 @@ class KDTree:
     n, m : int
         Number of points and dimension.
     data : (n, m) ndarray
-        The points (a read-only array kept once; no copy per access).
+        The points (a read-only array made on first access and kept; no copy per
+        access).
     leafsize : int
     maxes, mins : (m,) ndarray
         Bounding box of the data.
@@ -200,36 +201,44 @@ class KDTree:
                 period = None
         self._leafsize = leafsize
         self._period = period
-        if pts is data or not pts.flags.owndata:  # never alias the caller's array
-            pts = pts.copy()
-        pts.flags.writeable = False
-        self._data = pts
+        self._shape = pts.shape
         if pts.shape[0] == 0:
             self._tree = None
+            pts = pts.copy()
+            pts.flags.writeable = False
+            self._data = pts
         else:
             per_list = None if period is None else period.tolist()
             self._tree = _core.KDTree(pts, leafsize, per_list)
+            self._data = None  # the tree's copy, handed out on first access
 
     # -- pickling: rebuilt from the data and options (cheap and exact) ------------------
 
     def __reduce__(self):
-        return (_rebuild, (self._data, self._leafsize, self._period))
+        return (_rebuild, (self.data, self._leafsize, self._period))
 
     # -- attributes --------------------------------------------------------------------
 
     @property
     def n(self) -> int:
         """Number of points."""
-        return int(self._data.shape[0])
+        return int(self._shape[0])
 
     @property
     def m(self) -> int:
         """Dimension of the points."""
-        return int(self._data.shape[1])
+        return int(self._shape[1])
 
     @property
     def data(self) -> np.ndarray:
-        """The points, shape ``(n, m)``, read-only (the same array on every access)."""
+        """The points, shape ``(n, m)``, read-only (the same array on every access).
+
+        Copied out of the tree on first access only, so building a tree costs no
+        second copy of the points."""
+        if self._data is None:
+            d = self._tree.data()
+            d.flags.writeable = False
+            self._data = d
         return self._data
 
     @property
@@ -240,12 +249,12 @@ class KDTree:
     @property
     def maxes(self) -> np.ndarray:
         """Largest coordinate along each axis, ``(m,)``."""
-        return self._data.max(axis=0) if self.n else np.full(self.m, -np.inf)
+        return self.data.max(axis=0) if self.n else np.full(self.m, -np.inf)
 
     @property
     def mins(self) -> np.ndarray:
         """Smallest coordinate along each axis, ``(m,)``."""
-        return self._data.min(axis=0) if self.n else np.full(self.m, np.inf)
+        return self.data.min(axis=0) if self.n else np.full(self.m, np.inf)
 
     @property
     def boxsize(self) -> np.ndarray | None:
@@ -522,7 +531,7 @@ class KDTree:
         other = self._other(other)
         if other._tree is None or self.n == 0:
             return [[] for _ in range(self.n)]
-        return _rows(*other.query_radius(self._data, r, p=p, eps=eps))
+        return _rows(*other.query_radius(self.data, r, p=p, eps=eps))
 
     def query_pairs(self, r: float, p: float = 2.0, eps: float = 0, output_type: str = "set"):
         """All pairs of points of this tree within distance ``r`` of each other.
