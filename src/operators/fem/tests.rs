@@ -1024,7 +1024,10 @@ fn transpose_of_the_full_laplacian_is_its_adjoint() {
     for &h in &hull {
         b[h] = true;
     }
-    let f: Vec<f64> = pts.iter().map(|p| (3.0 * p[0]).sin() + p[1] * p[1]).collect();
+    let f: Vec<f64> = pts
+        .iter()
+        .map(|p| (3.0 * p[0]).sin() + p[1] * p[1])
+        .collect();
     let y: Vec<f64> = pts.iter().map(|p| (2.0 * p[1]).cos() - p[0]).collect();
     let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
     for solver in [MassSolver::Direct, MassSolver::Iterative] {
@@ -1037,14 +1040,21 @@ fn transpose_of_the_full_laplacian_is_its_adjoint() {
             let lap = mesh.full_laplacian_with(mask, rule, solver).unwrap();
             let (lf, lty) = (lap.apply(&f).unwrap(), lap.apply_transpose(&y).unwrap());
             let (p, q) = (dot(&lf, &y), dot(&f, &lty));
-            assert!((p - q).abs() <= 1e-10 * p.abs().max(1.0), "{rule:?} {solver:?}: {p} vs {q}");
+            assert!(
+                (p - q).abs() <= 1e-10 * p.abs().max(1.0),
+                "{rule:?} {solver:?}: {p} vs {q}"
+            );
         }
     }
     let lap = mesh
         .full_laplacian_with(Some(&b), MassBoundaryRule::Extrapolate, MassSolver::Direct)
         .unwrap();
     let n = pts.len();
-    let unit = |j: usize| (0..n).map(|i| f64::from(u8::from(i == j))).collect::<Vec<f64>>();
+    let unit = |j: usize| {
+        (0..n)
+            .map(|i| f64::from(u8::from(i == j)))
+            .collect::<Vec<f64>>()
+    };
     let cols: Vec<Vec<f64>> = (0..n).map(|j| lap.apply(&unit(j)).unwrap()).collect();
     for i in (0..n).step_by(37) {
         // Lᵀ e_i is row i of L, whose entry j is (L e_j)_i
