@@ -27,6 +27,9 @@ __all__ = [
     "fem_delaunay_triangles",
     "fem_periodic_triangles",
     "local_h",
+    "voronoi_box_cells",
+    "voronoi_diagram",
+    "voronoi_periodic_cells",
 ]
 
 class GeometryError(ValueError): ...
@@ -37,18 +40,45 @@ class ConvergenceError(RuntimeError):
 # -- kd-tree ------------------------------------------------------------------------
 @final
 class KDTree:
-    def __new__(cls, points: _F64, leafsize: int = 16) -> KDTree: ...
+    def __new__(
+        cls, points: _F64, leafsize: int = 16, boxsize: list[float] | None = None
+    ) -> KDTree: ...
     @property
     def n(self) -> int: ...
     @property
     def m(self) -> int: ...
+    @property
+    def boxsize(self) -> list[float]: ...
     def data(self) -> _F64: ...
     def query(
-        self, x: _F64, k: int, distance_upper_bound: float, workers: int
+        self,
+        x: _F64,
+        k: int,
+        distance_upper_bound: float,
+        workers: int,
+        p: float = 2.0,
+        eps: float = 0.0,
     ) -> tuple[_F64, _Intp]: ...
     def query_radius(
-        self, x: _F64, r: _F64, workers: int
+        self, x: _F64, r: _F64, workers: int, p: float = 2.0, eps: float = 0.0
     ) -> tuple[_Intp, NDArray[np.int32] | _Intp]: ...
+    def count_radius(
+        self, x: _F64, r: _F64, workers: int, p: float = 2.0, eps: float = 0.0
+    ) -> _Intp: ...
+    def query_pairs(self, r: float, workers: int, p: float = 2.0, eps: float = 0.0) -> _Intp: ...
+    def sparse_distance_matrix(
+        self, other: KDTree, r: float, workers: int, p: float = 2.0
+    ) -> tuple[_Intp, _Intp, _F64]: ...
+    def count_neighbors(
+        self,
+        other: KDTree,
+        radii: _F64,
+        workers: int,
+        p: float = 2.0,
+        w_self: _F64 | None = None,
+        w_other: _F64 | None = None,
+    ) -> _F64: ...
+    def build_weights(self, weights: _F64) -> _F64: ...
 
 def local_h(points: _F64, k: int, workers: int = ...) -> _F64: ...
 
@@ -92,6 +122,14 @@ class VoronoiDual:
     def divergence(self) -> tuple[_CsrParts, _CsrParts]: ...
     def divgrad(self) -> _CsrParts: ...
     def covolume_laplacian(self) -> _CsrParts: ...
+
+def voronoi_diagram(points: _F64) -> tuple[_F64, _Intp, _Intp, _Intp, _Intp]: ...
+def voronoi_box_cells(
+    points: _F64, box: tuple[float, float, float, float]
+) -> tuple[_Intp, _F64]: ...
+def voronoi_periodic_cells(
+    points: _F64, period: tuple[float, float, float, float]
+) -> tuple[_Intp, _F64]: ...
 
 # -- FEM ----------------------------------------------------------------------------
 @final

@@ -5,8 +5,13 @@
 use std::sync::Arc;
 
 use numpy::prelude::*;
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
+
+use super::convert::as_points;
+use crate::geometry::delaunay::Triangulation;
+use crate::geometry::voronoi::diagram::{box_cell_polygons, periodic_cell_polygons, Diagram};
+use crate::geometry::voronoi::Rect;
 
 use super::convert::{csr_to_py, CsrParts};
 use crate::geometry::voronoi::Dual;
@@ -114,8 +119,96 @@ impl PyDual {
     }
 }
 
-/// Register the classes.
+/// `usize` index to intp, the "none" sentinel to −1.
+#[allow(clippy::cast_possible_wrap)]
+fn intp_or_minus_one(x: usize) -> isize {
+    if x == usize::MAX {
+        -1
+    } else {
+        x as isize
+    }
+}
+
+fn rect(b: (f64, f64, f64, f64)) -> Rect {
+    Rect::new(b.0, b.1, b.2, b.3)
+}
+
+type CellsCsr<'py> = (Bound<'py, PyArray1<isize>>, Bound<'py, PyArray2<f64>>);
+
+/// The unbounded Voronoi diagram of `points` in scipy's layout
+/// (`crate::geometry::voronoi::diagram`): `(vertices (V, 2), ridge_points (R, 2),
+/// ridge_vertices (R, 2), region_ptr (N + 1,), region_vertices)`, −1 at infinity.
+#[allow(clippy::type_complexity)]
+#[pyfunction]
+fn voronoi_diagram<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<isize>>,
+    Bound<'py, PyArray2<isize>>,
+    Bound<'py, PyArray1<isize>>,
+    Bound<'py, PyArray1<isize>>,
+)> {
+    let pts = as_points::<2>(&points)?;
+    let d =
+        py.detach(|| -> crate::Result<Diagram> { Ok(Diagram::new(&Triangulation::new(pts)?)) })?;
+    let nr = d.ridge_points.len();
+    let flat = |v: &[[usize; 2]]| -> Vec<isize> {
+        v.as_flattened()
+            .iter()
+            .map(|&x| intp_or_minus_one(x))
+            .collect()
+    };
+    let reg: Vec<isize> = d
+        .region_vertices
+        .iter()
+        .map(|&x| intp_or_minus_one(x))
+        .collect();
+    Ok((
+        vec2_to_py(py, &d.vertices)?,
+        flat(&d.ridge_points).into_pyarray(py).reshape([nr, 2])?,
+        flat(&d.ridge_vertices).into_pyarray(py).reshape([nr, 2])?,
+        super::convert::usize_to_numpy(py, d.region_ptr),
+        reg.into_pyarray(py),
+    ))
+}
+
+/// Cell polygons `(indptr, vertices (K, 2))` of `points` clipped to `box`.
+#[pyfunction]
+fn voronoi_box_cells<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+    r#box: (f64, f64, f64, f64),
+) -> PyResult<CellsCsr<'py>> {
+    let pts = as_points::<2>(&points)?;
+    let (ptr, verts) = py.detach(|| box_cell_polygons(pts, rect(r#box)))?;
+    Ok((
+        super::convert::usize_to_numpy(py, ptr),
+        vec2_to_py(py, &verts)?,
+    ))
+}
+
+/// Periodic cell polygons `(indptr, vertices (K, 2))` of `points` in `period`.
+#[pyfunction]
+fn voronoi_periodic_cells<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+    period: (f64, f64, f64, f64),
+) -> PyResult<CellsCsr<'py>> {
+    let pts = as_points::<2>(&points)?;
+    let (ptr, verts) = py.detach(|| periodic_cell_polygons(pts, rect(period)))?;
+    Ok((
+        super::convert::usize_to_numpy(py, ptr),
+        vec2_to_py(py, &verts)?,
+    ))
+}
+
+/// Register the classes and functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(voronoi_diagram, m)?)?;
+    m.add_function(wrap_pyfunction!(voronoi_box_cells, m)?)?;
+    m.add_function(wrap_pyfunction!(voronoi_periodic_cells, m)?)?;
     m.add_class::<PyDual>()?;
     Ok(())
 }
