@@ -162,3 +162,106 @@ impl Kernel {
         self.scale(h, dim, 2) * (wpp + dm1 * wpq)
     }
 }
+
+/// A kernel with its smoothing length and dimension fixed: `σ_d / h^d` and
+/// `σ_d / h^{d+2}` computed once, for the hot loops of the particle simulation
+/// (`Kernel::w` and friends recompute them with `powi` on every call).
+///
+/// ```
+/// use _core::kernels::Kernel;
+/// let k = Kernel::WendlandC2.fixed(0.13, 2).unwrap();
+/// let r = 0.1;
+/// assert!((k.w(r) - Kernel::WendlandC2.w(r, 0.13, 2)).abs() < 1e-12);
+/// assert!((k.f(r) - Kernel::WendlandC2.f(r, 0.13, 2)).abs() < 1e-9);
+/// assert_eq!(k.radius(), 0.26);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedKernel {
+    kernel: Kernel,
+    dim: usize,
+    h: f64,
+    inv_h: f64,
+    radius: f64,
+    radius2: f64,
+    cw: f64,
+    cf: f64,
+}
+
+impl Kernel {
+    /// The evaluator of this kernel for a fixed `h` in `dim` dimensions.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] unless `h > 0` is finite and `dim` is 1, 2 or 3.
+    pub fn fixed(self, h: f64, dim: usize) -> Result<FixedKernel> {
+        if !(h.is_finite() && h > 0.0) || !(1..=3).contains(&dim) {
+            return Err(Error::InvalidInput(format!(
+                "kernel needs a finite h > 0 and dimension 1, 2 or 3, got h = {h}, dim = {dim}"
+            )));
+        }
+        let radius = self.support() * h;
+        Ok(FixedKernel {
+            kernel: self,
+            dim,
+            h,
+            inv_h: 1.0 / h,
+            radius,
+            radius2: radius * radius,
+            cw: self.scale(h, dim, 0),
+            cf: self.scale(h, dim, 2),
+        })
+    }
+}
+
+impl FixedKernel {
+    /// The kernel.
+    #[must_use]
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// The smoothing length.
+    #[must_use]
+    pub fn h(&self) -> f64 {
+        self.h
+    }
+
+    /// The dimension.
+    #[must_use]
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Support radius `support · h`: `W = 0` for `r >= radius`.
+    #[must_use]
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// `radius²`.
+    #[must_use]
+    pub fn radius2(&self) -> f64 {
+        self.radius2
+    }
+
+    /// `W(r)`.
+    #[inline]
+    #[must_use]
+    pub fn w(&self, r: f64) -> f64 {
+        self.cw * self.kernel.profile(r * self.inv_h, self.dim).0
+    }
+
+    /// `F(r) = W'(r) / r` (so `∇_a W_ab = F(r_ab) (x_a − x_b)`), finite at `r = 0`.
+    #[inline]
+    #[must_use]
+    pub fn f(&self, r: f64) -> f64 {
+        self.cf * self.kernel.profile(r * self.inv_h, self.dim).3
+    }
+
+    /// `(W(r), F(r))` in one evaluation.
+    #[inline]
+    #[must_use]
+    pub fn w_f(&self, r: f64) -> (f64, f64) {
+        let (w, _, _, f) = self.kernel.profile(r * self.inv_h, self.dim);
+        (self.cw * w, self.cf * f)
+    }
+}

@@ -8,6 +8,7 @@
 //! * [`particles`]: the particle set every operator and the simulation share, and its
 //!   spatial relabelling.
 //! * [`kernels`]: SPH smoothing kernels.
+//! * [`sim`]: particle hydrodynamics (SPH scheme, walls, time stepping, monitors).
 //! * [`operators`]: the discretisations — [`operators::fem`], [`operators::voronoi`],
 //!   [`operators::sph`], [`operators::maxent`].
 //!
@@ -19,6 +20,7 @@ pub mod kernels;
 pub mod linalg;
 pub mod operators;
 pub mod particles;
+pub mod sim;
 
 #[cfg(feature = "python")]
 mod py;

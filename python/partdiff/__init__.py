@@ -4,7 +4,8 @@ Gradient, divergence and Laplacian by finite elements on the Delaunay
 triangulation, Voronoi particles, SPH, and maximum-entropy shape functions (LME
 and SME), with the geometry they stand on (kd-tree, Bowyer–Watson Delaunay,
 Voronoi dual) and convergence studies that reproduce the source document's
-figures.
+figures, and particle hydrodynamics (``simulate``: SPH with Adami walls; dam break,
+hydrostatic tank, Poiseuille, Taylor–Green, periodic box, or your own particles).
 
 >>> import numpy as np, partdiff as pdf
 >>> pts = np.random.default_rng(0).random((500, 2))
@@ -24,6 +25,7 @@ from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
+from .sim import Setup, SimulationError, SimulationResult, simulate
 
 try:
     __version__ = version("partdiff")
@@ -33,6 +35,9 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 __all__ = [
     "ConvergenceError",
     "ConvergenceResult",
+    "Setup",
+    "SimulationError",
+    "SimulationResult",
     "Delaunay",
     "GeometryError",
     "KDTree",
@@ -48,6 +53,7 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
+    "simulate",
     "symmetry_defect",
     "test_function",
 ]

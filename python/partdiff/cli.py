@@ -1,4 +1,4 @@
-"""The ``partdiff`` command: ``demo``, ``convergence``, ``bench``."""
+"""The ``partdiff`` command: ``demo``, ``convergence``, ``simulate``, ``bench``."""
 
 from __future__ import annotations
 
@@ -102,7 +102,97 @@ def cmd_demo(args) -> int:
     print("\nMedian pointwise error exponents:")
     print(res.exponent_table("med"))
     print("\nwrote " + ", ".join(sorted(paths.values())))
+    if args.dam_break > 0:
+        _demo_dam_break(args)
     print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _demo_dam_break(args) -> None:
+    """The demo's last part: a short SPH dam break, pressure frames next to the figures."""
+    from .sim import simulate
+
+    out = os.path.join(args.out, "dam-break")
+    t1 = time.perf_counter()
+    run = simulate(
+        "dam-break", resolution=args.dam_break, t_end=None, out=out,
+        progress=False if args.quiet else None, workers=args.workers,
+    )
+    a, ts = run.params["a"], run.params["T_scale"]
+    mon = run.monitors
+    print(
+        f"\nSPH dam break ({args.dam_break} particles across the column, "
+        f"{run.params['n_fluid']} fluid + {run.params['n_wall']} wall particles, "
+        f"{run.params['steps']} steps, {time.perf_counter() - t1:.1f} s):"
+    )
+    print("| T = t√(2g/a) | Z/a (front) | H/(2a) (column) |")
+    print("| --- | --- | --- |")
+    for T in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0):
+        k = int(np.searchsorted(mon["t"] * ts, T))
+        if k < len(mon["t"]):
+            print(f"| {mon['t'][k] * ts:.2f} | {mon['front_x'][k] / a:.3f} | "
+                  f"{mon['column_h'][k] / (2 * a):.3f} |")
+    print(f"frames: {os.path.join(out, 'frames')}, animation: {run.files.get('gif')}, "
+          f"front vs Martin & Moyce: {run.files.get('front_plot')}")
+
+
+def cmd_simulate(args) -> int:
+    from .sim import simulate
+
+    opts = {}
+    if args.scenario == "custom":
+        if not args.particles:
+            raise ValueError("simulate custom needs --particles FILE.npz (arrays fluid, walls, ...)")
+        from .sim import custom
+
+        with np.load(args.particles) as z:
+            arrays = {k: z[k] for k in z.files}
+        if "fluid" not in arrays:
+            raise ValueError(f"{args.particles}: needs an array 'fluid' of positions")
+        kw = {k: arrays[k] for k in ("walls", "velocities", "masses") if k in arrays}
+        for k in ("spacing", "rho0", "c0", "max_speed", "h_factor", "background"):
+            if k in arrays:
+                kw[k] = float(arrays[k])
+        for k in ("box", "gravity", "periodic"):
+            if k in arrays:
+                kw[k] = tuple(arrays[k].tolist())
+        if args.viscosity is not None:
+            kw["viscosity"] = args.viscosity
+        scenario = custom(arrays["fluid"], **kw)
+    else:
+        scenario = args.scenario
+    if args.restart is None and args.scenario != "custom":
+        opts["resolution"] = args.resolution
+    run = simulate(
+        scenario if args.restart is None else "dam-break",
+        scheme=args.scheme,
+        t_end=args.t_end,
+        viscosity=args.viscosity if args.scenario != "custom" else None,
+        viscous_operator=args.viscous_operator,
+        out=args.out if args.out or args.restart else f"partdiff-{args.scenario}",
+        max_steps=args.max_steps,
+        output_every=args.output_every,
+        seed=args.seed,
+        restart=args.restart,
+        progress=False if args.quiet else None,
+        frames=not args.no_frames,
+        workers=args.workers,
+        alpha=args.alpha,
+        kernel=args.kernel,
+        h_factor=args.h_factor,
+        dt=args.dt,
+        **opts,
+    )
+    mon = run.monitors
+    p = run.params
+    print(
+        f"{p['scenario']} ({p['scheme']}): {p['n_fluid']} fluid + {p['n_wall']} wall particles, "
+        f"{run.steps} steps to t = {mon['t'][-1]:.6g} s in {run.seconds:.1f} s"
+    )
+    keys = [k for k in ("kinetic", "potential", "internal", "momentum_x", "momentum_y",
+                        "max_speed", "front_x", "column_h") if k in mon]
+    print("final: " + ", ".join(f"{k} = {mon[k][-1]:.6g}" for k in keys))
+    print("wrote " + ", ".join(str(v) for k, v in sorted(run.files.items()) if k != "frames"))
     return 0
 
 
@@ -123,6 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--sizes", type=_ints, default=None, help="comma-separated N values")
     d.add_argument("--workers", type=int, default=2)
     d.add_argument("--quiet", action="store_true")
+    d.add_argument("--dam-break", type=int, default=20, metavar="N",
+                   help="particles across the column of the closing SPH dam break (0: skip)")
     d.set_defaults(func=cmd_demo)
 
     c = sub.add_parser("convergence", help="run a convergence study of the document")
@@ -136,6 +228,34 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", default="partdiff-convergence", help="output folder")
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=cmd_convergence)
+
+    from .sim.config import KERNELS, SCHEMES, VISCOUS_OPERATORS
+    from .sim.scenarios import SCENARIOS
+
+    sm = sub.add_parser("simulate", help="run a particle simulation (docs/definitions.md §5)")
+    sm.add_argument("scenario", choices=sorted(SCENARIOS) + ["custom"])
+    sm.add_argument("--resolution", type=int, default=None,
+                    help="particles across the characteristic width")
+    sm.add_argument("--t-end", type=float, default=None, help="end time [s]")
+    sm.add_argument("--scheme", default="sph", help=f"one of {SCHEMES}")
+    sm.add_argument("--viscosity", type=float, default=None, help="kinematic viscosity [m²/s]")
+    sm.add_argument("--viscous-operator", default="morris", help=f"one of {VISCOUS_OPERATORS}")
+    sm.add_argument("--alpha", type=float, default=None, help="artificial viscosity α")
+    sm.add_argument("--kernel", default="wendland", help=f"one of {KERNELS}")
+    sm.add_argument("--h-factor", type=float, default=None, help="h / Δx")
+    sm.add_argument("--dt", type=float, default=None, help="fixed time step [s]")
+    sm.add_argument("--out", default=None, help="output folder (default partdiff-SCENARIO)")
+    sm.add_argument("--max-steps", type=int, default=None)
+    sm.add_argument("--output-every", type=float, default=None, help="time between snapshots")
+    sm.add_argument("--seed", type=int, default=0)
+    sm.add_argument("--restart", default=None, metavar="DIR",
+                    help="continue the run saved in DIR (bit for bit)")
+    sm.add_argument("--particles", default=None, metavar="FILE.npz",
+                    help="custom: arrays fluid, walls, velocities, masses, spacing, box, ...")
+    sm.add_argument("--workers", type=int, default=None)
+    sm.add_argument("--no-frames", action="store_true", help="skip PNG frames and the GIF")
+    sm.add_argument("--quiet", action="store_true")
+    sm.set_defaults(func=cmd_simulate)
 
     b = sub.add_parser("bench", help="time partdiff against scipy in this process")
     b.add_argument("--sizes", type=_ints, default=None, help="comma-separated point counts")

@@ -197,6 +197,37 @@ impl<const D: usize> ParticleSet<D> {
         Ok(v)
     }
 
+    /// Replace the Verlet list by one rebuilt from saved reference positions (see
+    /// [`VerletList::restore`]): a restarted simulation rebuilds its neighbours at the
+    /// same steps as the run it continues.
+    ///
+    /// # Errors
+    /// As [`VerletList::restore`]; [`Error::InvalidInput`] if `reference` does not have
+    /// one position per particle.
+    pub fn restore_verlet(
+        &mut self,
+        cutoff: f64,
+        skin: f64,
+        reference: &[[f64; D]],
+        builds: usize,
+    ) -> Result<()> {
+        if reference.len() != self.points.len() {
+            return Err(Error::InvalidInput(format!(
+                "restore_verlet: {} reference positions for {} particles",
+                reference.len(),
+                self.points.len()
+            )));
+        }
+        self.verlet = Some(VerletList::restore(
+            cutoff,
+            skin,
+            reference,
+            builds,
+            self.domain.as_ref(),
+        )?);
+        Ok(())
+    }
+
     /// The current Verlet list, if one was made (not necessarily valid for the current
     /// positions: call [`ParticleSet::verlet`]).
     #[must_use]

@@ -283,6 +283,26 @@ impl<const D: usize> VerletList<D> {
         Ok(true)
     }
 
+    /// A list rebuilt from the reference positions of an earlier build (a checkpoint):
+    /// the build is deterministic, so the lists equal the original ones and every later
+    /// rebuild decision is the same as in the run that saved `reference`. `builds` is the
+    /// saved build count.
+    ///
+    /// # Errors
+    /// As [`VerletList::new`] and [`VerletList::rebuild`].
+    pub fn restore(
+        cutoff: f64,
+        skin: f64,
+        reference: &[[f64; D]],
+        builds: usize,
+        domain: Option<&Domain<D>>,
+    ) -> Result<Self> {
+        let mut v = Self::new(cutoff, skin)?;
+        v.rebuild(reference, domain)?;
+        v.builds = builds.max(1);
+        Ok(v)
+    }
+
     /// Rebuild the lists for `points` unconditionally.
     ///
     /// # Errors
@@ -356,6 +376,33 @@ mod tests {
         assert!(e.to_string().contains("half the period"), "{e}");
         assert!(within(&tree, &pts, Some(&dom), &[0.2]).is_err());
         assert!(within(&tree, &pts, Some(&dom), &[0.2, f64::NAN]).is_err());
+    }
+
+    #[test]
+    fn restored_list_equals_the_original_and_rebuilds_at_the_same_steps() {
+        let mut rng = SmallRng::seed_from_u64(11);
+        let dom = Domain::periodic([0.0, 0.0], [1.0, 1.0]).unwrap();
+        let mut pts: Vec<[f64; 2]> = (0..200).map(|_| [rng.random(), rng.random()]).collect();
+        let mut a = VerletList::new(0.1, 0.02).unwrap();
+        a.update(&pts, Some(&dom)).unwrap();
+        for p in &mut pts {
+            p[0] += 0.004;
+            dom.wrap(p);
+        }
+        a.update(&pts, Some(&dom)).unwrap();
+        let mut b = VerletList::restore(0.1, 0.02, a.reference(), a.builds(), Some(&dom)).unwrap();
+        assert_eq!(a.lists(), b.lists());
+        assert_eq!(a.builds(), b.builds());
+        for _ in 0..10 {
+            for p in &mut pts {
+                p[1] += 0.003;
+                dom.wrap(p);
+            }
+            let ra = a.update(&pts, Some(&dom)).unwrap();
+            let rb = b.update(&pts, Some(&dom)).unwrap();
+            assert_eq!(ra, rb);
+            assert_eq!(a.lists(), b.lists());
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@ mod errors;
 mod fem;
 mod kdtree;
 mod maxent;
+mod sim;
 mod sph;
 mod voronoi;
 
@@ -36,5 +37,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     maxent::register(m)?;
     voronoi::register(m)?;
     sph::register(m)?;
+    sim::register(m)?;
     Ok(())
 }

@@ -1,0 +1,108 @@
+"""Validation runs of the particle simulation against exact answers and experiment
+(slow: ``pytest -m slow``). Each test asserts the target of the simulation issue; where
+a target is not met the test asserting the honest, measured bound is separate and
+named so (``..._measured_bound``), and the README states the gap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import partdiff as pdf
+from partdiff.sim.plots import martin_moyce
+from partdiff.sim.validation import (
+    decay_rate,
+    experiment_lead,
+    front_at,
+    hydrostatic_errors,
+    poiseuille_errors,
+)
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def hydro():
+    return pdf.simulate("hydrostatic", resolution=20, t_end=3.0, progress=False)
+
+
+def test_hydrostatic_tank_settles_at_rest_with_the_barometric_pressure(hydro):
+    err = hydrostatic_errors(hydro)
+    assert err["inside"], "a particle left the tank"
+    assert err["max_speed_over_sqrt_gH"] < 0.01, err
+    assert err["p_rel_l2"] < 0.02, err
+
+
+@pytest.fixture(scope="module")
+def dam_breaks():
+    return {n: pdf.simulate("dam-break", resolution=n, t_end=3.0 / math.sqrt(2 * 9.81 / 0.05715),
+                            progress=False, frames=False) for n in (20, 40, 80)}
+
+
+def test_dam_break_front_converges_with_resolution(dam_breaks):
+    a, g = 0.05715, 9.81
+    T = np.linspace(0.0, 2.5, 51)
+    z40 = front_at(dam_breaks[40].monitors, a, g, T)
+    z80 = front_at(dam_breaks[80].monitors, a, g, T)
+    assert np.abs(z40 - z80).max() < 0.05, np.abs(z40 - z80).max()
+
+
+def test_dam_break_front_leads_the_experiment_by_the_known_wcsph_gap(dam_breaks):
+    # not tuned to the experiment: the front must be ahead of Martin & Moyce (WCSPH
+    # without surface tension or a gate leads by ~0.2-0.3 a) but not by more than 0.5 a
+    a, g = 0.05715, 9.81
+    lead = experiment_lead(dam_breaks[80].monitors, a, g, T_max=2.5)
+    for width, (tt, dz) in lead.items():
+        late = tt >= 1.0
+        assert np.all(dz[late] > -0.05) and np.all(dz < 0.5), (width, dz)
+    assert martin_moyce()  # the shipped data loads
+
+
+@pytest.fixture(scope="module")
+def poiseuille_run():
+    s = pdf.sim.poiseuille(20)
+    tv = s.params["t_visc"]
+    return pdf.simulate("poiseuille", resolution=20, t_end=1.0 * tv, output_every=0.05 * tv,
+                        keep_snapshots=True, progress=False, frames=False)
+
+
+def _at(errs, frac):
+    k = min(errs, key=lambda t: abs(t - frac))
+    assert abs(k - frac) < 0.01, (k, frac)
+    return errs[k]
+
+
+def test_poiseuille_transient_follows_the_series(poiseuille_run):
+    errs = poiseuille_errors(poiseuille_run)
+    for frac in (0.1, 0.2, 0.5):
+        assert _at(errs, frac) < 0.02, (frac, errs)
+
+
+def test_poiseuille_reaches_the_parabola(poiseuille_run):
+    errs = poiseuille_errors(poiseuille_run)
+    assert _at(errs, 1.0) < 0.01, errs
+
+
+@pytest.mark.parametrize("op", ["morris", "monaghan"])
+def test_taylor_green_energy_decay_rate(op):
+    run = pdf.simulate("taylor-green", resolution=50, viscous_operator=op, progress=False,
+                       frames=False)
+    rate = decay_rate(run.monitors)
+    want = run.params["decay_rate"]
+    assert abs(rate / want - 1) < 0.02, (op, rate, want)
+
+
+def test_periodic_box_energy_drift_is_bounded_and_shrinks_with_dt():
+    base = pdf.simulate("periodic-box", resolution=24, max_steps=2, progress=False)
+    dt0 = base.params["dt0"]
+    drifts = []
+    for f in (1.0, 0.5, 0.25):
+        run = pdf.simulate("periodic-box", resolution=24, dt=f * dt0, t_end=400 * dt0,
+                           progress=False, frames=False, monitor_every=dt0)
+        m = run.monitors
+        e = m["kinetic"] + m["internal"]
+        drifts.append(np.abs(e - e[0]).max() / m["kinetic"][0])
+    assert drifts[0] < 1e-2, drifts
+    assert drifts[1] < drifts[0] and drifts[2] < drifts[1], drifts
