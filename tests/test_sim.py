@@ -21,7 +21,7 @@ COLUMNS = ["t", "step", "dt", "kinetic", "potential", "internal", "momentum_x",
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_every_scenario_runs_a_few_steps(name, tmp_path):
-    run = pdf.simulate(name, resolution=8, max_steps=5, out=str(tmp_path), progress=False,
+    run = pdf.simulate(name, resolution=12, max_steps=5, out=str(tmp_path), progress=False,
                        frames=False)
     mon = run.monitors
     assert list(mon)[: len(COLUMNS)] == COLUMNS
@@ -75,7 +75,8 @@ def test_restart_continues_bit_for_bit(tmp_path, workers):
                         workers=workers)
     for k in ("x", "v", "p", "rho"):
         assert np.array_equal(full.state[k], rest.state[k]), k
-    assert full.params["neighbour_builds"] == rest.params["neighbour_builds"] > 2
+    assert full.params["neighbour_builds"] == rest.params["neighbour_builds"]
+    assert first.params["neighbour_builds"] < full.params["neighbour_builds"], "no rebuild"
     # the monitors of the restarted run continue the saved ones
     got = read_monitors(os.path.join(part, "monitors.csv"))
     np.testing.assert_array_equal(got["step"][-1], 120)

@@ -111,7 +111,8 @@ def simulate(
     progress : bool, optional
         tqdm progress bar with ETA (default: only on a terminal).
     frames : bool
-        Write PNG pressure frames and a GIF.
+        Write the figures: PNG pressure frames, their GIF, the monitors plot (and the
+        dam-break front against Martin & Moyce).
     workers : int, optional
         Threads of the Rust core for this run.
     alpha, kernel, h_factor, dt

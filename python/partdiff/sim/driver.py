@@ -244,13 +244,12 @@ def run(
                 bar.update(min(sim.t, t_end) - min(t_prev, t_end))
             if sim.t >= next_mon or sim.t >= t_end or sim.steps >= max_steps:
                 record()
-                while next_mon <= sim.t:
-                    next_mon += mon_every
+                next_mon = max(next_mon, (math.floor(sim.t / mon_every) + 1) * mon_every)
             if sim.t >= next_out:
                 write_snapshot()
                 write_checkpoint()
-                while next_out <= sim.t:
-                    next_out += out_every
+                next_out = max(next_out + out_every,
+                               (math.floor(sim.t / out_every) + 1) * out_every)
                 if out is not None:
                     outputs.write_monitors(out, {k: np.asarray(v) for k, v in mon.items()})
     finally:
@@ -266,17 +265,17 @@ def run(
     if out is not None:
         files["monitors"] = outputs.write_monitors(out, monitors)
         files["pvd"] = os.path.join(out, "particles.pvd")
-        files["monitors_plot"] = plots.monitors_plot(
-            os.path.join(out, "monitors.png"), monitors, f"{setup.name} ({cfg.scheme})"
-        )
         if frames:
+            files["monitors_plot"] = plots.monitors_plot(
+                os.path.join(out, "monitors.png"), monitors, f"{setup.name} ({cfg.scheme})"
+            )
             all_frames = sorted(
                 os.path.join(out, "frames", f) for f in os.listdir(os.path.join(out, "frames"))
                 if f.endswith(".png")
             )
             files["gif"] = plots.gif(os.path.join(out, "pressure.gif"), all_frames)
             files["frames"] = all_frames
-        if setup.name == "dam-break":
+        if frames and setup.name == "dam-break":
             files["front_plot"] = plots.front_plot(
                 os.path.join(out, "front.png"),
                 {f"SPH, {setup.params['a'] / setup.spacing:.0f} particles across a": monitors},

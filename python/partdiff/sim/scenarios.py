@@ -439,7 +439,7 @@ def custom(
         from ..geometry import KDTree
 
         d, _ = KDTree(f).query(f, k=2)
-        spacing = float(np.median(d[:, 1]))
+        spacing = float(np.median(d.reshape(nf, -1)[:, 1]))
     if not (math.isfinite(float(spacing)) and spacing > 0):
         raise ValueError(f"spacing must be finite and > 0, got {spacing}")
     dx = float(spacing)
@@ -447,7 +447,7 @@ def custom(
         from ..geometry import KDTree
 
         d, i = KDTree(w).query(f, k=1)
-        d, i = d[:, 0], i[:, 0]
+        d, i = d.reshape(nf, -1)[:, 0], i.reshape(nf, -1)[:, 0]
         bad = np.flatnonzero(d < 0.5 * dx)
         if bad.size:
             a = int(bad[0])
