@@ -193,7 +193,7 @@ impl Kernel {
     /// # Errors
     /// [`Error::InvalidInput`] unless `h > 0` is finite and `dim` is 1, 2 or 3.
     pub fn fixed(self, h: f64, dim: usize) -> Result<FixedKernel> {
-        if !(h.is_finite() && h > 0.0) || !(1..=3).contains(&dim) {
+        if !(h.is_finite() && h > 0.0 && (1..=3).contains(&dim)) {
             return Err(Error::InvalidInput(format!(
                 "kernel needs a finite h > 0 and dimension 1, 2 or 3, got h = {h}, dim = {dim}"
             )));

@@ -65,8 +65,8 @@ def test_outputs_open_in_meshio_and_paraview_series(tmp_path):
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_restart_continues_bit_for_bit(tmp_path, workers):
-    kw = dict(resolution=10, progress=False, frames=False, workers=workers,
-              output_every=0.004)
+    kw = {"resolution": 10, "progress": False, "frames": False, "workers": workers,
+              "output_every": 0.004}
     full = pdf.simulate("dam-break", max_steps=120, out=str(tmp_path / "full"), **kw)
     part = str(tmp_path / "part")
     first = pdf.simulate("dam-break", max_steps=50, out=part, **kw)
@@ -90,6 +90,18 @@ def test_one_and_two_threads_give_the_same_bits():
         assert np.array_equal(a.state[k], b.state[k]), k
     for k in a.monitors:
         assert np.array_equal(a.monitors[k], b.monitors[k]), k
+
+
+@pytest.mark.parametrize("op, tol", [("morris", 0.02), ("monaghan", 0.04)])
+def test_taylor_green_initial_decay_rate_of_each_viscous_operator(op, tol):
+    # on the initial lattice the viscous operators give the exact rate 16π²ν/L² up to
+    # the lattice moments of the kernel at h = 2Δx (Morris 1.1 %, Monaghan's form 3 %)
+    from partdiff.sim import SimConfig, taylor_green
+    from partdiff.sim.validation import initial_decay_rate
+
+    s = taylor_green(50)
+    rate = initial_decay_rate(s, SimConfig(t_end=1.0, viscous_operator=op))
+    assert abs(rate / s.params["decay_rate"] - 1) < tol, rate / s.params["decay_rate"]
 
 
 def test_periodic_box_conserves_momentum_to_round_off():
@@ -129,20 +141,20 @@ def test_custom_particles_and_their_errors(tmp_path):
 @pytest.mark.parametrize(
     "kw, match",
     [
-        (dict(scenario="nope"), "unknown scenario"),
-        (dict(scheme="nope"), "unknown scheme"),
-        (dict(scheme="voronoi"), "not implemented yet"),
-        (dict(viscous_operator="nope"), "unknown viscous_operator"),
-        (dict(t_end=0.0), "t_end must be finite and > 0"),
-        (dict(t_end=-1.0), "t_end"),
-        (dict(resolution=0), "resolution must be an integer"),
-        (dict(resolution=2.5), "resolution must be an integer"),
-        (dict(viscosity=-1.0), "viscosity must be finite and >= 0"),
-        (dict(output_every=0.0), "output_every"),
-        (dict(max_steps=-3), "max_steps"),
-        (dict(kernel="box"), "unknown kernel"),
-        (dict(dt=0.0), "dt must be"),
-        (dict(bogus=1), "unexpected keyword"),
+        ({"scenario": "nope"}, "unknown scenario"),
+        ({"scheme": "nope"}, "unknown scheme"),
+        ({"scheme": "voronoi"}, "not implemented yet"),
+        ({"viscous_operator": "nope"}, "unknown viscous_operator"),
+        ({"t_end": 0.0}, "t_end must be finite and > 0"),
+        ({"t_end": -1.0}, "t_end"),
+        ({"resolution": 0}, "resolution must be an integer"),
+        ({"resolution": 2.5}, "resolution must be an integer"),
+        ({"viscosity": -1.0}, "viscosity must be finite and >= 0"),
+        ({"output_every": 0.0}, "output_every"),
+        ({"max_steps": -3}, "max_steps"),
+        ({"kernel": "box"}, "unknown kernel"),
+        ({"dt": 0.0}, "dt must be"),
+        ({"bogus": 1}, "unexpected keyword"),
     ],
 )
 def test_bad_options_raise_value_errors(kw, match):
@@ -192,3 +204,15 @@ def test_cli_simulate_and_restart(tmp_path, capsys):
     assert main(["simulate", "custom", "--particles", str(tmp_path / "mine.npz"),
                  "--max-steps", "2", "--out", str(tmp_path / "c"), "--quiet",
                  "--no-frames"]) == 0
+
+
+@pytest.mark.parametrize(
+    "name", ["partdiff.sim", "partdiff.sim.scenarios", "partdiff.sim.validation"]
+)
+def test_sim_module_examples(name):
+    import doctest
+    import importlib
+
+    mod = importlib.import_module(name)
+    res = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)
+    assert res.failed == 0 and res.attempted > 0, name

@@ -213,3 +213,68 @@ def _maxent_laplacian(
     gap: str,
     max_gap_halvings: int,
 ) -> dict[str, Any]: ...
+
+# -- particle simulation ------------------------------------------------------------
+class SimulationError(RuntimeError):
+    """args = (message, step, particle, t)"""
+
+class Simulation2D:
+    def __init__(
+        self,
+        x: F64,
+        v: F64,
+        m: F64,
+        fluid: NDArray[np.bool_],
+        lo: tuple[float, float],
+        hi: tuple[float, float],
+        periodic: tuple[bool, bool],
+        *,
+        spacing: float,
+        h: float,
+        kernel: str,
+        skin: float,
+        rho0: float,
+        c0: float,
+        gamma: int,
+        background: float,
+        clamp: bool,
+        nu: float,
+        alpha: float,
+        viscous_operator: str,
+        body: tuple[float, float],
+        cfl: float,
+        visc_cfl: float,
+        force_cfl: float,
+        dt: float | None,
+        min_distance: float,
+        front: tuple[float, float, float] | None,
+        scheme: str,
+        workers: int | None = None,
+        density: str = "summation",
+        delta: float = 0.1,
+        rho: F64 | None = None,
+    ) -> None: ...
+    def advance(self, max_steps: int, t_end: float) -> int: ...
+    def monitors(self) -> dict[str, float]: ...
+    def state(self) -> dict[str, Any]: ...
+    def checkpoint(self) -> dict[str, Any]: ...
+    def restore(self, ck: dict[str, Any]) -> None: ...
+    def next_dt(self) -> float: ...
+    @property
+    def t(self) -> float: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def dt0(self) -> float: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def n_walls(self) -> int: ...
+    @property
+    def neighbour_builds(self) -> int: ...
+    @property
+    def scheme(self) -> str: ...
+
+def sim_lattice_volume(kernel: str, h: float, dx: float) -> float: ...

@@ -619,7 +619,7 @@ impl<const D: usize> Simulation<D> {
             .into());
         }
         let dt = self.next_dt();
-        if !(dt >= 1e-3 * self.dt0) {
+        if dt.is_nan() || dt < 1e-3 * self.dt0 {
             let amax = (0..self.state.len())
                 .filter(|&a| self.state.fluid[a])
                 .max_by(|&a, &b| {
@@ -750,9 +750,9 @@ impl<const D: usize> Simulation<D> {
             }
         }
         if cont {
-            if let Some(a) =
-                (0..self.state.len()).find(|&a| self.state.fluid[a] && !(self.state.rho[a] > 0.0))
-            {
+            if let Some(a) = (0..self.state.len()).find(|&a| {
+                self.state.fluid[a] && (self.state.rho[a].is_nan() || self.state.rho[a] <= 0.0)
+            }) {
                 let reason = format!("density {} is not positive", self.state.rho[a]);
                 return Err(self.blow_up(a, reason));
             }

@@ -89,9 +89,8 @@ pub fn measure<const D: usize>(
         out
     });
     let mut momentum = [0.0; D];
-    for i in 0..D.min(3) {
-        momentum[i] = s[3 + i];
-    }
+    let k = D.min(3);
+    momentum[..k].copy_from_slice(&s[3..3 + k]);
     let max_speed = (0..st.len())
         .into_par_iter()
         .filter(|&a| st.fluid[a])

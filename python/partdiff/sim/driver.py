@@ -83,15 +83,15 @@ def build(setup: Setup, cfg: SimConfig):
     rho = np.ascontiguousarray(
         setup.m / _core.sim_lattice_volume(setup.kernel, h, setup.spacing), dtype=float
     )
-    kw = dict(
-        spacing=setup.spacing, h=h, kernel=setup.kernel, skin=cfg.skin_factor * h,
-        rho0=setup.rho0, c0=setup.c0, gamma=7, background=setup.background,
-        clamp=setup.clamp, nu=nu, alpha=alpha, viscous_operator=cfg.viscous_operator,
-        body=tuple(float(b) for b in setup.body), cfl=cfg.cfl, visc_cfl=cfg.visc_cfl,
-        force_cfl=cfg.force_cfl, dt=cfg.dt, min_distance=0.5 * setup.spacing,
-        front=setup.front, scheme=cfg.scheme, workers=cfg.workers, density=density,
-        delta=float(cfg.delta), rho=rho,
-    )
+    kw = {
+        "spacing": setup.spacing, "h": h, "kernel": setup.kernel, "skin": cfg.skin_factor * h,
+        "rho0": setup.rho0, "c0": setup.c0, "gamma": 7, "background": setup.background,
+        "clamp": setup.clamp, "nu": nu, "alpha": alpha, "viscous_operator": cfg.viscous_operator,
+        "body": tuple(float(b) for b in setup.body), "cfl": cfg.cfl, "visc_cfl": cfg.visc_cfl,
+        "force_cfl": cfg.force_cfl, "dt": cfg.dt, "min_distance": 0.5 * setup.spacing,
+        "front": setup.front, "scheme": cfg.scheme, "workers": cfg.workers, "density": density,
+        "delta": float(cfg.delta), "rho": rho,
+    }
     sim = _core.Simulation2D(
         np.ascontiguousarray(setup.x, dtype=float),
         np.ascontiguousarray(setup.v, dtype=float),

@@ -121,8 +121,8 @@ def write_monitors(out: str, monitors: dict) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
-    for row in zip(*(monitors[c] for c in cols)):
-        w.writerow([int(v) if c == "step" else repr(float(v)) for c, v in zip(cols, row)])
+    for row in zip(*(monitors[c] for c in cols), strict=False):
+        w.writerow([int(v) if c == "step" else repr(float(v)) for c, v in zip(cols, row, strict=False)])
     return atomic_text(os.path.join(out, "monitors.csv"), buf.getvalue())
 
 

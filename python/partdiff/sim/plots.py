@@ -69,7 +69,7 @@ def monitors_plot(path: str, monitors: dict, title: str) -> str:
     if "front_x" in monitors:
         panels.append(("front / column [m]", ("front_x", "column_h")))
     fig, axs = plt.subplots(len(panels), 1, figsize=(7, 2.2 * len(panels)), sharex=True)
-    for ax, (label, keys) in zip(axs, panels):
+    for ax, (label, keys) in zip(axs, panels, strict=False):
         for k in keys:
             y = monitors[k]
             if k == "potential":

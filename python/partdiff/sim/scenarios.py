@@ -103,7 +103,7 @@ def lattice(nx: int, ny: int, dx: float, x0: float = 0.0, y0: float = 0.0) -> np
 def wall_layers(kernel: str, h_factor: float) -> int:
     """Wall layers needed to fill the kernel support of a fluid particle at the wall."""
     support = 3.0 if kernel == "gaussian" else 2.0
-    return int(math.ceil(support * h_factor - 1e-9))
+    return math.ceil(support * h_factor - 1e-9)
 
 
 def lattice_volume(kernel: str, h: float, dx: float) -> float:
@@ -192,11 +192,11 @@ def hydrostatic(
     """
     n = _check_resolution(resolution)
     dx = depth / n
-    nx = int(round(width / dx))
+    nx = round(width / dx)
     c0 = 10.0 * math.sqrt(2.0 * g * depth)
     fluid = lattice(nx, n, dx)
     s = _tank_setup(
-        "hydrostatic", fluid, nx, int(round(1.5 * n)), dx, h_factor, kernel, rho0, c0, g,
+        "hydrostatic", fluid, nx, round(1.5 * n), dx, h_factor, kernel, rho0, c0, g,
         depth, alpha=alpha, density=density,
     )
     s.params = {"H": depth, "W": nx * dx, "g": g, "rho0": rho0, "c0": c0}

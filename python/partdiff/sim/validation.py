@@ -27,7 +27,7 @@ def rel_l2(approx, exact) -> float:
 def poiseuille_exact(y, t: float, F: float, L: float, nu: float, terms: int = 200):
     """Morris et al. (1997) series for the start-up of plane Poiseuille flow.
 
-    >>> float(poiseuille_exact(0.5, 1e9, 2e-4, 1e-3, 1e-6))  # steady: F L²/(8ν)
+    >>> float(poiseuille_exact(0.5e-3, 1e9, 2e-4, 1e-3, 1e-6))  # steady: F L²/(8ν)
     2.5e-05
     """
     y = np.asarray(y, float)
@@ -94,44 +94,114 @@ def experiment_lead(monitors, a: float, g: float, T_max: float = 3.0) -> dict:
     return out
 
 
-def main(out: str = "docs/results/sim") -> int:  # pragma: no cover - the long study
-    """Run every validation case and write tables and figures to ``out``."""
-    from . import simulate
-    from .plots import front_plot
+def initial_decay_rate(setup, cfg) -> float:
+    """``−2 Σ m a·v / Σ m v·v`` at t = 0: the kinetic-energy decay rate the viscous
+    operator gives the initial field (Taylor–Green: 16π²ν/L² exactly)."""
+    from .driver import build
+
+    sim, _ = build(setup, cfg)
+    st = sim.state()
+    fl = st["fluid"]
+    m, a, v = st["m"][fl], st["acc"][fl], st["v"][fl]
+    return float(-2 * np.sum(m[:, None] * a * v) / np.sum(m[:, None] * v * v))
+
+
+def main(out: str = "docs/results/sim", quick: bool = False) -> int:  # pragma: no cover
+    """Run every validation case and write ``validation.md`` and figures to ``out``."""
+    from . import SimConfig, simulate
+    from .plots import front_plot, martin_moyce
+    from .scenarios import poiseuille, taylor_green
 
     os.makedirs(out, exist_ok=True)
-    lines = []
-    # dam break at three resolutions
-    runs = {}
-    for n in (20, 40, 80):
-        r = simulate("dam-break", resolution=n, t_end=None, progress=True, frames=False,
-                     out=os.path.join(out, f"dam-break-{n}"))
-        runs[n] = r
-    a, g = runs[20].params["a"], runs[20].params["g"]
-    front_plot(os.path.join(out, "dam_break_front.png"),
-               {f"SPH, {n} across a": r.monitors for n, r in runs.items()}, a, g)
-    from .plots import martin_moyce
+    md = []
 
-    lines.append("| T | Martin & Moyce (a = 2.25 in) | SPH 20 | SPH 40 | SPH 80 |")
-    lines.append("| --- | --- | --- | --- | --- |")
-    tt, zz = martin_moyce()[2.25]
-    for T, z in zip(tt, zz):
-        if T <= 3.0:
-            vals = " | ".join(f"{float(front_at(r.monitors, a, g, T)):.3f}" for r in runs.values())
-            lines.append(f"| {T:.3f} | {z:.3f} | {vals} |")
-    Tg = np.linspace(0.0, 2.5, 26)
-    d = np.abs(front_at(runs[40].monitors, a, g, Tg) - front_at(runs[80].monitors, a, g, Tg))
-    lines.append(f"\nmax |Z40 − Z80| / a for T ≤ 2.5: {d.max():.4f}")
-    for n, r in runs.items():
-        lead = experiment_lead(r.monitors, a, g)
-        for w, (_, dz) in lead.items():
-            lines.append(f"resolution {n}, a = {w} in: lead over experiment mean {dz.mean():+.3f} a,"
-                         f" max {dz.max():+.3f} a (T ≤ 3)")
-    with open(os.path.join(out, "dam_break.md"), "w") as f:
-        f.write("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    def emit(line=""):
+        print(line, flush=True)
+        md.append(line)
+
+    # hydrostatic tank
+    emit("## Hydrostatic tank (20 particles across H, t = 3 s)\n")
+    emit("| density | h/Δx | p error (rel. L2, below the top 2 layers) | max speed / √(gH) | all inside |")
+    emit("| --- | --- | --- | --- | --- |")
+    for dens, hf in [("continuity", 2.0), ("continuity", 1.3), ("summation", 2.0), ("summation", 1.3)]:
+        r = simulate("hydrostatic", resolution=20, t_end=3.0, density=dens, h_factor=hf,
+                     progress=False, frames=False)
+        e = hydrostatic_errors(r)
+        emit(f"| {dens} | {hf} | {e['p_rel_l2']:.4f} | {e['max_speed_over_sqrt_gH']:.4f} | {e['inside']} |")
+    # Poiseuille
+    emit("\n## Poiseuille flow from rest (Morris et al. 1997 set-up)\n")
+    emit("| resolution | h/Δx | t/(L²/ν) = 0.1 | 0.2 | 0.5 | 1.0 (steady) |")
+    emit("| --- | --- | --- | --- | --- | --- |")
+    for n, hf in [(20, 2.0), (40, 2.0), (20, 1.3)]:
+        tv = poiseuille(n, h_factor=hf).params["t_visc"]
+        r = simulate("poiseuille", resolution=n, h_factor=hf, t_end=tv, output_every=0.05 * tv,
+                     keep_snapshots=True, progress=False, frames=False)
+        errs = poiseuille_errors(r)
+        vals = [errs[min(errs, key=lambda t, f=f: abs(t - f))] for f in (0.1, 0.2, 0.5, 1.0)]
+        emit(f"| {n} | {hf} | " + " | ".join(f"{v:.4f}" for v in vals) + " |")
+    # Taylor-Green
+    emit("\n## Taylor–Green vortex, Re = 100, 50 × 50\n")
+    emit("| viscous operator | density | p_b | initial rate / 16π²ν | fitted rate over [0, 1] / 16π²ν |")
+    emit("| --- | --- | --- | --- | --- |")
+    for op in ("morris", "monaghan"):
+        for dens, pb in [("summation", 1.0), ("summation", 0.0), ("continuity", 1.0)]:
+            s = taylor_green(50, background=pb)
+            want = s.params["decay_rate"]
+            r0 = initial_decay_rate(s, SimConfig(t_end=1.0, viscous_operator=op, density=dens))
+            r = simulate("taylor-green", resolution=50, viscous_operator=op, density=dens,
+                         background=pb, progress=False, frames=False)
+            emit(f"| {op} | {dens} | {pb} | {r0 / want:.4f} | {decay_rate(r.monitors) / want:.3f} |")
+    # periodic box
+    emit("\n## Periodic box, inviscid, 24 × 24, random velocities\n")
+    base = simulate("periodic-box", resolution=24, max_steps=2, progress=False, frames=False)
+    dt0 = base.params["dt0"]
+    emit("| dt / dt_CFL | steps | max |ΔE| / E_kin(0) | max |ΔP| / Σ m|v| |")
+    emit("| --- | --- | --- | --- |")
+    for f in (1.0, 0.5, 0.25):
+        r = simulate("periodic-box", resolution=24, dt=f * dt0, t_end=400 * dt0,
+                     progress=False, frames=False, monitor_every=dt0)
+        m, st = r.monitors, r.state
+        e = m["kinetic"] + m["internal"]
+        scale = np.sum(st["m"] * np.hypot(*st["v"].T))
+        dp = np.hypot(m["momentum_x"] - m["momentum_x"][0], m["momentum_y"] - m["momentum_y"][0])
+        emit(f"| {f} | {int(m['step'][-1])} | {np.abs(e - e[0]).max() / m['kinetic'][0]:.3e} | "
+             f"{dp.max() / scale:.1e} |")
+    # dam break
+    emit("\n## Dam break, Martin & Moyce (1952), n² = 2\n")
+    a, g = 0.05715, 9.81
+    T_end = 3.0 / math.sqrt(2 * g / a)
+    runs = {}
+    cases = [("summation", 20), ("summation", 40), ("summation", 80), ("continuity", 40)]
+    if quick:
+        cases = cases[:2]
+    for dens, n in cases:
+        runs[(dens, n)] = simulate("dam-break", resolution=n, t_end=T_end, density=dens,
+                                   progress=False, frames=False)
+    front_plot(os.path.join(out, "dam_break_front.png"),
+               {f"SPH ({d}), {n} across a": r.monitors for (d, n), r in runs.items()}, a, g)
+    heads = " | ".join(f"{d} {n}" for d, n in runs)
+    emit(f"| T | Martin & Moyce, a = 2.25 in | Martin & Moyce, a = 1.125 in | {heads} |")
+    emit("| --- | --- | --- |" + " --- |" * len(runs))
+    exp = martin_moyce()
+    for T in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0):
+        e2 = np.interp(T, *exp[2.25])
+        e1 = np.interp(T, *exp[1.125])
+        vals = " | ".join(f"{float(front_at(r.monitors, a, g, T)):.3f}" for r in runs.values())
+        emit(f"| {T:.1f} | {e2:.3f} | {e1:.3f} | {vals} |")
+    Tg = np.linspace(0.0, 2.5, 51)
+    if ("summation", 80) in runs:
+        d = np.abs(front_at(runs[("summation", 40)].monitors, a, g, Tg)
+                   - front_at(runs[("summation", 80)].monitors, a, g, Tg))
+        emit(f"\nmax |Z(40) − Z(80)| / a over T ≤ 2.5 (summation): {d.max():.4f}")
+    for (dens, n), r in runs.items():
+        for w, (tt, dz) in experiment_lead(r.monitors, a, g, T_max=2.5).items():
+            late = tt >= 1.0
+            emit(f"- {dens} {n}: lead over Martin & Moyce (a = {w} in) for 1 ≤ T ≤ 2.5: "
+                 f"mean {dz[late].mean():+.3f} a, max {dz[late].max():+.3f} a")
+    with open(os.path.join(out, "validation.md"), "w", encoding="utf-8") as f:
+        f.write("\n".join(md) + "\n")
     return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main(*sys.argv[1:]))
+    sys.exit(main(*sys.argv[1:2], quick="--quick" in sys.argv))

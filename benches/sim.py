@@ -1,0 +1,125 @@
+"""Particle-steps per CPU-second of the SPH dam break (partdiff) and, where PySPH is
+installed, of PySPH's ``dam_break_2d`` WCSPH example on the same machine.
+
+    python benches/sim.py                       # resolutions 40 and 80, 1 and 2 threads
+    python benches/sim.py --resolutions 20 --steps 50            # a quick check
+    python benches/sim.py --pysph /path/to/venv/bin/python       # add PySPH's numbers
+
+partdiff: Martin & Moyce dam break (a column of ``resolution`` × 2 ``resolution``
+fluid particles, 3 wall layers, Wendland C2 at h = 1.3 Δx, summation density, Adami
+walls, α = 0.1), stepped from a column already released for ``--warmup`` steps.
+CPU-seconds are the process's (all threads); "fluid" counts fluid particles only,
+"all" counts wall particles too. The 2-thread speed-up is the ratio of wall-clock times.
+Run on a quiet machine: the numbers are meaningless while other jobs compete for the
+cores.
+
+PySPH (1.0b2, ``pysph.examples.dam_break_2d``, its own WCSPH with defaults) is run in a
+subprocess with ``--max-steps`` and ``--disable-output``; it reports the same counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+PYSPH_SNIPPET = r"""
+import json, sys, time
+from pysph.examples.dam_break_2d import DamBreak2D
+steps = int(sys.argv[1])
+app = DamBreak2D(fname="pysph_bench")
+t0, c0 = time.perf_counter(), time.process_time()
+app.run(["--max-steps", str(steps), "--disable-output", "-q", "--openmp"] if sys.argv[2] == "omp"
+        else ["--max-steps", str(steps), "--disable-output", "-q"])
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+n = {pa.name: pa.get_number_of_particles() for pa in app.particles}
+print(json.dumps({"wall": wall, "cpu": cpu, "steps": steps, "counts": n}))
+"""
+
+
+def bench_partdiff(resolution: int, workers: int, steps: int, warmup: int) -> dict:
+    from partdiff import _core
+    from partdiff.sim import SimConfig, dam_break
+    from partdiff.sim.driver import build
+
+    setup = dam_break(resolution)
+    sim, params = build(setup, SimConfig(t_end=1.0, workers=workers))
+    sim.advance(warmup, 1e9)
+    t0, c0 = time.perf_counter(), time.process_time()
+    b0 = sim.neighbour_builds
+    done = sim.advance(steps, 1e9)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    del _core
+    nf, nw = params["n_fluid"], params["n_wall"]
+    return {
+        "resolution": resolution, "workers": workers, "steps": done, "wall": wall, "cpu": cpu,
+        "n_fluid": nf, "n_wall": nw, "rebuilds": sim.neighbour_builds - b0,
+        "fluid_per_cpu_s": nf * done / cpu, "all_per_cpu_s": (nf + nw) * done / cpu,
+        "fluid_per_wall_s": nf * done / wall,
+    }
+
+
+def bench_pysph(python: str, steps: int, omp: bool) -> dict | None:
+    try:
+        r = subprocess.run([python, "-c", PYSPH_SNIPPET, str(steps), "omp" if omp else "serial"],
+                           capture_output=True, text=True, check=True, timeout=3600)
+    except (OSError, subprocess.SubprocessError) as exc:
+        print(f"PySPH run failed: {exc}", file=sys.stderr)
+        return None
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    nf = res["counts"].get("fluid", 0)
+    na = sum(res["counts"].values())
+    res.update(fluid_per_cpu_s=nf * steps / res["cpu"], all_per_cpu_s=na * steps / res["cpu"])
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--resolutions", default="40,80")
+    ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--steps", type=int, default=400, help="timed steps per case")
+    ap.add_argument("--warmup", type=int, default=200, help="steps before timing")
+    ap.add_argument("--pysph", default=None, metavar="PYTHON",
+                    help="a Python with pysph installed (e.g. a separate venv)")
+    ap.add_argument("--pysph-steps", type=int, default=400)
+    args = ap.parse_args(argv)
+    rows = []
+    for n in [int(x) for x in args.resolutions.split(",") if x]:
+        for w in [int(x) for x in args.workers.split(",") if x]:
+            # a fresh process per thread count would be cleaner; workers= uses a private pool
+            rows.append(bench_partdiff(n, w, args.steps, args.warmup))
+    print("| code | resolution | threads | fluid + wall particles | steps | "
+          "fluid particle-steps / CPU-s | all particle-steps / CPU-s | wall-clock speed-up |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    base = {r["resolution"]: r["wall"] for r in rows if r["workers"] == 1}
+    for r in rows:
+        sp = base.get(r["resolution"], float("nan")) / r["wall"]
+        print(f"| partdiff | {r['resolution']} | {r['workers']} | {r['n_fluid']} + {r['n_wall']} | "
+              f"{r['steps']} | {r['fluid_per_cpu_s'] / 1e6:.2f} M | {r['all_per_cpu_s'] / 1e6:.2f} M | "
+              f"{sp:.2f}x |")
+    py = args.pysph
+    if py is None:
+        try:
+            import pysph  # noqa: F401
+
+            py = sys.executable
+        except ImportError:
+            print("\nPySPH: not installed here (pass --pysph PYTHON); reference measured on "
+                  "this machine's kind, one core: 1.0 M fluid / 1.7 M all particle-steps per "
+                  "CPU-second.")
+    if py is not None:
+        for omp in (False, True):
+            r = bench_pysph(py, args.pysph_steps, omp)
+            if r:
+                print(f"| PySPH dam_break_2d{' (OpenMP)' if omp else ''} | — | "
+                      f"{os.environ.get('OMP_NUM_THREADS', 'all') if omp else 1} | "
+                      f"{r['counts']} | {r['steps']} | {r['fluid_per_cpu_s'] / 1e6:.2f} M | "
+                      f"{r['all_per_cpu_s'] / 1e6:.2f} M | — |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
