@@ -7,7 +7,7 @@ checkpoints).
 >>> run = pdf.simulate("hydrostatic", resolution=8, t_end=0.01, progress=False)
 >>> sorted(run.state)
 ['fluid', 'm', 'p', 'rho', 'v', 'x']
->>> run.monitors["step"][-1] > 0
+>>> int(run.monitors["step"][-1]) > 0
 True
 """
 

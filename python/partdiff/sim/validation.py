@@ -27,7 +27,7 @@ def rel_l2(approx, exact) -> float:
 def poiseuille_exact(y, t: float, F: float, L: float, nu: float, terms: int = 200):
     """Morris et al. (1997) series for the start-up of plane Poiseuille flow.
 
-    >>> float(poiseuille_exact(0.5e-3, 1e9, 2e-4, 1e-3, 1e-6))  # steady: F L²/(8ν)
+    >>> round(float(poiseuille_exact(0.5e-3, 1e9, 2e-4, 1e-3, 1e-6)), 12)  # F L²/(8ν)
     2.5e-05
     """
     y = np.asarray(y, float)
