@@ -223,8 +223,15 @@ def run(
     if restart is None:
         record()
         write_snapshot()
-    next_out = (math.floor(sim.t / out_every + 1e-9) + 1) * out_every
-    next_mon = (math.floor(sim.t / mon_every + 1e-9) + 1) * mon_every
+    def after(t, every):
+        # the first multiple of `every` strictly after t (robust to rounding of t/every)
+        k = math.floor(t / every) + 1
+        while k * every <= t:
+            k += 1
+        return k * every
+
+    next_out = after(sim.t, out_every)
+    next_mon = after(sim.t, mon_every)
     bar = _progress(progress, t_end, setup.name)
     steps_before = sim.steps
     try:
@@ -244,12 +251,11 @@ def run(
                 bar.update(min(sim.t, t_end) - min(t_prev, t_end))
             if sim.t >= next_mon or sim.t >= t_end or sim.steps >= max_steps:
                 record()
-                next_mon = max(next_mon, (math.floor(sim.t / mon_every) + 1) * mon_every)
+                next_mon = after(sim.t, mon_every)
             if sim.t >= next_out:
                 write_snapshot()
                 write_checkpoint()
-                next_out = max(next_out + out_every,
-                               (math.floor(sim.t / out_every) + 1) * out_every)
+                next_out = after(sim.t, out_every)
                 if out is not None:
                     outputs.write_monitors(out, {k: np.asarray(v) for k, v in mon.items()})
     finally:

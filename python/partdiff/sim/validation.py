@@ -106,20 +106,37 @@ def initial_decay_rate(setup, cfg) -> float:
     return float(-2 * np.sum(m[:, None] * a * v) / np.sum(m[:, None] * v * v))
 
 
-def main(out: str = "docs/results/sim", quick: bool = False) -> int:  # pragma: no cover
+def main(out: str = "docs/results/sim", quick: bool = False, parts=None) -> int:  # pragma: no cover
     """Run every validation case and write ``validation.md`` and figures to ``out``."""
-    from . import SimConfig, simulate
-    from .plots import front_plot, martin_moyce
-    from .scenarios import poiseuille, taylor_green
 
     os.makedirs(out, exist_ok=True)
     md = []
+    parts = set(parts or ("hydrostatic", "poiseuille", "taylor-green", "box", "dam-break"))
 
     def emit(line=""):
         print(line, flush=True)
         md.append(line)
 
     # hydrostatic tank
+    if "hydrostatic" in parts:
+        _hydrostatic(emit)
+    if "poiseuille" in parts:
+        _poiseuille(emit)
+    if "taylor-green" in parts:
+        _taylor_green(emit)
+    if "box" in parts:
+        _box(emit)
+    if "dam-break" in parts:
+        _dam_break(emit, out, quick)
+    name = "validation.md" if len(parts) == 5 else f"validation-{'-'.join(sorted(parts))}.md"
+    with open(os.path.join(out, name), "w", encoding="utf-8") as f:
+        f.write("\n".join(md) + "\n")
+    return 0
+
+
+def _hydrostatic(emit):  # pragma: no cover
+    from . import simulate
+
     emit("## Hydrostatic tank (20 particles across H, t = 3 s)\n")
     emit("| density | h/Δx | p error (rel. L2, below the top 2 layers) | max speed / √(gH) | all inside |")
     emit("| --- | --- | --- | --- | --- |")
@@ -128,7 +145,12 @@ def main(out: str = "docs/results/sim", quick: bool = False) -> int:  # pragma: 
                      progress=False, frames=False)
         e = hydrostatic_errors(r)
         emit(f"| {dens} | {hf} | {e['p_rel_l2']:.4f} | {e['max_speed_over_sqrt_gH']:.4f} | {e['inside']} |")
-    # Poiseuille
+
+
+def _poiseuille(emit):  # pragma: no cover
+    from . import simulate
+    from .scenarios import poiseuille
+
     emit("\n## Poiseuille flow from rest (Morris et al. 1997 set-up)\n")
     emit("| resolution | h/Δx | t/(L²/ν) = 0.1 | 0.2 | 0.5 | 1.0 (steady) |")
     emit("| --- | --- | --- | --- | --- | --- |")
@@ -139,7 +161,12 @@ def main(out: str = "docs/results/sim", quick: bool = False) -> int:  # pragma: 
         errs = poiseuille_errors(r)
         vals = [errs[min(errs, key=lambda t, f=f: abs(t - f))] for f in (0.1, 0.2, 0.5, 1.0)]
         emit(f"| {n} | {hf} | " + " | ".join(f"{v:.4f}" for v in vals) + " |")
-    # Taylor-Green
+
+
+def _taylor_green(emit):  # pragma: no cover
+    from . import SimConfig, simulate
+    from .scenarios import taylor_green
+
     emit("\n## Taylor–Green vortex, Re = 100, 50 × 50\n")
     emit("| viscous operator | density | p_b | initial rate / 16π²ν | fitted rate over [0, 1] / 16π²ν |")
     emit("| --- | --- | --- | --- | --- |")
@@ -151,7 +178,11 @@ def main(out: str = "docs/results/sim", quick: bool = False) -> int:  # pragma: 
             r = simulate("taylor-green", resolution=50, viscous_operator=op, density=dens,
                          background=pb, progress=False, frames=False)
             emit(f"| {op} | {dens} | {pb} | {r0 / want:.4f} | {decay_rate(r.monitors) / want:.3f} |")
-    # periodic box
+
+
+def _box(emit):  # pragma: no cover
+    from . import simulate
+
     emit("\n## Periodic box, inviscid, 24 × 24, random velocities\n")
     base = simulate("periodic-box", resolution=24, max_steps=2, progress=False, frames=False)
     dt0 = base.params["dt0"]
@@ -166,7 +197,12 @@ def main(out: str = "docs/results/sim", quick: bool = False) -> int:  # pragma: 
         dp = np.hypot(m["momentum_x"] - m["momentum_x"][0], m["momentum_y"] - m["momentum_y"][0])
         emit(f"| {f} | {int(m['step'][-1])} | {np.abs(e - e[0]).max() / m['kinetic'][0]:.3e} | "
              f"{dp.max() / scale:.1e} |")
-    # dam break
+
+
+def _dam_break(emit, out, quick):  # pragma: no cover
+    from . import simulate
+    from .plots import front_plot, martin_moyce
+
     emit("\n## Dam break, Martin & Moyce (1952), n² = 2\n")
     a, g = 0.05715, 9.81
     T_end = 3.0 / math.sqrt(2 * g / a)
@@ -198,10 +234,8 @@ def main(out: str = "docs/results/sim", quick: bool = False) -> int:  # pragma: 
             late = tt >= 1.0
             emit(f"- {dens} {n}: lead over Martin & Moyce (a = {w} in) for 1 ≤ T ≤ 2.5: "
                  f"mean {dz[late].mean():+.3f} a, max {dz[late].max():+.3f} a")
-    with open(os.path.join(out, "validation.md"), "w", encoding="utf-8") as f:
-        f.write("\n".join(md) + "\n")
-    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main(*sys.argv[1:2], quick="--quick" in sys.argv))
+    _parts = [a.split("=", 1)[1].split(",") for a in sys.argv if a.startswith("--parts=")]
+    sys.exit(main(*sys.argv[1:2], quick="--quick" in sys.argv, parts=_parts[0] if _parts else None))
