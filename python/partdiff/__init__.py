@@ -25,6 +25,8 @@ from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
+from .particles import Particles
+from .sweeps import sweep
 from .sim import Setup, SimulationError, SimulationResult, simulate
 
 try:
@@ -38,6 +40,7 @@ __all__ = [
     "Delaunay",
     "GeometryError",
     "KDTree",
+    "Particles",
     "Setup",
     "SimulationError",
     "SimulationResult",
@@ -53,6 +56,7 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
+    "sweep",
     "simulate",
     "symmetry_defect",
     "test_function",
