@@ -17,6 +17,8 @@ __all__ = [
     "GeometryError",
     "KDTree",
     "ParticleSet",
+    "Simulation2D",
+    "SimulationError",
     "SphSetup",
     "Triangulation",
     "VoronoiDual",
@@ -27,6 +29,7 @@ __all__ = [
     "fem_delaunay_triangles",
     "fem_periodic_triangles",
     "local_h",
+    "sim_lattice_volume",
 ]
 
 class GeometryError(ValueError): ...
@@ -217,12 +220,13 @@ def _maxent_laplacian(
 class SimulationError(RuntimeError):
     """args = (message, step, particle, t)"""
 
+@final
 class Simulation2D:
-    def __init__(
-        self,
-        x: F64,
-        v: F64,
-        m: F64,
+    def __new__(
+        cls,
+        x: _F64,
+        v: _F64,
+        m: _F64,
         fluid: NDArray[np.bool_],
         lo: tuple[float, float],
         hi: tuple[float, float],
@@ -251,8 +255,8 @@ class Simulation2D:
         workers: int | None = None,
         density: str = "summation",
         delta: float = 0.1,
-        rho: F64 | None = None,
-    ) -> None: ...
+        rho: _F64 | None = None,
+    ) -> Simulation2D: ...
     def advance(self, max_steps: int, t_end: float) -> int: ...
     def monitors(self) -> dict[str, float]: ...
     def state(self) -> dict[str, Any]: ...
