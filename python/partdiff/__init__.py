@@ -26,8 +26,8 @@ from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
 from .particles import Particles
-from .sweeps import sweep
 from .sim import Setup, SimulationError, SimulationResult, simulate
+from .sweeps import sweep
 
 try:
     __version__ = version("partdiff")
@@ -56,8 +56,8 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
-    "sweep",
     "simulate",
+    "sweep",
     "symmetry_defect",
     "test_function",
 ]
