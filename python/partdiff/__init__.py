@@ -4,7 +4,8 @@ Gradient, divergence and Laplacian by finite elements on the Delaunay
 triangulation, Voronoi particles, SPH, and maximum-entropy shape functions (LME
 and SME), with the geometry they stand on (kd-tree, Bowyer–Watson Delaunay,
 Voronoi dual) and convergence studies that reproduce the source document's
-figures.
+figures, and particle hydrodynamics (``simulate``: SPH with Adami walls; dam break,
+hydrostatic tank, Poiseuille, Taylor–Green, periodic box, or your own particles).
 
 >>> import numpy as np, partdiff as pdf
 >>> pts = np.random.default_rng(0).random((500, 2))
@@ -25,6 +26,7 @@ from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
 from .particles import NearDuplicateWarning, Particles
+from .sim import Setup, SimulationError, SimulationResult, simulate
 from .sweeps import sweep
 
 try:
@@ -40,6 +42,9 @@ __all__ = [
     "KDTree",
     "NearDuplicateWarning",
     "Particles",
+    "Setup",
+    "SimulationError",
+    "SimulationResult",
     "Voronoi",
     "__version__",
     "consistency_residuals",
@@ -52,6 +57,7 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
+    "simulate",
     "sweep",
     "symmetry_defect",
     "test_function",
