@@ -94,7 +94,7 @@ print("ok")
 
 
 def test_module_examples():
-    for mod in (pdd, psw):
+    for mod in (pdd, psw):  # partdiff.sim.sweep's example: tests/test_doctests.py
         res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
         assert res.attempted > 0 and res.failed == 0, mod.__name__
 
@@ -414,6 +414,54 @@ def test_sweep_rows_follow_the_grid_and_hold_the_case_results(tmp_path):
     assert _values(back.rows) == _values(res.rows) and back.columns == res.columns
 
 
+SIM_GRID = {"scenario": ["periodic-box", "dam-break"], "resolution": [10], "t_end": [0.05]}
+SIM_EXACT = ("n_particles", "steps", "t", "energy_drift", "momentum_drift", "max_speed")
+
+
+def test_a_simulation_sweep_on_a_cluster_equals_direct_runs_and_draws_the_fronts(
+    cluster, tmp_path
+):
+    from partdiff.sim.sweep import case_summary
+
+    client, _ = cluster
+    res = pdf.sweep("simulate", SIM_GRID, out=tmp_path / "c", scheduler=client, progress=False)
+    assert [r["scenario"] for r in res.rows] == SIM_GRID["scenario"] and not res.errors
+    for r in res.rows:
+        run = pdf.simulate(r["scenario"], resolution=10, t_end=0.05, progress=False,
+                           frames=False)
+        direct = case_summary(run)
+        # another process, the same run bit for bit (fixed summation order)
+        assert {k: r[k] for k in SIM_EXACT} == {k: direct[k] for k in SIM_EXACT}
+        assert r["steps"] == run.params["steps"] > 10
+        case = tmp_path / "c" / r["case"]
+        assert (case / "monitors.csv").is_file() and (case / "particles.pvd").is_file()
+        doc = json.loads((case / "result.json").read_text())
+        assert doc["result"]["monitors"]["t"] == run.monitors["t"].tolist()
+    box, dam = res.rows
+    assert box["momentum_drift"] < 1e-13  # pairwise forces, periodic, no walls
+    # t = 0.05 s is T = t√(2g/a) = 0.93: Martin & Moyce measured Z/a = 1.245 at T = 0.85
+    # and 1.443 at T = 1.21, so the front is past its start and far from 1.6
+    assert 1.0 < dam["Z_final"] < 1.6 and dam["front_lead_mean"] is not None
+    assert os.path.getsize(res.files["fronts"]) > 10_000
+    # resumed: nothing recomputed, the figure redrawn from the stored records
+    os.remove(res.files["fronts"])
+    again = pdf.sweep("simulate", SIM_GRID, out=tmp_path / "c", progress=False)
+    assert again.cases["computed"] == 0 and os.path.isfile(again.files["fronts"])
+
+
+def test_a_simulation_sweep_without_a_dam_break_draws_no_figure_and_checks_its_grid(tmp_path):
+    grid = {"scenario": ["periodic-box"], "resolution": [10], "max_steps": [5]}
+    res = pdf.sweep("simulate", grid, out=tmp_path, progress=False)
+    assert "fronts" not in res.files and res.rows[0]["steps"] == 5
+    with pytest.raises(ValueError, match="unknown scenario 'dambreak'"):
+        pdf.sweep("simulate", {"scenario": ["dambreak"]}, out=tmp_path, progress=False)
+    with pytest.raises(ValueError, match="viscous_operator"):
+        pdf.sweep("simulate", {"viscous_operator": ["brookshaw"]}, out=tmp_path,
+                  progress=False)
+    with pytest.raises(ValueError, match="resolution must be a positive int"):
+        pdf.sweep("simulate", {"resolution": [0]}, out=tmp_path, progress=False)
+
+
 def sph_gradient_error(n: int, kernel: str, seed: int = 0) -> float:
     """Max error of the SPH gradient (difference form) of f = x + 2y at deep particles."""
     cloud = layouts.layout("perturbed", n, 2, seed=seed)
@@ -598,8 +646,13 @@ def test_bad_grids_are_value_errors(tmp_path, grid, match):
 
 
 def test_unknown_sweep_function_and_bad_registrations():
-    with pytest.raises(ValueError, match="unknown sweepable function 'simulate'"):
-        pdf.sweep("simulate", {"t_end": [1.0]}, out="unused")
+    with pytest.raises(
+        ValueError,
+        match="unknown sweepable function 'simulation'; registered: convergence-case, simulate",
+    ):
+        pdf.sweep("simulation", {"t_end": [1.0]}, out="unused")
+    with pytest.raises(TypeError, match="finish must be callable or None"):
+        psw.register("x", run_case, summarize=dict, finish="fronts.png")
     with pytest.raises(ValueError, match="already registered"):
         psw.register("convergence-case", run_case, summarize=dict)
     with pytest.raises(TypeError, match="summarize must be callable"):
@@ -645,3 +698,18 @@ def test_cli_sweep_list_and_bad_arguments(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(pdd, "CONNECT_TIMEOUT", 0.5)
     assert main([*bad, "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "c")]) == 2
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:1" in capsys.readouterr().err
+
+
+def test_cli_sweeps_simulations_and_names_the_fronts_figure(tmp_path, capsys):
+    out = tmp_path / "dam"
+    args = ["sweep", "simulate", "--grid", "scenario=dam-break", "--grid", "resolution=10",
+            "--grid", "t_end=0.01,0.02", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "2 cases: 2 computed, 0 loaded" in printed
+    assert f"wrote {out / 'fronts.png'}" in printed and (out / "fronts.png").is_file()
+    rows = psw.SweepResult.from_json(out / "summary.json").rows
+    assert [r["t_end"] for r in rows] == [0.01, 0.02]
+    assert rows[0]["steps"] < rows[1]["steps"] and rows[1]["Z_final"] >= rows[0]["Z_final"]
+    assert main(["sweep", "--list"]) == 0
+    assert "simulate(scenario='dam-break', scheme='sph'" in capsys.readouterr().out

@@ -20,6 +20,12 @@ MODULES = [
     "partdiff.layouts",
     "partdiff.diagnostics",
     "partdiff.convergence",
+    "partdiff.particles",
+    "partdiff.io",
+    "partdiff.sim",
+    "partdiff.sim.scenarios",
+    "partdiff.sim.validation",
+    "partdiff.sim.sweep",
 ]
 
 

@@ -125,6 +125,9 @@ def cmd_sweep(args) -> int:
     c = res.cases
     print(f"{c['total']} cases: {c['computed']} computed, {c['loaded']} loaded")
     print(f"wrote {os.path.join(args.out, 'summary.csv')} and summary.json")
+    for name, path in res.files.items():
+        if name not in ("csv", "json"):
+            print(f"wrote {path}")
     return _failed_note(c)
 
 

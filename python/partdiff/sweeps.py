@@ -32,7 +32,8 @@ Sweepable functions are registered by name (:data:`SWEEPABLE`, :func:`register`)
 registry holds the function, ``summarize(result) -> dict`` (scalar columns of its
 summary row) and ``record(result)`` (what goes to ``result.json``); both run where the
 task runs, so only the summary and the record travel back. Registered now:
-``"convergence-case"`` (one case of a convergence study).
+``"convergence-case"`` (one case of a convergence study) and ``"simulate"`` (one
+simulation: :mod:`partdiff.sim.sweep`, with the dam-break fronts figure).
 """
 
 from __future__ import annotations
@@ -64,6 +65,7 @@ class Sweepable:
     record: Callable | None
     check: Callable | None
     description: str
+    finish: Callable | None = None
 
     @property
     def parameters(self) -> dict[str, inspect.Parameter]:
@@ -89,6 +91,7 @@ def register(
     record: Callable | None = None,
     check: Callable | None = None,
     description: str = "",
+    finish: Callable | None = None,
     replace: bool = False,
 ) -> Sweepable:
     """Make ``function`` available to :func:`sweep` under ``name``.
@@ -111,6 +114,11 @@ def register(
         Called with each parameter set as keyword arguments before any task runs;
         raises ``ValueError`` for bad values.
     description : str
+    finish : callable, optional
+        ``finish(result, records, out) -> dict`` of name → path: called here once every
+        case has a row, with the :class:`SweepResult`, the ``record`` of every case that
+        succeeded (case → record) and the sweep's folder; it writes the sweep's figures
+        (their paths go to ``SweepResult.files``).
     replace : bool
         Allow replacing an existing entry.
 
@@ -123,12 +131,12 @@ def register(
     for arg, f in (("function", function), ("summarize", summarize)):
         if not callable(f):
             raise TypeError(f"{arg} must be callable, got {type(f).__name__}")
-    for arg, f in (("record", record), ("check", check)):
+    for arg, f in (("record", record), ("check", check), ("finish", finish)):
         if f is not None and not callable(f):
             raise TypeError(f"{arg} must be callable or None, got {type(f).__name__}")
     if name in SWEEPABLE and not replace:
         raise ValueError(f"{name!r} is already registered (pass replace=True to replace it)")
-    entry = Sweepable(name, function, summarize, record, check, description)
+    entry = Sweepable(name, function, summarize, record, check, description, finish)
     SWEEPABLE[name] = entry
     return entry
 
@@ -222,6 +230,9 @@ class SweepResult:
     columns : tuple of str
     cases : dict
         ``total``, ``loaded`` (from earlier runs), ``computed``, ``failed``.
+    files : dict
+        Name → path of what the function's ``finish`` wrote (e.g. ``"fronts"``), besides
+        ``summary.csv`` and ``summary.json``.
     """
 
     def __init__(self, function: str, grid: dict, rows: list[dict], cases: dict | None = None):
@@ -229,6 +240,7 @@ class SweepResult:
         self.grid = grid
         self.rows = rows
         self.cases = cases
+        self.files: dict[str, str] = {}
         cols = ["case", *grid]
         for r in rows:
             cols.extend(k for k in r if k not in cols and k not in _RESERVED)
@@ -427,6 +439,15 @@ def sweep(
     )
     res.to_csv(os.path.join(out, "summary.csv"))
     res.to_json(os.path.join(out, "summary.json"))
+    res.files = {"csv": os.path.join(out, "summary.csv"),
+                 "json": os.path.join(out, "summary.json")}
+    if entry.finish is not None:
+        records = {}
+        for name in names:
+            rec = store.load(name)
+            if rec is not None and not rec.get("error"):
+                records[name] = rec.get("result")
+        res.files.update(entry.finish(res, records, out))
     return res
 
 
@@ -435,6 +456,7 @@ def sweep(
 
 def _register_builtins() -> None:
     from .convergence import case_summary, check_convergence_case, convergence_case
+    from .sim import sweep as sim_sweep
 
     register(
         "convergence-case",
@@ -442,6 +464,16 @@ def _register_builtins() -> None:
         summarize=case_summary,
         check=check_convergence_case,
         description="one (study, method, layout, n, seed) case of a convergence study",
+    )
+    register(
+        "simulate",
+        sim_sweep.simulation_case,
+        summarize=sim_sweep.case_summary,
+        record=sim_sweep.case_record,
+        check=sim_sweep.check_simulation_case,
+        finish=sim_sweep.fronts_figure,
+        description="one simulation (scenario, scheme, resolution, viscosity, ...); "
+        "dam-break fronts of all cases drawn on one figure with the experiment",
     )
 
 
