@@ -5,7 +5,7 @@ Domains: 1D ``[0, 1]``, 2D ``[0, 1]²``. Layouts of ``n`` interior particles:
 * ``"regular"``: the interior grid with spacing ``s = 1/(L+1)``, at ``k s`` for
   ``k = 1 … L`` (1D ``L = n``; 2D an ``L × L`` grid with ``L = round(√n)``, so
   ``n_interior = L²``). The document's formulas of §5.3 do not lie in ``[0, 1]``
-  (docs/definitions.md §9); this is the SPEC's definition.
+  (docs/definitions.md §9 gives the definition used here).
 * ``"perturbed"``: the regular grid with every particle displaced uniformly within a
   square (1D: an interval) of side 10 % of the spacing, centred on its grid site.
 * ``"random"``: uniform in the open domain.

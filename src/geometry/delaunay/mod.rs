@@ -1,4 +1,4 @@
-//! 2D Delaunay triangulation by Bowyer–Watson (docs/definitions.md §2, issue 2 item 5).
+//! 2D Delaunay triangulation by Bowyer–Watson (docs/definitions.md §2).
 //!
 //! A triangulation of points `P` is *Delaunay* if the circumcircle of every
 //! triangle has no point of `P` strictly inside. Bowyer (1981) and Watson (1981)
