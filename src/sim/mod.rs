@@ -46,10 +46,12 @@
 //! is still `−∂E/∂r_a` of the discrete internal energy). For closed periodic flows
 //! (Taylor–Green, periodic box) there is no surface and a **background pressure**
 //! `p_b` keeps `p > 0` (the same mechanism, a uniform offset of the equation of state,
-//! that the transport-velocity formulation of Adami, Hu & Adams 2013 relies on). A
-//! continuity-equation density with δ-SPH diffusion (Marrone et al. 2011) is not
-//! implemented: it would leave the variational structure of eq. 4.14 and its exact
-//! energy consistency.
+//! that the transport-velocity formulation of Adami, Hu & Adams 2013 relies on). The
+//! second, switchable formulation integrates the density by the continuity equation
+//! with δ-SPH diffusion ([`sph::DensityForm::Continuity`]): it needs no surface
+//! treatment and keeps a tank at rest hydrostatic, at the price of leaving the
+//! variational structure of eq. 4.14 (the energy is then conserved only to the time
+//! and diffusion error).
 //!
 //! # Determinism
 //!
