@@ -35,6 +35,28 @@ def test_every_scenario_runs_a_few_steps(name, tmp_path):
     assert (tmp_path / "checkpoint.npz").exists() and (tmp_path / "particles.pvd").exists()
 
 
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_every_scenario_runs_at_its_coarsest_resolution_and_refuses_coarser(name):
+    least = 4
+    while True:  # the smallest resolution the scenario accepts
+        try:
+            setup = SCENARIOS[name](resolution=least)
+            break
+        except ValueError as exc:
+            assert "resolution must be an integer >= " in str(exc)
+            least += 1
+    # periodic axes: the neighbour radius (support 2h + skin 0.3h) below half the period
+    for axis, periodic in enumerate(setup.periodic or ()):
+        if periodic:
+            period = setup.hi[axis] - setup.lo[axis]
+            assert 2.3 * setup.h_factor * setup.spacing < period / 2
+    run = pdf.simulate(name, resolution=least, max_steps=3, progress=False, frames=False)
+    assert run.monitors["step"][-1] == 3
+    if least > 4:
+        with pytest.raises(ValueError, match=f"resolution must be an integer >= {least} for"):
+            SCENARIOS[name](resolution=least - 1)
+
+
 def test_outputs_open_in_meshio_and_paraview_series(tmp_path):
     import meshio
 

@@ -100,10 +100,14 @@ def lattice(nx: int, ny: int, dx: float, x0: float = 0.0, y0: float = 0.0) -> np
     return np.column_stack([x0 + (i.ravel() + 0.5) * dx, y0 + (j.ravel() + 0.5) * dx])
 
 
+def kernel_support(kernel: str) -> float:
+    """Support radius of the kernel in units of h."""
+    return 3.0 if kernel == "gaussian" else 2.0
+
+
 def wall_layers(kernel: str, h_factor: float) -> int:
     """Wall layers needed to fill the kernel support of a fluid particle at the wall."""
-    support = 3.0 if kernel == "gaussian" else 2.0
-    return math.ceil(support * h_factor - 1e-9)
+    return math.ceil(kernel_support(kernel) * h_factor - 1e-9)
 
 
 def lattice_volume(kernel: str, h: float, dx: float) -> float:
@@ -127,9 +131,17 @@ def _tank_walls(nx: int, ny_tank: int, dx: float, layers: int) -> np.ndarray:
     return np.column_stack([(i[keep] + 0.5) * dx, (j[keep] + 0.5) * dx])
 
 
-def _check_resolution(resolution, least: int = 4) -> int:
+def _periodic_columns(kernel: str, h_factor: float) -> int:
+    """The fewest lattice columns of a periodic axis: the neighbour radius (kernel support
+    plus the default Verlet skin, in units of Δx) must stay below half the period."""
+    from .config import SimConfig
+
+    return math.floor(2.0 * (kernel_support(kernel) + SimConfig.skin_factor) * h_factor) + 1
+
+
+def _check_resolution(resolution, least: int = 4, why: str = "") -> int:
     if isinstance(resolution, bool) or int(resolution) != resolution or resolution < least:
-        raise ValueError(f"resolution must be an integer >= {least}, got {resolution!r}")
+        raise ValueError(f"resolution must be an integer >= {least}{why}, got {resolution!r}")
     return int(resolution)
 
 
@@ -253,7 +265,9 @@ def poiseuille(
     (Morris, Fox & Zhu 1997: L = 1 mm, ν = 10⁻⁶ m²/s, F = 2·10⁻⁴ m/s²).
 
     ``resolution`` particles across the gap. c₀ = 10 v_max with v_max = F L²/(8ν). The
-    periodic length is L. h = 2 Δx by default: the Morris viscous operator is off by
+    periodic length is L, or at coarse resolutions the few more columns that keep the
+    neighbour radius (kernel support plus Verlet skin) below half the period (the flow
+    does not depend on x). h = 2 Δx by default: the Morris viscous operator is off by
     the kernel's lattice second moment, −3.6 % at h = 1.3 Δx and −0.2 % at 2 Δx for
     Wendland C2 (README, Simulation). Default end: the viscous time L²/ν.
 
@@ -266,15 +280,18 @@ def poiseuille(
     vmax = F * L**2 / (8.0 * nu)
     c0 = 10.0 * vmax
     layers = wall_layers(kernel, h_factor)
-    fluid = lattice(n, n, dx)
-    walls = np.vstack([lattice(n, layers, dx, 0.0, -layers * dx), lattice(n, layers, dx, 0.0, L)])
+    nx = max(n, _periodic_columns(kernel, h_factor))
+    fluid = lattice(nx, n, dx)
+    walls = np.vstack(
+        [lattice(nx, layers, dx, 0.0, -layers * dx), lattice(nx, layers, dx, 0.0, L)]
+    )
     vlat = lattice_volume(kernel, h_factor * dx, dx)
     x = np.vstack([fluid, walls])
     fl = np.zeros(len(x), dtype=bool)
     fl[: len(fluid)] = True
     s = Setup(
         name="poiseuille", x=x, v=np.zeros_like(x), m=np.full(len(x), rho0 * vlat),
-        fluid=fl, lo=(0.0, -layers * dx), hi=(L, L + layers * dx), periodic=(True, False),
+        fluid=fl, lo=(0.0, -layers * dx), hi=(nx * dx, L + layers * dx), periodic=(True, False),
         spacing=dx, h_factor=h_factor, rho0=rho0, c0=c0, body=(F, 0.0), nu=nu,
         kernel=kernel,
     )
@@ -306,7 +323,11 @@ def taylor_green(
     >>> s.n_fluid, s.periodic
     (100, (True, True))
     """
-    n = _check_resolution(resolution)
+    n = _check_resolution(
+        resolution, _periodic_columns(kernel, h_factor),
+        f" for kernel {kernel!r} at h_factor {h_factor} (the kernel support plus the Verlet "
+        "skin must stay below half the period)",
+    )
     dx = L / n
     nu = U * L / Re
     x = lattice(n, n, dx)
@@ -350,7 +371,11 @@ def periodic_box(
     >>> s.n_fluid, bool(abs(s.v.sum(axis=0)).max() < 1e-12)
     (64, True)
     """
-    n = _check_resolution(resolution)
+    n = _check_resolution(
+        resolution, _periodic_columns(kernel, h_factor),
+        f" for kernel {kernel!r} at h_factor {h_factor} (the kernel support plus the Verlet "
+        "skin must stay below half the period)",
+    )
     dx = L / n
     rng = np.random.default_rng(seed)
     x = lattice(n, n, dx)
