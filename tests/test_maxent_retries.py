@@ -42,7 +42,8 @@ def test_defaults_and_status_names_are_read_from_rust():
     assert [row[0] for row in table] == list(range(len(table)))
     assert STATUS_NAMES == {code: name for code, name, _, _ in table}
     assert STATUS_NAMES[4] == "re-solved: ill-conditioned"
-    np.testing.assert_array_equal(solved(np.arange(6)), [1, 0, 0, 0, 1, 0])
+    np.testing.assert_array_equal(solved(np.arange(6)), [1, 0, 0, 0, 1, 1])
+    assert me.ILL_CONDITIONED == 5 and STATUS_NAMES[5] == "ill-conditioned"
 
 
 @pytest.mark.parametrize("method", ["sme", "lme"])
@@ -70,13 +71,25 @@ def test_the_advice_in_the_error_works():
         maxent_laplacian(pts, gap="fixed")
     fixed = set(info.value.nodes.tolist())
     assert len(fixed - hull) > 20
-    # the defaults certify every row (kappa <= kappa_max) and say how to keep the rest
-    with pytest.raises(ConvergenceError, match="kappa_max=inf") as info:
-        maxent_laplacian(pts)
-    ill = info.value.nodes[info.value.status == 5]
-    assert ill.size > 0 and not set(ill.tolist()) & hull
-    L = maxent_laplacian(pts, at=ill, kappa_max=np.inf)  # following it: no error
-    assert np.all(solved(L.status))
+    # the defaults fail exactly on the hull, advise leaving those rows out, and the
+    # advice works: every other node has a row (ill-conditioned ones flagged, status 5)
+    import partdiff as pdf
+
+    layer = set(pdf.Particles(pts).boundary_layer.tolist())
+    with pytest.raises(ConvergenceError, match="out with boundary= or at=") as info:
+        maxent_laplacian(pts, kappa_max=DEFAULTS["kappa_max"])
+    nodes = set(info.value.nodes.tolist())
+    assert hull <= nodes <= layer  # the hull, and a few within the boundary layer
+    assert np.all(info.value.status == 2)
+    inside = np.setdiff1d(np.arange(len(pts)), sorted(nodes))
+    L = maxent_laplacian(pts, at=inside)
+    assert L.failed.size == 0 and np.all(solved(L.status))
+    x, y = pts.T
+    np.testing.assert_allclose(L @ (x * x + y * y), 4.0, atol=1e-8)
+    # the public default (boundary layer left out) raises nowhere
+    _, info = pdf.laplacian(pts, "sme", return_info=True)
+    assert info.failed.size == 0 and info.evaluated.size > 250
+    assert np.all(solved(info.status))
     # too few neighbours for a small cutoff: a larger cutoff helps
     with pytest.raises(ConvergenceError, match="pass a larger cutoff") as info:
         maxent_laplacian(pts, cutoff=0.9, gap="fixed")
@@ -98,7 +111,9 @@ def test_kappa_bounds_the_laplacian_error():
     ok = solved(L.status)
     exact = -(w**2) * (1 + 0.09) * f[L.at]
     err = np.abs((L @ f)[L.at] - exact)
-    assert np.all(L.kappa[ok] <= DEFAULTS["kappa_max"])
+    certified = ok & (L.status != 5)
+    assert np.all(L.kappa[certified] <= DEFAULTS["kappa_max"])
+    assert np.all(L.kappa[ok & ~certified] > DEFAULTS["kappa_max"])
     assert np.all(err[ok] <= m3 * h[ok] * L.kappa[ok] / 6 * (1 + 1e-9) + 1e-9)
 
 
@@ -119,9 +134,15 @@ def test_ill_conditioned_nodes_are_re_solved_and_the_others_left_alone():
     # re-solved rows still reproduce quadratics
     x, y = pts.T
     np.testing.assert_allclose((new @ (x * x + y * y))[new.at[re]], 4.0, atol=1e-8)
+    # those still above the bound keep the row of their smallest kappa, flagged: it
+    # reproduces quadratics, and its kappa is no larger than the first solve's
     left = new.status == 5
-    assert np.all(np.diff(new.indptr)[new.at[left]] == 0)
+    assert left.sum() > 0
+    assert np.all(np.diff(new.indptr)[new.at[left]] > 0)
     assert np.all(new.kappa[left] > kmax)
+    np.testing.assert_allclose((new @ (x * x + y * y))[new.at[left]], 4.0, atol=1e-6)
+    first = left & (fixed.status == 0)
+    assert np.all(new.kappa[first] <= fixed.kappa[first])
 
 
 def _outlier_metrics(n, seed, **kw):
@@ -130,9 +151,10 @@ def _outlier_metrics(n, seed, **kw):
     pts = cloud.points
     L = maxent_laplacian(pts, boundary=cloud.boundary, on_failure="drop", **kw)
     ev = cloud.interior.copy()
-    ev[L.failed] = False
+    out = me.left_out(L)  # failed and flagged ill-conditioned rows, as the studies do
+    ev[out] = False
     m = error_metrics((L @ fn.value(pts))[ev], fn.laplacian(pts)[ev], cloud.deep[ev])
-    return m, L.failed.size
+    return m, out.size
 
 
 @pytest.mark.slow
@@ -205,3 +227,63 @@ def test_one_dimensional_clouds_and_bad_arguments():
         maxent_laplacian(x, at=[-1])
     with pytest.raises(ValueError, match="g_star"):
         shape_functions(x, g_star=np.ones(3))
+
+
+@pytest.mark.parametrize("method", ["sme", "lme"])
+def test_public_defaults_solve_every_evaluated_row_of_plain_clouds(method):
+    # laplacian(pts, method) on plain random clouds (no ring): the default rows (the
+    # boundary layer left out) all have shape functions, which reproduce quadratics
+    # (Laplacian) and linear and quadratic functions (gradient) to round-off
+    import partdiff as pdf
+
+    for seed in range(8):
+        pts = np.random.default_rng(100 + seed).random((400, 2))
+        x, y = pts.T
+        L, info = pdf.laplacian(pts, method, return_info=True)
+        ev = info.evaluated
+        assert info.failed.size == 0 and np.all(solved(info.status)), seed
+        assert ev.size + info.boundary.size == len(pts)
+        lap = 4.0 if method == "sme" else None
+        if lap is not None:
+            np.testing.assert_allclose((L @ (x * x + y * y))[ev], lap, atol=1e-8)
+            np.testing.assert_allclose((L @ (x * y - 3 * x + y))[ev], 0.0, atol=1e-8)
+        (gx, gy), ginfo = pdf.gradient(pts, method, return_info=True)
+        assert ginfo.failed.size == 0
+        np.testing.assert_allclose((gx @ (2 * x - y))[ev], 2.0, atol=1e-9)
+        np.testing.assert_allclose((gy @ (2 * x - y))[ev], -1.0, atol=1e-9)
+        if method == "sme":
+            np.testing.assert_allclose((gx @ (x * x))[ev], 2 * x[ev], atol=1e-8)
+            np.testing.assert_allclose((gy @ (x * y))[ev], x[ev], atol=1e-8)
+        # every row outside the boundary layer is evaluated: no interior node fails
+        assert set(info.boundary.tolist()) == set(pdf.Particles(pts).boundary_layer.tolist())
+        # the record survives arithmetic: it is the OperatorInfo, not matrix attributes
+        M = (2 * L).copy()
+        assert not hasattr(M, "failed")
+        np.testing.assert_array_equal(info.status, L.status)
+
+
+def test_a_particles_object_is_reused_and_gives_the_same_operator():
+    import partdiff as pdf
+
+    pts = np.random.default_rng(5).random((500, 2))
+    P = pdf.Particles(pts)
+    L1 = pdf.laplacian(pts, "sme")
+    L2 = pdf.laplacian(P, "sme")
+    L3 = pdf.laplacian(P, "sme")  # the set's kd-tree, spacing and lists reused
+    assert (L1 != L2).nnz == 0 and (L2 != L3).nnz == 0
+    sf = shape_functions(P, at=[10, 20], derivatives=2)
+    sf2 = shape_functions(pts, at=[10, 20], derivatives=2)
+    assert (sf.values != sf2.values).nnz == 0
+    with pytest.raises(ValueError, match="closure"):
+        maxent_laplacian(pdf.Particles(pts, closure="box", box=(0, 0, 1, 1)))
+
+
+def test_left_out_lists_failed_and_flagged_rows():
+    cloud = layouts.layout("random", 1600, 2, seed=6)
+    L = maxent_laplacian(cloud.points, boundary=cloud.boundary, on_failure="drop")
+    out = me.left_out(L)
+    expect = np.union1d(L.failed, L.at[L.status == 5])
+    np.testing.assert_array_equal(out, expect)
+    assert out.size < 0.02 * len(L.at)
+    with pytest.raises(TypeError, match="max-ent operator"):
+        me.left_out(sp.eye_array(3, format="csr"))

@@ -4,7 +4,8 @@ Gradient, divergence and Laplacian by finite elements on the Delaunay
 triangulation, Voronoi particles, SPH, and maximum-entropy shape functions (LME
 and SME), with the geometry they stand on (kd-tree, Bowyer–Watson Delaunay,
 Voronoi dual) and convergence studies that reproduce the source document's
-figures.
+figures, and particle hydrodynamics (``simulate``: SPH with Adami walls; dam break,
+hydrostatic tank, Poiseuille, Taylor–Green, periodic box, or your own particles).
 
 >>> import numpy as np, partdiff as pdf
 >>> pts = np.random.default_rng(0).random((500, 2))
@@ -24,6 +25,9 @@ from .geometry import Delaunay, KDTree, Voronoi, local_h
 from .layouts import layout, periodic_layout, test_function
 from .operators import divergence, gradient, laplacian
 from .operators.maxent import shape_functions
+from .particles import NearDuplicateWarning, Particles
+from .sim import Setup, SimulationError, SimulationResult, simulate
+from .sweeps import sweep
 
 try:
     __version__ = version("partdiff")
@@ -36,6 +40,11 @@ __all__ = [
     "Delaunay",
     "GeometryError",
     "KDTree",
+    "NearDuplicateWarning",
+    "Particles",
+    "Setup",
+    "SimulationError",
+    "SimulationResult",
     "Voronoi",
     "__version__",
     "consistency_residuals",
@@ -48,6 +57,8 @@ __all__ = [
     "max_symmetric_eigenvalue",
     "periodic_layout",
     "shape_functions",
+    "simulate",
+    "sweep",
     "symmetry_defect",
     "test_function",
 ]

@@ -15,6 +15,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use super::convert::{as_points, as_slice, csr_to_py, usize_to_numpy};
+use super::particles::{AnySet, PyParticleSet};
 use crate::operators::maxent::{
     self, Derivs, GapMode, MaxEntParams, Method, NodeReport, Status, WIDEN,
 };
@@ -227,6 +228,21 @@ enum Job {
     Galerkin(Option<Vec<f64>>),
 }
 
+fn on_set<'py, const D: usize>(
+    py: Python<'py>,
+    set: &ParticleSet<D>,
+    at: Option<&[usize]>,
+    params: &MaxEntParams,
+    job: Job,
+    raise: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    match job {
+        Job::Shape(want) => shape_dict(py, set, at, params, want, raise),
+        Job::Laplacian => laplacian_dict(py, set, at, params, raise),
+        Job::Galerkin(w) => galerkin_dict(py, set, at, w.as_deref(), params, raise),
+    }
+}
+
 fn on_points<'py, const D: usize>(
     py: Python<'py>,
     points: &PyReadonlyArray2<'py, f64>,
@@ -237,11 +253,14 @@ fn on_points<'py, const D: usize>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let pts = as_points::<D>(points)?.to_vec();
     let set = py.detach(|| ParticleSet::new(pts, None))?;
-    match job {
-        Job::Shape(want) => shape_dict(py, &set, at, params, want, raise),
-        Job::Laplacian => laplacian_dict(py, &set, at, params, raise),
-        Job::Galerkin(w) => galerkin_dict(py, &set, at, w.as_deref(), params, raise),
-    }
+    on_set(py, &set, at, params, job, raise)
+}
+
+/// The positions: a `ParticleSet` (its kd-tree, spacing and lists are reused) or an
+/// `(n, d)` float64 array.
+enum Source<'py> {
+    Set(PyRef<'py, PyParticleSet>),
+    Array(PyReadonlyArray2<'py, f64>),
 }
 
 /// Max-ent shape functions, Laplacian or SME-Galerkin Laplacian of the particles
@@ -254,7 +273,7 @@ fn on_points<'py, const D: usize>(
 #[allow(clippy::too_many_arguments)]
 fn _maxent<'py>(
     py: Python<'py>,
-    points: PyReadonlyArray2<'py, f64>,
+    points: &Bound<'py, PyAny>,
     at: Option<PyReadonlyArray1<'py, isize>>,
     output: &str,
     method: &str,
@@ -270,7 +289,16 @@ fn _maxent<'py>(
     on_failure: &str,
     weights: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let d = points.shape()[1];
+    let source = match points.cast::<PyParticleSet>() {
+        Ok(set) => Source::Set(set.borrow()),
+        Err(_) => Source::Array(points.extract().map_err(|_| {
+            PyValueError::new_err("points must be a ParticleSet or an (n, d) float64 array")
+        })?),
+    };
+    let d = match &source {
+        Source::Set(s) => s.dim_of_set()?,
+        Source::Array(a) => a.shape()[1],
+    };
     let params = parse_params(
         d,
         method,
@@ -307,12 +335,29 @@ fn _maxent<'py>(
         ));
     }
     let at = as_at(at.as_ref())?;
-    match d {
-        1 => on_points::<1>(py, &points, at.as_deref(), &params, job, raise),
-        2 => on_points::<2>(py, &points, at.as_deref(), &params, job, raise),
-        d => Err(PyValueError::new_err(format!(
-            "max-ent supports d in (1, 2), got d = {d}"
-        ))),
+    let at = at.as_deref();
+    let bad_dim =
+        |d: usize| PyValueError::new_err(format!("max-ent supports d in (1, 2), got d = {d}"));
+    match source {
+        Source::Array(points) => match d {
+            1 => on_points::<1>(py, &points, at, &params, job, raise),
+            2 => on_points::<2>(py, &points, at, &params, job, raise),
+            d => Err(bad_dim(d)),
+        },
+        Source::Set(set) => {
+            if set.closure_name().is_some() {
+                return Err(PyValueError::new_err(
+                    "max-ent operators need no cell closure: the particle set's closure \
+                     must be None (periodic max-ent is not implemented)",
+                ));
+            }
+            let guard = set.read()?;
+            match &*guard {
+                AnySet::D1(s) => on_set(py, s, at, &params, job, raise),
+                AnySet::D2(s) => on_set(py, s, at, &params, job, raise),
+                AnySet::D3(_) => Err(bad_dim(3)),
+            }
+        }
     }
 }
 

@@ -37,10 +37,12 @@ cannot rescue nodes next to a straight boundary, see the Rust module documentati
 of ``maxent``), then both methods on the neighbourhoods within 1.5 and 2.25 times
 ``cutoff``. It also re-solves SME nodes whose error indicator ``kappa`` (a bound on
 the Laplacian's error relative to the third derivatives of f) exceeds ``kappa_max``
-(status "re-solved: ill-conditioned"). A node on the convex hull of the cloud has no
-solution with any neighbourhood and is not retried. ``gap="fixed"`` does one solve
-per node with the requested gap and neighbourhood (the document's method; the
-convergence studies use it).
+(status "re-solved: ill-conditioned"); a node that no retry brings under the bound
+keeps the row of its smallest ``kappa``, flagged "ill-conditioned" (it has a solution,
+so it is not a failure; :func:`left_out` lists such rows with the failed ones). A node
+on the convex hull of the cloud has no solution with any neighbourhood and is not
+retried. ``gap="fixed"`` does one solve per node with the requested gap and
+neighbourhood (the document's method).
 
 References
 ----------
@@ -61,8 +63,10 @@ from .._validate import as_mask, as_points
 
 __all__ = [
     "DEFAULTS",
+    "ILL_CONDITIONED",
     "STATUS_NAMES",
     "MaxEntShapeFunctions",
+    "left_out",
     "maxent_gradient",
     "maxent_laplacian",
     "shape_functions",
@@ -81,10 +85,36 @@ SOLVED_CODES = np.array([code for code, _n, _r, solved in _TABLE if solved], dty
 
 _ON_HULL = 3  # Surround::OnHull
 
+#: The code of solved nodes whose error indicator stayed above ``kappa_max``.
+ILL_CONDITIONED = next(code for code, name, _r, _s in _TABLE if name == "ill-conditioned")
+
 
 def solved(status) -> np.ndarray:
     """Whether each status code means the node has shape functions (its row is filled)."""
     return np.isin(status, SOLVED_CODES)
+
+
+def left_out(op) -> np.ndarray:
+    """Particles whose rows of a max-ent operator are not certified: empty rows (no
+    solution) and rows flagged ill-conditioned (``kappa > kappa_max`` after every retry).
+
+    What the convergence studies leave out of their error measures, and count.
+
+    Parameters
+    ----------
+    op : csr_array
+        A matrix returned by :func:`maxent_laplacian` or one of :func:`maxent_gradient`
+        (it carries ``.at``, ``.status`` and ``.failed``).
+
+    Returns
+    -------
+    (K,) ndarray of intp, increasing
+    """
+    for name in ("at", "status", "failed"):
+        if not hasattr(op, name):
+            raise TypeError(f"op must be a max-ent operator (with .{name}), got {type(op)!r}")
+    ill = np.asarray(op.at)[np.asarray(op.status) == ILL_CONDITIONED]
+    return np.union1d(np.asarray(op.failed, dtype=np.intp), ill).astype(np.intp)
 
 
 @dataclass(frozen=True)
@@ -108,7 +138,9 @@ class MaxEntShapeFunctions:
     status : (len(at),) uint8
         Outcome per node, ``STATUS_NAMES[code]``: 0 solved, 1 too few neighbours,
         2 infeasible, 3 not converged (failures: empty rows), 4 re-solved:
-        ill-conditioned, 5 ill-conditioned (solved, rows filled).
+        ill-conditioned (``kappa <= kappa_max`` after a retry), 5 ill-conditioned (no
+        retry brought ``kappa`` under ``kappa_max``: the row of the smallest ``kappa`` is
+        kept, flagged; see :func:`left_out`).
     failed : (K,) intp
         Particle indices (entries of ``at``) whose rows are empty.
     iterations : (len(at),) uint32
@@ -156,6 +188,31 @@ class MaxEntShapeFunctions:
         """Number of solved nodes whose gap was changed by ``gap="adaptive"``."""
         changed = (self.gap_scale < 1.0) | (self.gap_factor != 1.0)
         return int(np.count_nonzero(solved(self.status) & changed))
+
+
+def _particles(points, closure=None, box=None):
+    """``points`` as a :class:`partdiff.Particles`; max-ent takes no closure (checked by
+    the builders, which raise a ValueError for one)."""
+    from ..particles import as_particles
+
+    if closure is not None or box is not None:
+        # the builders' own check (periodic max-ent is not implemented)
+        _evaluation_rows(None, None, closure, box, 0)
+    return as_particles(points)
+
+
+def _source(points):
+    """``(source, n, d)``: what the core takes — the Rust particle set of a
+    :class:`partdiff.Particles` (its kd-tree, spacing and neighbour lists are reused), else
+    the coerced positions — and the number and dimension of the points."""
+    from ..particles import Particles
+
+    if isinstance(points, Particles):
+        if points.dim not in (1, 2):
+            raise ValueError(f"points must have 1 or 2 columns, got shape {points.points.shape}")
+        return points._set, points.n, points.dim
+    pts = as_points(points, dims=(1, 2))
+    return pts, pts.shape[0], pts.shape[1]
 
 
 def _gap_args(g_star) -> dict:
@@ -236,12 +293,11 @@ def _pu_weights(pts: np.ndarray) -> np.ndarray:
     return fem_mass(pts, lumped=True)
 
 
-def _shape(pts, at, derivatives, opts) -> MaxEntShapeFunctions:
+def _shape(pts, d, at, derivatives, opts) -> MaxEntShapeFunctions:
     output = {0: "values", 1: "gradient", 2: "hessian"}.get(derivatives)
     if output is None or isinstance(derivatives, bool):
         raise ValueError(f"derivatives must be 0, 1 or 2, got {derivatives!r}")
     out = _call(pts, at, output, **opts)
-    d = pts.shape[1]
     status = out["status"]
     return MaxEntShapeFunctions(
         values=out["values"],
@@ -271,7 +327,7 @@ def shape_functions(points, at=None, *, method=DEFAULTS["method"], g_star=DEFAUL
 
     Parameters
     ----------
-    points : (N, d) array_like, d in {1, 2}
+    points : (N, d) array_like, d in {1, 2}, or Particles
         Particle positions (a 1-D array is N points in 1D).
     at : (M,) array_like of int, optional
         Indices of the evaluation particles. Default: all.
@@ -302,7 +358,8 @@ def shape_functions(points, at=None, *, method=DEFAULTS["method"], g_star=DEFAUL
         Blend steps for ``gap="adaptive"`` before using the LME moment itself.
     kappa_max : float
         Bound on the SME error indicator above which ``gap="adaptive"`` re-solves a
-        node (``inf``: never). Default 90.
+        node (``inf``: never); a node no retry brings under it keeps its row of the
+        smallest ``kappa``, flagged (status 5). Default 50.
 
     Returns
     -------
@@ -326,16 +383,15 @@ def shape_functions(points, at=None, *, method=DEFAULTS["method"], g_star=DEFAUL
     >>> bool(np.isclose((sf.hessian[0] @ f)[0], 2.0))
     True
     """
-    pts = as_points(points, dims=(1, 2))
+    pts, _n, d = _source(points)
     opts = _opts(method=method, g_star=g_star, gamma=gamma, cutoff=cutoff, on_failure=on_failure,
                 gap=gap, tol=tol, max_iter=max_iter, max_gap_halvings=max_gap_halvings,
                 kappa_max=kappa_max)
-    return _shape(pts, at, derivatives, opts)
+    return _shape(pts, d, at, derivatives, opts)
 
 
-def _galerkin_laplacian(pts, at, pad, weights, opts):
+def _galerkin_laplacian(pts, n, at, pad, weights, opts):
     """The SME-Galerkin Laplacian (see :func:`maxent_laplacian`), assembled in Rust."""
-    n = len(pts)
     w = None if weights is None else np.ascontiguousarray(weights, dtype=np.float64).ravel()
     if w is not None and np.ndim(weights) != 1:
         raise ValueError(f"weights must be a finite non-negative array of shape ({n},)")
@@ -402,14 +458,13 @@ def maxent_laplacian(points, method="sme", *, at=None, boundary=None, g_star=DEF
     >>> bool(np.allclose(L @ x**2, 2.0))
     True
     """
-    pts = as_points(points, dims=(1, 2))
-    n = len(pts)
+    pts, n, _d = _source(points)
     at, pad = _evaluation_rows(at, boundary, closure, box, n)
     opts = _opts(g_star=g_star, gamma=gamma, cutoff=cutoff, on_failure=on_failure, gap=gap,
                 tol=tol, max_iter=max_iter, max_gap_halvings=max_gap_halvings,
                 kappa_max=kappa_max)
     if method == "sme-galerkin":
-        return _galerkin_laplacian(pts, at, pad, weights, {**opts, "method": "sme"})
+        return _galerkin_laplacian(pts, n, at, pad, weights, {**opts, "method": "sme"})
     out = _call(pts, at, "laplacian", method=method, weights=weights, **opts)
     lap = out["matrix"]
     rows = out["at"]
@@ -449,13 +504,12 @@ def maxent_gradient(points, method="sme", *, at=None, boundary=None, g_star=DEFA
     >>> bool(np.allclose(gx @ x**2, 2 * x[5:36]))
     True
     """
-    pts = as_points(points, dims=(1, 2))
-    n = len(pts)
+    pts, n, d = _source(points)
     at, pad = _evaluation_rows(at, boundary, closure, box, n)
     opts = _opts(method=method, g_star=g_star, gamma=gamma, cutoff=cutoff, on_failure=on_failure,
                 gap=gap, tol=tol, max_iter=max_iter, max_gap_halvings=max_gap_halvings,
                 kappa_max=kappa_max)
-    sf = _shape(pts, at, 1, opts)
+    sf = _shape(pts, d, at, 1, opts)
     grads = tuple(_pad_rows(g, sf.at, n) if pad else g for g in sf.gradient)
     for g in grads:
         g.failed = sf.failed

@@ -49,10 +49,16 @@
 mod batch;
 mod build;
 mod groups;
+mod metric;
+mod pairs;
+mod periodic;
 mod query;
+mod search;
 
 use crate::{Error, Result};
-pub use batch::DEFAULT_LEAFSIZE;
+pub use batch::{NeighbourIndex, DEFAULT_LEAFSIZE};
+pub use metric::{Metric, Minkowski};
+pub use pairs::NodeWeights;
 use rayon::prelude::*;
 
 /// One neighbour of a query point.
@@ -167,7 +173,7 @@ pub fn local_h<const D: usize>(points: &[[f64; D]], k: usize) -> Result<Vec<f64>
     KdTree::build(points, DEFAULT_LEAFSIZE)?.local_h(k)
 }
 
-fn check_local_h_args(n: usize, k: usize) -> Result<()> {
+pub(crate) fn check_local_h_args(n: usize, k: usize) -> Result<()> {
     if k == 0 {
         return Err(Error::InvalidInput("local_h: k must be at least 1".into()));
     }
@@ -230,3 +236,5 @@ impl<const D: usize> KdTree<D> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_metric;

@@ -78,13 +78,17 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::geometry::delaunay::Triangulation;
+use crate::geometry::voronoi::Rect;
 use crate::linalg::sparse::{Csr, StackRow};
 use crate::particles::relabel::Relabel;
+use crate::particles::ParticleSet;
 
+mod periodic;
 mod solve;
 #[cfg(test)]
 mod tests;
 
+pub use periodic::{periodic_triangles, PeriodicTriangles};
 pub use solve::{FullLaplacian, MassBoundaryRule, MassKind, MassSolver, ITERATIVE_MIN};
 
 /// Distinct columns merged on the stack per assembled row (a Delaunay vertex has ~6).
@@ -161,6 +165,22 @@ type AlongCurve = (Vec<u32>, Vec<[f64; 2]>, Vec<[usize; 3]>);
 /// See [`AlongCurve`].
 fn delaunay_along_curve(points: &[[f64; 2]]) -> Result<AlongCurve> {
     crate::error::check_finite(points)?;
+    // collinear input: the same error as the triangulation's (the shear below could round
+    // a line into a sliver of flattened triangles, which the re-orientation then drops)
+    if let Some(&p0) = points.first() {
+        if let Some(&p1) = points.iter().find(|&&p| p != p0) {
+            let c = |p: [f64; 2]| robust::Coord { x: p[0], y: p[1] };
+            if points
+                .iter()
+                .all(|&p| robust::orient2d(c(p0), c(p1), c(p)) == 0.0)
+            {
+                let mut distinct = points.to_vec();
+                distinct.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+                distinct.dedup();
+                return Err(Error::Collinear { n: distinct.len() });
+            }
+        }
+    }
     let ymin = points.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
     let sheared: Vec<[f64; 2]> = points
         .par_iter()
@@ -314,6 +334,47 @@ impl Mesh {
             grads,
             Vec::new(),
         ))
+    }
+
+    /// The mesh of a 1D particle set: elements between consecutive nodes, plus the element
+    /// closing the loop if the set's domain is periodic (a closed domain box is not used:
+    /// the mesh covers the nodes' hull).
+    ///
+    /// # Errors
+    /// As [`Mesh::from_nodes_1d`] and [`Mesh::from_nodes_1d_periodic`].
+    pub fn from_particles_1d(set: &ParticleSet<1>) -> Result<Self> {
+        let x: Vec<f64> = set.points().iter().map(|p| p[0]).collect();
+        match set.domain() {
+            Some(d) if d.periodic[0] => Self::from_nodes_1d_periodic(&x, d.size(0)),
+            _ => Self::from_nodes_1d(&x),
+        }
+    }
+
+    /// The mesh of a 2D particle set: [`Mesh::delaunay`] of its points, or, if the set's
+    /// domain is periodic, the periodic triangulation of [`periodic_triangles`] on the
+    /// torus. A closed domain box is not used (the mesh covers the points' convex hull;
+    /// the box closes Voronoi cells, not elements).
+    ///
+    /// # Errors
+    /// As [`Mesh::delaunay`] and [`periodic_triangles`]; [`Error::InvalidInput`] for a
+    /// domain periodic on one axis only.
+    pub fn from_particles(set: &ParticleSet<2>) -> Result<Self> {
+        match set.domain().map(|d| (d, d.periodic)) {
+            Some((d, [true, true])) => {
+                let rect = Rect::new(d.lo[0], d.lo[1], d.hi[0], d.hi[1]);
+                let pt = periodic_triangles(set.points(), rect)?;
+                Self::from_periodic_triangles(
+                    set.points(),
+                    &pt.triangles,
+                    &pt.offsets,
+                    [d.size(0), d.size(1)],
+                )
+            }
+            Some((_, [true, false] | [false, true])) => Err(Error::InvalidInput(
+                "FEM meshes of a domain periodic on one axis only are not implemented".into(),
+            )),
+            _ => Self::delaunay(set.points()),
+        }
     }
 
     /// A 2D mesh from `points` and counter-clockwise `triangles`.
@@ -533,12 +594,6 @@ impl Mesh {
         self.elements.len()
     }
 
-    /// Length (1D) or area (2D) of element `e`.
-    #[must_use]
-    pub fn element_measure(&self, e: usize) -> f64 {
-        self.measure[e]
-    }
-
     /// Vertices of element `e` (two in 1D, three in 2D).
     #[must_use]
     pub fn element(&self, e: usize) -> Vec<usize> {
@@ -546,13 +601,6 @@ impl Mesh {
             .iter()
             .map(|&i| self.user(i))
             .collect()
-    }
-
-    /// Constant gradient of the local basis function `local` on element `e`
-    /// (`d` components).
-    #[must_use]
-    pub fn basis_gradient(&self, e: usize, local: usize) -> &[f64] {
-        &self.grads[e][local][..self.dim]
     }
 
     /// Assemble a node-by-node matrix in parallel, in user labels: row `a` collects

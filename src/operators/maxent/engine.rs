@@ -20,7 +20,7 @@ use super::{
 };
 use crate::geometry::kdtree::KdTree;
 use crate::linalg::sparse::{split_at_bounds, Csr};
-use crate::particles::{NeighbourLists, ParticleSet};
+use crate::particles::{default_spacing_k, NeighbourLists, ParticleSet};
 use crate::{Error, Result};
 
 /// The Laplacian stream alone.
@@ -294,9 +294,14 @@ where
         }
         th.wide_ok = [false; WIDEN.len()];
         th.c0 = [None; 1 + WIDEN.len()];
-        // the best (smallest κ) ill-conditioned attempt, reported if no attempt passes
-        let mut best: Option<Record<D>> =
-            k0.map(|k| record(Status::IllConditioned, &first, (1.0, 1.0), base, 1.0, k));
+        // the best (smallest κ) ill-conditioned attempt and its neighbourhood: its row is
+        // kept if no attempt passes
+        let mut best: Option<(Record<D>, usize)> = k0.map(|k| {
+            (
+                record(Status::IllConditioned, &first, (1.0, 1.0), base, 1.0, k),
+                0,
+            )
+        });
         let n_nb = if rows.tree.is_some() {
             1 + WIDEN.len()
         } else {
@@ -397,22 +402,25 @@ where
                 push_row(out, r, nbrs, &th.sc.out[..self.nstore], rec);
                 return;
             }
-            if best.is_none_or(|b| k < b.kappa) {
-                best = Some(record(
-                    Status::IllConditioned,
-                    &info,
-                    (sg, t),
-                    gap,
-                    factor,
-                    k,
+            if best.as_ref().is_none_or(|(b, _)| k < b.kappa) {
+                best = Some((
+                    record(Status::IllConditioned, &info, (sg, t), gap, factor, k),
+                    nb,
                 ));
             }
         }
-        if let Some(mut rec) = best {
-            // solutions exist, but none passes the bound: no row (module doc)
-            rec.surround = Surround::Inside;
-            push_row(out, r, &[], &[], rec);
-            return;
+        if let Some((mut rec, nb)) = best {
+            // solutions exist, but none passes the bound: keep the row of the smallest κ
+            // (that attempt solved again), flagged (module doc)
+            let nbrs: &[u32] = if nb == 0 { nb0 } else { &th.wide[nb - 1] };
+            let (info, kr) = self.attempt(&mut th.sc, nbrs, &xb, hb, &rec.gap);
+            if let Some(k) = kr {
+                rec.iterations = info.iterations;
+                rec.residual = info.residual;
+                rec.kappa = k;
+                push_row(out, r, nbrs, &th.sc.out[..self.nstore], rec);
+                return;
+            }
         }
         let mut rec = record(first.status, &first, (1.0, 1.0), base, 1.0, f64::NAN);
         let nbrs: &[u32] = if widest == 0 {
@@ -744,6 +752,15 @@ pub(crate) fn length_scales<const D: usize>(
         }
         let tree = set.tree()?;
         match at {
+            // the set's cached spacing when it is the same k (shared with the boundary
+            // layer and the near-duplicate check of the operators' dispatcher)
+            None if H_NEIGHBOUR == default_spacing_k(D) => set
+                .spacing(H_NEIGHBOUR)
+                .map_err(|e| match e {
+                    Error::Duplicate { first, .. } => zero_h(first),
+                    e => e,
+                })?
+                .to_vec(),
             None => tree.local_h(H_NEIGHBOUR)?,
             Some(at) => {
                 let q: Vec<[f64; D]> = at.iter().map(|&b| points[b]).collect();
@@ -755,12 +772,16 @@ pub(crate) fn length_scales<const D: usize>(
         }
     };
     if let Some(r) = h.iter().position(|&v| v.is_nan() || v <= 0.0) {
-        let b = at.map_or(r, |a| a[r]);
-        return Err(Error::InvalidInput(format!(
-            "particle {b} has h = 0: coincident particles (remove or merge duplicates)"
-        )));
+        return Err(zero_h(at.map_or(r, |a| a[r])));
     }
     Ok(h)
+}
+
+/// The error for a particle `b` whose `h` is zero.
+fn zero_h(b: usize) -> Error {
+    Error::InvalidInput(format!(
+        "particle {b} has h = 0: coincident particles (remove or merge duplicates)"
+    ))
 }
 
 /// Shape functions at particles of a set (see [`super::from_particles`]); also
@@ -860,7 +881,10 @@ pub(crate) fn failure_message(
                     .to_string()
             }
             (Surround::NotInside, _) => format!(
-                "not surrounded by their neighbours within {widest}·h (pass a larger cutoff)"
+                "not surrounded by their neighbours within {widest}·h: points next to the \
+                 convex hull of the cloud or to an empty region (pass a larger cutoff, which \
+                 helps next to an empty region; leaving them out with boundary= or at= \
+                 always does)"
             ),
             (_, Status::TooFewNeighbours) => format!(
                 "with too few neighbours within {widest}·h (need {need}; pass a larger cutoff)"
@@ -874,13 +898,6 @@ pub(crate) fn failure_message(
             (_, Status::NotConverged) => format!(
                 "not converged in max_iter = {} Newton iterations (pass a larger max_iter)",
                 params.max_iter
-            ),
-            (_, Status::IllConditioned) => format!(
-                "ill-conditioned (every solution found within {widest}·h has kappa > \
-                 kappa_max = {}: typically a point within ~0.1 h of the boundary of the cloud, \
-                 where max-ent derivatives grow like h/distance; pass kappa_max=inf to keep \
-                 such rows)",
-                params.kappa_max
             ),
             (_, s) => s.name().to_string(),
         };

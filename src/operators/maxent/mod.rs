@@ -164,17 +164,19 @@
 //! first attempt with `κ ≤ kappa_max`. The Laplacian row is computed for the test
 //! whatever the request, so every request (values, gradient, Hessian, Laplacian) accepts
 //! the same attempt and gets the same shape functions. A node for which no attempt
-//! passes fails as [`Status::IllConditioned`] (empty row, smallest `κ` reported): these
-//! are points within about `0.1 h` of the boundary of the cloud, where the gap must
-//! shrink like the distance `δ` to the boundary and the derivatives grow like `h/δ`
-//! (measured: `κ ≈ 10 h/δ`, errors up to `10⁸ ×` the median). `kappa_max = ∞` accepts
-//! every solution (the gap blends and widenings alone).
+//! passes keeps the row of its smallest `κ`, flagged [`Status::IllConditioned`] (a
+//! solution exists, so the node is not a failure; its `κ` is reported so callers who
+//! need the bound can leave the row out). Most such nodes are points within about
+//! `0.1 h` of the boundary of the cloud, where the gap must shrink like the distance `δ`
+//! to the boundary and the derivatives grow like `h/δ` (measured: `κ ≈ 10 h/δ`, errors
+//! up to `10⁸ ×` the median); a few are interior nodes just above the bound (measured
+//! on 400-point clouds: best `κ` of 51–70 at 1–6 h from the hull). `kappa_max = ∞`
+//! accepts the first solution (the gap blends and widenings alone).
 //!
 //! *Defaults.* [`GapMode::Adaptive`] with `kappa_max = 50` is the default: it gives
-//! shape functions at every node with a usable solution and certifies every row it
-//! returns (`κ ≤ 50`); [`GapMode::Fixed`] is the document's method (one solve with
-//! `g* = 0.25` and `3h`), which the convergence studies used before (and which leaves
-//! the barely feasible rows in).
+//! shape functions at every node that has a solution, re-solves the rows above the
+//! bound and flags those it cannot bring under it (`κ` and the status are reported);
+//! [`GapMode::Fixed`] is the document's method (one solve with `g* = 0.25` and `3h`).
 //!
 //! *Nodes without any solution* are explained exactly ([`Surround`], module `hull`):
 //! a point on the convex hull of the cloud (no neighbourhood surrounds it: retries are
@@ -283,8 +285,9 @@ pub struct MaxEntParams {
     /// gap, default 6.
     pub max_gap_halvings: u32,
     /// Bound on the error indicator `κ_b` of an SME node (module doc) above which the
-    /// adaptive strategy re-solves it, and without a solution below it the node fails
-    /// ([`Status::IllConditioned`]); `f64::INFINITY` disables the test. Default 50.
+    /// adaptive strategy re-solves it; without a solution below it the row of the
+    /// smallest `κ` is kept ([`Status::IllConditioned`]); `f64::INFINITY` disables the
+    /// test. Default 50.
     pub kappa_max: f64,
 }
 
@@ -318,7 +321,10 @@ impl MaxEntParams {
         }
         let bad = |what: String| Err(Error::InvalidInput(what));
         if !(self.tol.is_finite() && self.tol > 0.0) {
-            return bad(format!("tol must be a finite number > 0, got {}", self.tol));
+            return bad(format!(
+                "tol must be a finite positive number, got {}",
+                self.tol
+            ));
         }
         if self.max_iter == 0 {
             return bad("max_iter must be >= 1".into());
@@ -334,7 +340,7 @@ impl MaxEntParams {
         }
         if !(self.cutoff.is_finite() && self.cutoff > 0.0) {
             return bad(format!(
-                "cutoff must be a finite number > 0, got {}",
+                "cutoff must be a finite positive number, got {}",
                 self.cutoff
             ));
         }
@@ -349,7 +355,7 @@ impl MaxEntParams {
                 None => {
                     if !(self.g_star.is_finite() && self.g_star > 0.0) {
                         return bad(format!(
-                            "g_star must be a finite number > 0, got {}",
+                            "g_star must be a finite positive number, got {}",
                             self.g_star
                         ));
                     }
@@ -391,8 +397,8 @@ pub enum Status {
     /// Solved; the first solve was ill-conditioned (`κ > kappa_max`) and a retry with a
     /// wider neighbourhood or an adapted gap passed.
     Resolved = 4,
-    /// Solutions exist but none has `κ ≤ kappa_max` (typically a point within ~0.1 h of
-    /// the boundary of the cloud): no row; the smallest `κ` found is reported.
+    /// Solved, but no solution found has `κ ≤ kappa_max` (typically a point within
+    /// ~0.1 h of the boundary of the cloud): the row of the smallest `κ` is kept, flagged.
     IllConditioned = 5,
 }
 
@@ -416,7 +422,10 @@ impl Status {
     /// Whether the node has shape functions (its row is filled).
     #[must_use]
     pub fn is_solved(self) -> bool {
-        matches!(self, Status::Solved | Status::Resolved)
+        matches!(
+            self,
+            Status::Solved | Status::Resolved | Status::IllConditioned
+        )
     }
 
     /// A short name for tables and messages.
@@ -447,8 +456,8 @@ impl Status {
                 "solved after a retry: the first solve was ill-conditioned (kappa > kappa_max)"
             }
             Status::IllConditioned => {
-                "every solution found is ill-conditioned (kappa > kappa_max); the row is left \
-                 empty"
+                "solved, but every solution found is ill-conditioned (kappa > kappa_max); the \
+                 row of the smallest kappa is kept"
             }
         }
     }

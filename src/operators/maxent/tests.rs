@@ -162,16 +162,14 @@ fn check_identities<const D: usize>(
     let mut ill = 0;
     for &b in &inner {
         let st = sf.report.status[b];
-        // with a finite kappa_max an interior node may be left out as ill-conditioned
-        // (rarely); every other interior node is solved
-        if st == Status::IllConditioned && params.kappa_max.is_finite() {
-            assert!(sf.report.kappa[b] > params.kappa_max);
-            assert_eq!(sf.values.row(b).0.len(), 0);
-            ill += 1;
-            continue;
-        }
+        // with a finite kappa_max an interior node may stay above it (rarely): its row
+        // of the smallest kappa is kept and must reproduce like every other
         assert!(st.is_solved(), "interior node {b} at {:?}: {st:?}", x[b]);
-        if params.kappa_max.is_finite() && params.method == Method::Sme {
+        if st == Status::IllConditioned {
+            assert!(sf.report.kappa[b] > params.kappa_max);
+            assert!(!sf.values.row(b).0.is_empty());
+            ill += 1;
+        } else if params.kappa_max.is_finite() && params.method == Method::Sme {
             assert!(sf.report.kappa[b] <= params.kappa_max, "node {b}");
         }
         let hb = pr.h[b];
@@ -1058,7 +1056,13 @@ fn kappa_bounds_the_error_of_every_laplacian_row() {
             .sum();
         let k = lap.report.kappa[b];
         assert!((kappa - k).abs() <= 1e-12 * k, "node {b}: {kappa} vs {k}");
-        assert!(k <= MaxEntParams::default().kappa_max);
+        // above the bound only the rows flagged ill-conditioned (their smallest κ)
+        let above = k > MaxEntParams::default().kappa_max;
+        assert_eq!(
+            above,
+            lap.report.status[b] == Status::IllConditioned,
+            "node {b}"
+        );
         let exact = -omega * omega * f[b];
         let bound = omega.powi(3) * hb * k / 6.0;
         assert!(
@@ -1072,7 +1076,7 @@ fn kappa_bounds_the_error_of_every_laplacian_row() {
 }
 
 #[test]
-fn ill_conditioned_nodes_are_re_solved_or_left_out() {
+fn ill_conditioned_nodes_are_re_solved_or_keep_their_best_row() {
     let pr = problem_2d(600, SEED + 14);
     let set = ParticleSet::new(pr.points.clone(), None).unwrap();
     let fixed = laplacian_from_particles(&set, None, &FIXED).unwrap();
@@ -1087,8 +1091,12 @@ fn ill_conditioned_nodes_are_re_solved_or_left_out() {
                 assert!(ad.report.kappa[b] <= def.kappa_max, "node {b}");
             }
             Status::IllConditioned => {
+                // the smallest kappa of the retries: no larger than the first solve's
                 assert!(ad.report.kappa[b] > def.kappa_max);
-                assert_eq!(ad.matrix.row(b).0.len(), 0);
+                assert!(!ad.matrix.row(b).0.is_empty());
+                if sf == Status::Solved {
+                    assert!(ad.report.kappa[b] <= kf, "node {b}");
+                }
                 left_out += 1;
             }
             _ => assert!(!sf.is_solved(), "node {b}: {sf:?} then {sa:?}"),
@@ -1144,7 +1152,8 @@ fn nodes_without_a_solution_are_exactly_the_hull_of_a_plain_cloud() {
         let e = lap.report.check(&p).unwrap_err().to_string();
         assert!(e.contains("on the convex hull of the cloud"), "{e}");
     }
-    // the defaults leave some near-hull nodes out as ill-conditioned, and say so
+    // the defaults fail exactly on the hull too (ill-conditioned nodes keep a row), and
+    // say so
     let lap = laplacian_from_particles(&set, None, &MaxEntParams::default()).unwrap();
     let e = lap.report.check(&MaxEntParams::default()).unwrap_err();
     let Error::Infeasible {
@@ -1155,11 +1164,15 @@ fn nodes_without_a_solution_are_exactly_the_hull_of_a_plain_cloud() {
     else {
         panic!("{e:?}")
     };
+    let hull: Vec<usize> = (0..pts.len()).filter(|&b| on_hull_brute(&pts, b)).collect();
     assert_eq!(nodes, &lap.report.failed());
-    assert!(status
-        .iter()
-        .all(|&s| s == Status::IllConditioned.code() || s == Status::Infeasible.code()));
-    assert!(message.contains("kappa_max=inf"), "{message}");
+    assert_eq!(nodes, &hull);
+    assert!(status.iter().all(|&s| s == Status::Infeasible.code()));
+    assert!(
+        message.contains("on the convex hull of the cloud"),
+        "{message}"
+    );
+    assert!(!message.contains("kappa_max"), "{message}");
 }
 
 #[test]
@@ -1244,7 +1257,10 @@ fn status_table_is_complete() {
         assert!(!s.name().is_empty() && !s.reason().is_empty());
     }
     let solved: Vec<_> = Status::ALL.iter().filter(|s| s.is_solved()).collect();
-    assert_eq!(solved, [&Status::Solved, &Status::Resolved]);
+    assert_eq!(
+        solved,
+        [&Status::Solved, &Status::Resolved, &Status::IllConditioned]
+    );
 }
 
 #[test]
