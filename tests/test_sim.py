@@ -105,6 +105,28 @@ def test_restart_continues_bit_for_bit(tmp_path, workers):
     np.testing.assert_array_equal(got["kinetic"][-1], full.monitors["kinetic"][-1])
 
 
+def test_transport_velocity_restarts_bit_for_bit_and_keeps_momentum(tmp_path):
+    # Taylor–Green runs with the transport-velocity correction by default
+    kw = {"resolution": 12, "progress": False, "frames": False, "output_every": 0.01}
+    full = pdf.simulate("taylor-green", max_steps=60, **kw)
+    assert full.params["transport"] == 5.0 * full.params["rho0"] * full.params["c0"] ** 2
+    part = str(tmp_path / "part")
+    pdf.simulate("taylor-green", max_steps=25, out=part, **kw)
+    rest = pdf.simulate(restart=part, max_steps=60, progress=False, frames=False)
+    assert rest.params["transport"] == full.params["transport"]
+    for k in ("x", "v", "p", "rho"):
+        assert np.array_equal(full.state[k], rest.state[k]), k
+    off = pdf.simulate("taylor-green", max_steps=60, transport=False, **kw)
+    assert off.params["transport"] is None and off.params["background"] == 1.0
+    assert not np.array_equal(off.state["x"], full.state["x"])
+    box = pdf.simulate("periodic-box", resolution=16, max_steps=300, t_end=100.0,
+                       transport=True, progress=False, monitor_every=1e-9)
+    scale = np.sum(box.state["m"] * np.hypot(*box.state["v"].T))
+    mom = np.hypot(box.monitors["momentum_x"] - box.monitors["momentum_x"][0],
+                   box.monitors["momentum_y"] - box.monitors["momentum_y"][0])
+    assert mom.max() <= 1e-12 * scale
+
+
 def test_one_and_two_threads_give_the_same_bits():
     a = pdf.simulate("taylor-green", resolution=12, max_steps=40, workers=1, progress=False)
     b = pdf.simulate("taylor-green", resolution=12, max_steps=40, workers=2, progress=False)
@@ -177,6 +199,12 @@ def test_custom_particles_and_their_errors(tmp_path):
         ({"kernel": "box"}, "unknown kernel"),
         ({"dt": 0.0}, "dt must be"),
         ({"bogus": 1}, "unexpected keyword"),
+        ({"scenario": "dam-break", "transport": True}, "cannot be combined with the p >= 0"),
+        ({"density": "continuity", "transport": 1.0}, "cannot be combined"),
+        ({"transport": -1.0}, "transport must be"),
+        ({"scenario": "taylor-green", "resolution": 12, "transport": -1.0},
+         "transport must be .*a number >= 0"),
+        ({"transport": "yes"}, "transport must be"),
     ],
 )
 def test_bad_options_raise_value_errors(kw, match):
@@ -226,6 +254,20 @@ def test_cli_simulate_and_restart(tmp_path, capsys):
     assert main(["simulate", "custom", "--particles", str(tmp_path / "mine.npz"),
                  "--max-steps", "2", "--out", str(tmp_path / "c"), "--quiet",
                  "--no-frames"]) == 0
+    for args, key, want in [
+        (["taylor-green", "--transport", "0"], ("setup", "transport"), 0.0),
+        (["taylor-green", "--transport", "2"], ("setup", "transport"), 2.0),
+        (["hydrostatic", "--density", "summation"], ("config", "density"), "summation"),
+    ]:
+        out = tmp_path / "-".join(args)
+        assert main(["simulate", *args, "--resolution", "12", "--max-steps", "2", "--out",
+                     str(out), "--quiet", "--no-frames"]) == 0
+        rec = json.loads(str(np.load(out / "checkpoint.npz")["run"]))
+        assert rec[key[0]][key[1]] == want, rec[key[0]]
+    capsys.readouterr()
+    assert main(["simulate", "dam-break", "--transport", "1", "--quiet", "--no-frames",
+                 "--max-steps", "1", "--out", str(tmp_path / "db")]) == 2
+    assert "cannot be combined with the p >= 0 clamp" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

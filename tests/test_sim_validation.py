@@ -103,33 +103,45 @@ def test_poiseuille_reaches_the_parabola(poiseuille_run):
     assert _at(errs, 1.0) < 0.01, errs
 
 
-TG_NOT_MET = (
-    "plain WCSPH over-dissipates the Taylor-Green vortex through particle disorder: the "
-    "fitted decay rate is 2.1-2.7x 16 pi^2 nu / L^2 at 50 x 50 for both operators, with "
-    "background pressure 0, 1 or 5 and with the continuity density (README, Simulation); "
-    "the remedy, transport-velocity SPH (Adami, Hu & Adams 2013), is not implemented"
+MONAGHAN_BIAS = (
+    "Monaghan's form is 3 % fast on the lattice at h = 2 dx (its initial rate is 1.030 x "
+    "16 pi^2 nu / L^2, test_sim.py), and the run adds 2 %: 1.050 at 50 x 50 with the "
+    "transport-velocity correction; the Morris operator meets the target"
 )
 
 
-@pytest.mark.xfail(reason=TG_NOT_MET, strict=True)
-@pytest.mark.parametrize("op", ["morris", "monaghan"])
+def _tg_rate(resolution, **kw):
+    run = pdf.simulate("taylor-green", resolution=resolution, progress=False, frames=False,
+                       **kw)
+    return decay_rate(run.monitors) / run.params["decay_rate"]
+
+
+@pytest.mark.parametrize(
+    "op",
+    ["morris", pytest.param("monaghan", marks=pytest.mark.xfail(reason=MONAGHAN_BIAS,
+                                                                 strict=True))],
+)
 def test_taylor_green_energy_decay_rate(op):
-    run = pdf.simulate("taylor-green", resolution=50, viscous_operator=op, progress=False,
-                       frames=False)
-    rate = decay_rate(run.monitors)
-    want = run.params["decay_rate"]
-    assert abs(rate / want - 1) < 0.02, (op, rate, want)
+    # transport-velocity SPH (the scenario's default): 0.992 x the exact rate (Morris)
+    rate = _tg_rate(50, viscous_operator=op)
+    assert abs(rate - 1) < 0.02, (op, rate)
 
 
-@pytest.mark.parametrize("op", ["morris", "monaghan"])
-def test_taylor_green_energy_decay_rate_measured_bound(op):
-    # the honest bound of what this scheme does (see TG_NOT_MET): the energy decays
-    # faster than the exact rate, but at most 3.5 times faster
-    run = pdf.simulate("taylor-green", resolution=50, viscous_operator=op, progress=False,
-                       frames=False)
-    rate = decay_rate(run.monitors)
-    want = run.params["decay_rate"]
-    assert 1.0 < rate / want < 3.5, (op, rate / want)
+def test_taylor_green_decay_rate_converges_with_resolution():
+    # at a fixed transport pressure the error is the discretisation's: −4.6 % at 25 × 25,
+    # −0.8 % at 50 × 50 (−0.3 % at 100 × 100, docs/simulation.md)
+    e25, e50 = abs(_tg_rate(25) - 1), abs(_tg_rate(50) - 1)
+    assert e50 < e25 / 3, (e25, e50)
+
+
+def test_taylor_green_measured_bounds_of_the_other_formulations():
+    # the honest bounds of what the other variants do (docs/simulation.md):
+    # Monaghan's operator 1.050; plain WCSPH (no transport velocity) over-dissipates
+    # through particle disorder, 2.65; the paper's transport pressure ρ₀c₀² leaves bursts
+    # of disorder with Wendland C2 at h = 2Δx, 1.37
+    assert 1.02 < _tg_rate(50, viscous_operator="monaghan") < 1.07
+    assert 2.0 < _tg_rate(50, transport=False) < 3.5
+    assert 1.1 < _tg_rate(50, transport=True) < 1.6
 
 
 def test_periodic_box_energy_drift_is_bounded_and_shrinks_with_dt():

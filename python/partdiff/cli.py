@@ -275,6 +275,8 @@ def cmd_simulate(args) -> int:
         kernel=args.kernel,
         h_factor=args.h_factor,
         dt=args.dt,
+        density=args.density,
+        transport=args.transport,
         **opts,
     )
     mon = run.monitors
@@ -377,6 +379,11 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--kernel", default="wendland", help=f"one of {KERNELS}")
     sm.add_argument("--h-factor", type=float, default=None, help="h / Δx")
     sm.add_argument("--dt", type=float, default=None, help="fixed time step [s]")
+    sm.add_argument("--density", default=None, choices=["summation", "continuity"],
+                    help="SPH density form (default: the scenario's)")
+    sm.add_argument("--transport", type=float, default=None, metavar="P",
+                    help="transport-velocity background pressure / (rho0 c0^2), closed flows; "
+                    "0 = off (default: the scenario's)")
     sm.add_argument("--out", default=None, help="output folder (default partdiff-SCENARIO)")
     sm.add_argument("--max-steps", type=int, default=None)
     sm.add_argument("--output-every", type=float, default=None, help="time between snapshots")

@@ -77,7 +77,7 @@ impl PySimulation {
         x, v, m, fluid, lo, hi, periodic, *, spacing, h, kernel, skin, rho0, c0, gamma,
         background, clamp, nu, alpha, viscous_operator, body, cfl, visc_cfl, force_cfl,
         dt, min_distance, front, scheme, workers = None, density = "summation", delta = 0.1,
-        rho = None
+        rho = None, transport = None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -113,6 +113,7 @@ impl PySimulation {
         density: &str,
         delta: f64,
         rho: Option<PyReadonlyArray1<'_, f64>>,
+        transport: Option<f64>,
     ) -> PyResult<Self> {
         let rho = rho.map(|r| as_slice(&r).map(<[f64]>::to_vec)).transpose()?;
         let x = as_points::<2>(&x)?.to_vec();
@@ -147,6 +148,7 @@ impl PySimulation {
         });
         p.scheme = SchemeName::from_name(scheme)?;
         p.density = DensityForm::from_name(density, delta)?;
+        p.transport = transport;
         let dom = Domain::new(lo, hi, periodic)?;
         let pool = match workers {
             Some(0) => return Err(PyValueError::new_err("workers must be >= 1")),

@@ -132,6 +132,19 @@ pub trait Scheme<const D: usize>: Send + Sync + std::fmt::Debug {
     /// # Errors
     /// Scheme-specific.
     fn forces(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()>;
+    /// Whether particles move with a transport velocity `ṽ = v + ½Δt ã` rather than
+    /// with `v` (`ã` in `st.acc_shift`, set by `forces`).
+    fn transports(&self) -> bool {
+        false
+    }
+    /// Recompute `st.acc_shift` alone at the current positions and volumes, bit for bit
+    /// as `forces` does (a restart needs it; schemes without transport do nothing).
+    ///
+    /// # Errors
+    /// Scheme-specific.
+    fn shift(&mut self, _ctx: &Ctx<'_, D>, _st: &mut State<D>) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// Which scheme to run.
@@ -198,6 +211,8 @@ pub struct Params<const D: usize> {
     pub scheme: SchemeName,
     /// SPH density: summation (default) or continuity with δ-SPH.
     pub density: DensityForm,
+    /// Background pressure of the SPH transport-velocity correction (None: off).
+    pub transport: Option<f64>,
 }
 
 impl<const D: usize> Params<D> {
@@ -225,6 +240,7 @@ impl<const D: usize> Params<D> {
             front: None,
             scheme: SchemeName::Sph,
             density: DensityForm::Summation,
+            transport: None,
         }
     }
 
@@ -264,6 +280,19 @@ impl<const D: usize> Params<D> {
                 "body acceleration must be finite, got {:?}",
                 self.body
             )));
+        }
+        if let Some(pt) = self.transport {
+            if !pos(pt) {
+                return bad("transport background pressure", pt);
+            }
+            if self.clamp || !matches!(self.density, DensityForm::Summation) {
+                return Err(Error::InvalidInput(
+                    "the transport-velocity correction is for flows without a free surface \
+                     with the summation density: it cannot be combined with the p >= 0 clamp \
+                     or the continuity density"
+                        .into(),
+                ));
+            }
         }
         self.time_step.check()
     }
@@ -431,6 +460,7 @@ impl<const D: usize> Simulation<D> {
             SchemeName::Sph => Box::new(Sph {
                 viscous: params.viscous,
                 density: params.density,
+                transport: params.transport,
             }),
         };
         let walls = Walls::new(&fluid);
@@ -674,11 +704,36 @@ impl<const D: usize> Simulation<D> {
                     });
             }
         }
+        if self.scheme.transports() {
+            // ṽ_{n+½} = v_{n+½} + ½Δt ã_n (Adami, Hu & Adams 2013, eq. 13)
+            let State {
+                fluid,
+                v,
+                v_adv,
+                acc_shift,
+                ..
+            } = &mut self.state;
+            v_adv
+                .par_iter_mut()
+                .zip(v.par_iter().zip(acc_shift.par_iter()))
+                .zip(fluid.par_iter())
+                .with_min_len(1024)
+                .for_each(|((w, (v, s)), &f)| {
+                    if f {
+                        for i in 0..D {
+                            w[i] = v[i] + half * s[i];
+                        }
+                    }
+                });
+        }
         {
-            let State { fluid, v, .. } = &self.state;
+            let State {
+                fluid, v, v_adv, ..
+            } = &self.state;
+            let drift = if self.scheme.transports() { v_adv } else { v };
             self.particles.positions_mut(|x| {
                 x.par_iter_mut()
-                    .zip(v.par_iter())
+                    .zip(drift.par_iter())
                     .zip(fluid.par_iter())
                     .with_min_len(1024)
                     .for_each(|((x, v), &f)| {
@@ -928,6 +983,20 @@ impl<const D: usize> Simulation<D> {
         self.state.vol.clone_from(&ck.vol);
         self.state.v_visc.clone_from(&ck.v_visc);
         self.state.drho.clone_from(&ck.drho);
+        if self.scheme.transports() {
+            // ã depends on positions and volumes only: recomputed, bit for bit
+            let vl = self.particles.verlet_list().ok_or_else(|| {
+                SimError::from(Error::InvalidInput("no Verlet list after restore".into()))
+            })?;
+            let ctx = Ctx {
+                points: self.particles.points(),
+                metric: &self.metric,
+                lists: vl.lists(),
+                kernel: &self.kernel,
+                phys: &self.phys,
+            };
+            self.scheme.shift(&ctx, &mut self.state)?;
+        }
         self.t = ck.t;
         self.step = ck.step;
         self.dt = ck.dt;

@@ -37,6 +37,21 @@
 //!   lose their neighbours) needs no treatment. Walls take part with their actual
 //!   velocity (zero) and their extrapolated density.
 //!
+//! * Transport-velocity correction (Adami, Hu & Adams 2013, J. Comput. Phys. 241,
+//!   eqs. 7–8, 13), optional ([`Sph::transport`]), for flows without a free surface:
+//!   particles move with `ṽ_a = v_a + ½Δt ã_a`, where
+//!   `ã_a = −(p_t/m_a) Σ_b (V_a² + V_b²) ∇_a W_ab` is the acceleration a uniform
+//!   background pressure `p_t` would give them. On an ordered (isotropic) arrangement
+//!   `ã = 0`; wherever particles bunch or open gaps it pushes them back towards
+//!   uniform spacing, which is what plain weakly compressible SPH lacks (disorder along
+//!   the stagnation lines of a Taylor–Green vortex dissipates energy). The momentum
+//!   equation, written along the transport velocity, gains the stress of the
+//!   difference, `A = ρ v ⊗ (ṽ − v)`:
+//!   `m_a dv_a/dt += Σ_b ½ (V_a² + V_b²) (A_a + A_b)·∇_a W_ab`, i.e. with
+//!   `∇_a W_ab = F_ab x_ab`, component `i` of the pair term is
+//!   `½ (V_a² + V_b²) F_ab (ρ_a v_a,i (ṽ_a − v_a)·x_ab + ρ_b v_b,i (ṽ_b − v_b)·x_ab)`
+//!   (walls: `ṽ = v = 0`, no stress). The pressure term stays eq. 4.17.
+//!
 //! Walls enter every sum as particles `b` with the pressure, volume and (for the viscous
 //! terms) velocity that [`super::walls`] extrapolates.
 
@@ -111,6 +126,39 @@ pub struct Sph {
     pub viscous: ViscousOperator,
     /// Summation or continuity density.
     pub density: DensityForm,
+    /// The background pressure `p_t` of the transport-velocity correction (None: off;
+    /// particles move with `v`).
+    pub transport: Option<f64>,
+}
+
+impl Sph {
+    /// `Σ_b (V_a² + V_b²) ∇_a W_ab` over the neighbours of `a` (the shift direction,
+    /// before the factor `−p_t/m_a`); the one sum both [`Scheme::forces`] and
+    /// [`Scheme::shift`] use, so a restart recomputes it bit for bit.
+    #[inline]
+    fn shift_sum<const D: usize>(ctx: &Ctx<'_, D>, vol: &[f64], a: usize) -> [f64; D] {
+        let (pts, k, metric) = (ctx.points, ctx.kernel, ctx.metric);
+        let rc2 = k.radius2();
+        let xa = pts[a];
+        let va2 = vol[a] * vol[a];
+        let mut s = [0.0; D];
+        for &b in ctx.lists.row(a) {
+            let b = b as usize;
+            if b == a {
+                continue;
+            }
+            let dx = metric.sep(&xa, &pts[b]);
+            let r2 = norm2(&dx);
+            if r2 >= rc2 {
+                continue;
+            }
+            let w = (va2 + vol[b] * vol[b]) * k.f(r2.sqrt());
+            for i in 0..D {
+                s[i] += w * dx[i];
+            }
+        }
+        s
+    }
 }
 
 impl<const D: usize> Scheme<D> for Sph {
@@ -120,6 +168,38 @@ impl<const D: usize> Scheme<D> for Sph {
 
     fn evolves_density(&self) -> bool {
         matches!(self.density, DensityForm::Continuity { .. })
+    }
+
+    fn transports(&self) -> bool {
+        self.transport.is_some()
+    }
+
+    fn shift(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
+        let Some(pt) = self.transport else {
+            return Ok(());
+        };
+        let State {
+            fluid,
+            m,
+            vol,
+            acc_shift,
+            ..
+        } = st;
+        acc_shift
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(128)
+            .for_each(|(a, out)| {
+                *out = [0.0; D];
+                if fluid[a] {
+                    let s = Self::shift_sum(ctx, vol, a);
+                    let c = -pt * (1.0 / m[a]);
+                    for i in 0..D {
+                        out[i] = c * s[i];
+                    }
+                }
+            });
+        Ok(())
     }
 
     fn volumes(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
@@ -184,6 +264,7 @@ impl<const D: usize> Scheme<D> for Sph {
         let dcoef = 2.0 * delta * h * ctx.phys.eos.c0;
         let c0 = ctx.phys.eos.c0;
         let gh = ctx.phys.body.map(|g| ctx.phys.eos.rho0 * g / (c0 * c0));
+        let transport = self.transport;
         let State {
             fluid,
             m,
@@ -194,20 +275,25 @@ impl<const D: usize> Scheme<D> for Sph {
             vol,
             v_visc,
             drho,
+            v_adv,
+            acc_shift,
             ..
         } = st;
         acc.par_iter_mut()
             .zip(drho.par_iter_mut())
+            .zip(acc_shift.par_iter_mut())
             .enumerate()
             .with_min_len(128)
-            .for_each(|(a, (out, dr))| {
+            .for_each(|(a, ((out, dr), shift))| {
                 if !fluid[a] {
                     *out = [0.0; D];
                     *dr = 0.0;
+                    *shift = [0.0; D];
                     return;
                 }
                 let mut div = 0.0;
                 let mut diff = 0.0;
+                let mut sh = [0.0; D];
                 let xa = pts[a];
                 let va = v_visc[a];
                 let (vola, rhoa) = (vol[a], rho[a]);
@@ -254,6 +340,24 @@ impl<const D: usize> Scheme<D> for Sph {
                     for i in 0..D {
                         f[i] += c * dx[i];
                     }
+                    if transport.is_some() {
+                        // the shift sum, term for term as in `shift_sum`
+                        let w = (vola * vola + volb * volb) * fk;
+                        for i in 0..D {
+                            sh[i] += w * dx[i];
+                        }
+                        // ½ (V_a² + V_b²) (A_a + A_b)·∇_a W_ab, A = ρ v ⊗ (ṽ − v)
+                        let mut da = 0.0;
+                        let mut db = 0.0;
+                        for i in 0..D {
+                            da += (v_adv[a][i] - v[a][i]) * dx[i];
+                            db += (v_adv[b][i] - v[b][i]) * dx[i];
+                        }
+                        let (ca, cb) = (0.5 * w * rhoa * da, 0.5 * w * rho[b] * db);
+                        for i in 0..D {
+                            f[i] += ca * v[a][i] + cb * v[b][i];
+                        }
+                    }
                     if cont {
                         let mut vr = 0.0;
                         for i in 0..D {
@@ -267,6 +371,13 @@ impl<const D: usize> Scheme<D> for Sph {
                 let inv = 1.0 / m[a];
                 for i in 0..D {
                     out[i] = f[i] * inv;
+                }
+                *shift = [0.0; D];
+                if let Some(pt) = transport {
+                    let c = -pt * inv;
+                    for i in 0..D {
+                        shift[i] = c * sh[i];
+                    }
                 }
             });
         Ok(())

@@ -24,6 +24,12 @@ pub struct State<const D: usize> {
     pub v_visc: Vec<[f64; D]>,
     /// `dρ/dt` of the fluid (schemes that evolve the density; zero otherwise).
     pub drho: Vec<f64>,
+    /// Transport (advection) velocity `ṽ` the particles move with, for schemes with a
+    /// transport-velocity correction (equal to `v` otherwise; walls: zero).
+    pub v_adv: Vec<[f64; D]>,
+    /// The background-pressure acceleration `ã` that makes `ṽ = v + ½Δt ã` (zero
+    /// without a transport-velocity correction).
+    pub acc_shift: Vec<[f64; D]>,
 }
 
 impl<const D: usize> State<D> {
@@ -32,6 +38,8 @@ impl<const D: usize> State<D> {
     pub fn new(fluid: Vec<bool>, m: Vec<f64>, v: Vec<[f64; D]>) -> Self {
         let n = m.len();
         Self {
+            v_adv: v.clone(),
+            acc_shift: vec![[0.0; D]; n],
             fluid,
             m,
             v,

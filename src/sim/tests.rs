@@ -468,3 +468,126 @@ fn time_step_rule() {
     .check()
     .is_err());
 }
+
+#[test]
+fn transport_shift_is_the_gradient_of_the_total_volume() {
+    // m_a ã_a = −p_t Σ_b (V_a² + V_b²) ∇_a W_ab = p_t ∂(Σ_b V_b)/∂r_a, since
+    // ∂V_b/∂r_a = −V_b² ∂(Σ_c W_bc)/∂r_a: the shift climbs the total volume, which a
+    // uniform arrangement maximises
+    let pt = 7.0;
+    let total_volume = |x: &[[f64; 2]], dx: f64| -> f64 {
+        let zero = vec![[0.0; 2]; x.len()];
+        let sim = periodic_sim(x.to_vec(), zero, dx, |p| p.transport = Some(pt));
+        sim.state().vol.iter().sum()
+    };
+    let (x, _, dx) = periodic_cloud(12, 0.6, 3);
+    let zero = vec![[0.0; 2]; x.len()];
+    let sim = periodic_sim(x.clone(), zero, dx, |p| p.transport = Some(pt));
+    let st = sim.state();
+    for a in [0usize, 31, 77, 140] {
+        let scale = st.m[a] * st.acc_shift[a][0].hypot(st.acc_shift[a][1]) / pt;
+        assert!(scale > 0.0);
+        for i in 0..2 {
+            let d = 1e-6 * dx;
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[a][i] += d;
+            xm[a][i] -= d;
+            let fd = (total_volume(&xp, dx) - total_volume(&xm, dx)) / (2.0 * d);
+            let got = st.m[a] * st.acc_shift[a][i] / pt;
+            assert!(
+                (got - fd).abs() <= 1e-6 * scale,
+                "particle {a} axis {i}: {got} vs finite difference {fd}"
+            );
+        }
+    }
+    // on the perfect lattice there is nothing to shift
+    let (x, _, dx) = periodic_cloud(12, 0.0, 5);
+    let zero = vec![[0.0; 2]; x.len()];
+    let sim = periodic_sim(x, zero, dx, |p| p.transport = Some(pt));
+    let st = sim.state();
+    let typical = pt * dx * dx / st.m[0] / dx;
+    for s in &st.acc_shift {
+        assert!(s[0].hypot(s[1]) <= 1e-12 * typical, "{s:?}");
+    }
+}
+
+#[test]
+fn transport_velocity_conserves_momentum_and_restarts_bit_for_bit() {
+    let (x, v, dx) = periodic_cloud(16, 0.5, 11);
+    let make = || {
+        periodic_sim(x.clone(), v.clone(), dx, |p| {
+            p.nu = 0.02;
+            p.transport = Some(50.0);
+        })
+    };
+    let mut sim = make();
+    run_steps(&mut sim, 20);
+    let st = sim.state();
+    // after some steps ṽ ≠ v, so the stress A = ρ v ⊗ (ṽ − v) contributes
+    let differs = (0..st.len()).filter(|&a| st.v_adv[a] != st.v[a]).count();
+    assert_eq!(differs, st.len());
+    let (mut tot, mut shift, mut scale) = ([0.0; 2], [0.0; 2], 0.0);
+    for a in 0..st.len() {
+        for i in 0..2 {
+            tot[i] += st.m[a] * st.acc[a][i];
+            shift[i] += st.m[a] * st.acc_shift[a][i];
+            scale += (st.m[a] * st.acc[a][i]).abs() + (st.m[a] * st.acc_shift[a][i]).abs();
+        }
+    }
+    for i in 0..2 {
+        assert!(tot[i].abs() <= 1e-14 * scale, "{tot:?} vs {scale}");
+        assert!(shift[i].abs() <= 1e-14 * scale, "{shift:?} vs {scale}");
+    }
+    // the restart recomputes ã from the positions: the same bits as the continued run
+    let ck = sim.checkpoint();
+    run_steps(&mut sim, 30);
+    let mut again = make();
+    again.restore(&ck).unwrap();
+    run_steps(&mut again, 30);
+    assert_eq!(bits(&sim), bits(&again));
+}
+
+#[test]
+fn transport_needs_summation_density_without_a_clamp() {
+    let (x, v, dx) = periodic_cloud(8, 0.0, 1);
+    let n = x.len();
+    let dom = Domain::periodic([0.0, 0.0], [1.0, 1.0]).unwrap();
+    for (clamp, density, pt, want) in [
+        (true, DensityForm::Summation, 1.0, "clamp"),
+        (
+            false,
+            DensityForm::Continuity { delta: 0.1 },
+            1.0,
+            "continuity",
+        ),
+        (
+            false,
+            DensityForm::Summation,
+            -1.0,
+            "transport background pressure",
+        ),
+        (
+            false,
+            DensityForm::Summation,
+            f64::NAN,
+            "transport background pressure",
+        ),
+    ] {
+        let mut p = Params::new(dx);
+        p.clamp = clamp;
+        p.density = density;
+        p.transport = Some(pt);
+        let err = Simulation::with_density(
+            x.clone(),
+            v.clone(),
+            vec![dx * dx; n],
+            vec![true; n],
+            Some(dom),
+            p,
+            Some(vec![1.0; n]),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains(want), "{err}");
+    }
+}

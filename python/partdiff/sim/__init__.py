@@ -14,6 +14,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import os
 
 from .config import PLANNED_SCHEMES, SCHEMES, VISCOUS_OPERATORS, SimConfig
@@ -73,6 +74,7 @@ def simulate(
     dt: float | None = None,
     density: str | None = None,
     delta: float = 0.1,
+    transport: bool | float | None = None,
     keep_snapshots: bool = False,
     **scenario_options,
 ) -> SimulationResult:
@@ -120,6 +122,10 @@ def simulate(
     density, delta
         ``"summation"`` (the document's) or ``"continuity"`` (δ-SPH with coefficient
         ``delta``); default: the scenario's.
+    transport : bool or float, optional
+        The SPH transport-velocity correction (Adami, Hu & Adams 2013) for flows without
+        a free surface: its background pressure in units of ρ₀c₀² (True: 1, the paper's;
+        False: off); default: the scenario's (Taylor–Green: 5, elsewhere off).
     keep_snapshots : bool
         Also keep every snapshot in memory (``result.snapshots``).
     **scenario_options
@@ -149,6 +155,7 @@ def simulate(
     cfg = SimConfig(
         scheme=scheme, t_end=1.0, viscosity=viscosity, viscous_operator=viscous_operator,
         alpha=alpha, kernel=kernel, h_factor=h_factor, dt=dt, density=density, delta=delta,
+        transport=transport,
         output_every=output_every,
         monitor_every=monitor_every, max_steps=max_steps, seed=seed, workers=workers,
     )
@@ -170,6 +177,10 @@ def simulate(
             opts.setdefault("seed", seed)
         if resolution is not None:
             opts["resolution"] = resolution
+        if transport is not None and "transport" in inspect.signature(SCENARIOS[scenario]).parameters:
+            # the scenario sets its equation of state for it (e.g. Taylor–Green's background)
+            opts["transport"] = float(transport)
+            cfg.transport = None
         try:
             setup = SCENARIOS[scenario](**opts)
         except TypeError as exc:

@@ -44,6 +44,13 @@ class SimConfig:
         integrated in time with δ-SPH diffusion); None takes the scenario's choice.
     delta : float
         δ-SPH coefficient of the continuity density.
+    transport : bool, float or None
+        SPH transport-velocity correction (Adami, Hu & Adams 2013): particles move with
+        ``v`` plus the shift a uniform background pressure ``p_t`` gives them, which
+        keeps them uniformly spaced; for flows without a free surface (summation density,
+        no clamp). A number is ``p_t`` in units of ρ₀c₀² (True: 1, the paper's value;
+        False or 0: off); None takes the scenario's choice (Taylor–Green: 5, see
+        docs/simulation.md).
     h_factor : float or None
         h / Δx; None takes the scenario's value.
     skin_factor : float
@@ -72,6 +79,7 @@ class SimConfig:
     kernel: str = "wendland"
     density: str | None = None
     delta: float = 0.1
+    transport: bool | float | None = None
     h_factor: float | None = None
     skin_factor: float = 0.3
     cfl: float = 0.25
@@ -102,6 +110,14 @@ class SimConfig:
             raise ValueError(f"unknown kernel {self.kernel!r}; expected one of {KERNELS}")
         if self.density is not None and self.density not in DENSITIES:
             raise ValueError(f"unknown density {self.density!r}; expected one of {DENSITIES}")
+        if self.transport is not None and not (
+            isinstance(self.transport, bool | int | float)
+            and math.isfinite(float(self.transport))
+            and float(self.transport) >= 0
+        ):
+            raise ValueError(
+                f"transport must be True, False, None or a number >= 0, got {self.transport!r}"
+            )
         if not (math.isfinite(float(self.delta)) and self.delta >= 0):
             raise ValueError(f"delta must be finite and >= 0, got {self.delta}")
         _positive(self.t_end, "t_end")

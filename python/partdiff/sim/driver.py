@@ -79,6 +79,11 @@ def build(setup: Setup, cfg: SimConfig):
     hf = setup.h_factor
     h = hf * setup.spacing
     density = cfg.density or setup.density
+    transport = float(setup.transport if cfg.transport is None else cfg.transport)
+    # the background pressure of the shift, in units of ρ₀c₀² (Adami, Hu & Adams 2013: 1)
+    p_transport = (
+        transport * setup.rho0 * setup.c0**2 if transport > 0 and cfg.scheme == "sph" else None
+    )
     # initial densities: what the summation gives a lattice particle of this mass
     rho = np.ascontiguousarray(
         setup.m / _core.sim_lattice_volume(setup.kernel, h, setup.spacing), dtype=float
@@ -90,7 +95,7 @@ def build(setup: Setup, cfg: SimConfig):
         "body": tuple(float(b) for b in setup.body), "cfl": cfg.cfl, "visc_cfl": cfg.visc_cfl,
         "force_cfl": cfg.force_cfl, "dt": cfg.dt, "min_distance": 0.5 * setup.spacing,
         "front": setup.front, "scheme": cfg.scheme, "workers": cfg.workers, "density": density,
-        "delta": float(cfg.delta), "rho": rho,
+        "delta": float(cfg.delta), "rho": rho, "transport": p_transport,
     }
     sim = _core.Simulation2D(
         np.ascontiguousarray(setup.x, dtype=float),
@@ -110,6 +115,7 @@ def build(setup: Setup, cfg: SimConfig):
         c0=setup.c0, body=list(setup.body), n_fluid=setup.n_fluid, n_wall=setup.n_wall,
         skin=cfg.skin_factor * h, walls="Adami, Hu & Adams (2012)", density=density,
         delta=float(cfg.delta) if density == "continuity" else None,
+        transport=p_transport,
     )
     return sim, params
 

@@ -43,6 +43,11 @@ class Setup:
         Δx and h/Δx.
     rho0, c0, background : float
         Equation of state (Tait, γ = 7) and background pressure; ``clamp`` sets p ≥ 0.
+    density : str
+        Default SPH density form (``"summation"`` or ``"continuity"``).
+    transport : float
+        Default background pressure of the SPH transport-velocity correction, in units
+        of ρ₀c₀² (0: off; for flows without a free surface).
     body : tuple
         Body acceleration (gravity, driving force).
     nu, alpha : float
@@ -74,6 +79,7 @@ class Setup:
     alpha: float = 0.0
     kernel: str = "wendland"
     density: str = "summation"
+    transport: float = 0.0
     front: tuple | None = None
     params: dict = field(default_factory=dict)
     t_end: float = 1.0
@@ -311,13 +317,17 @@ def taylor_green(
     h_factor: float = 2.0,
     kernel: str = "wendland",
     background: float | None = None,
+    transport: float | bool = 5.0,
 ) -> Setup:
     """Taylor–Green vortex in the doubly periodic square of side L at Re = U L/ν = 100:
     u = −U cos(2πx/L) sin(2πy/L), v = U sin(2πx/L) cos(2πy/L) (docs/definitions.md §5).
 
-    c₀ = 10 U; background pressure ρ₀U² (twice the largest |p| of the vortex, so that
-    p > 0 everywhere); h = 2 Δx (see :func:`poiseuille`). Default end: t = 1 (kinetic
-    energy e^(−16π²νt/L²) = 0.21).
+    c₀ = 10 U; h = 2 Δx (see :func:`poiseuille`). SPH runs with the transport-velocity
+    correction at background pressure ``transport`` · ρ₀c₀² (5 by default: the paper's
+    1 leaves bursts of particle disorder with this kernel, docs/simulation.md), and
+    then needs no background pressure in the equation of state; without it
+    (``transport=0``) the background is ρ₀U² (twice the largest |p| of the vortex, so
+    that p > 0 everywhere). Default end: t = 1 (kinetic energy e^(−16π²νt/L²) = 0.21).
 
     >>> s = taylor_green(10)
     >>> s.n_fluid, s.periodic
@@ -336,12 +346,18 @@ def taylor_green(
         [-U * np.cos(k * x[:, 0]) * np.sin(k * x[:, 1]), U * np.sin(k * x[:, 0]) * np.cos(k * x[:, 1])]
     )
     vlat = lattice_volume(kernel, h_factor * dx, dx)
-    pb = rho0 * U**2 if background is None else float(background)
+    transport = float(transport)
+    if not (math.isfinite(transport) and transport >= 0):
+        raise ValueError(f"transport must be a number >= 0, got {transport!r}")
+    if background is None:
+        pb = 0.0 if transport > 0 else rho0 * U**2
+    else:
+        pb = float(background)
     s = Setup(
         name="taylor-green", x=x, v=v, m=np.full(len(x), rho0 * vlat),
         fluid=np.ones(len(x), dtype=bool), lo=(0.0, 0.0), hi=(L, L), periodic=(True, True),
         spacing=dx, h_factor=h_factor, rho0=rho0, c0=10.0 * U, background=pb, nu=nu,
-        kernel=kernel,
+        kernel=kernel, transport=transport,
     )
     s.params = {"L": L, "U": U, "Re": Re, "nu": nu, "rho0": rho0, "c0": 10.0 * U,
                 "background": pb, "decay_rate": 16 * np.pi**2 * nu / L**2}

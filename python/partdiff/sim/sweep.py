@@ -54,6 +54,7 @@ def simulation_case(
     viscosity: float | None = None,
     viscous_operator: str = "morris",
     density: str | None = None,
+    transport: float | None = None,
     kernel: str = "wendland",
     h_factor: float | None = None,
     alpha: float | None = None,
@@ -72,7 +73,7 @@ def simulation_case(
 
     return simulate(
         scenario, scheme=scheme, resolution=resolution, t_end=t_end, viscosity=viscosity,
-        viscous_operator=viscous_operator, density=density, kernel=kernel,
+        viscous_operator=viscous_operator, density=density, transport=transport, kernel=kernel,
         h_factor=h_factor, alpha=alpha, dt=dt, max_steps=max_steps, seed=seed,
         frames=frames, out=out, progress=False,
     )
@@ -86,8 +87,8 @@ def check_simulation_case(scenario="dam-break", scheme="sph", **options) -> None
 
     if scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {scenario!r}; expected one of {sorted(SCENARIOS)}")
-    cfg_keys = ("viscosity", "viscous_operator", "density", "kernel", "h_factor", "alpha",
-                "dt", "max_steps", "seed", "t_end")
+    cfg_keys = ("viscosity", "viscous_operator", "density", "transport", "kernel", "h_factor",
+                "alpha", "dt", "max_steps", "seed", "t_end")
     kw = {k: options[k] for k in cfg_keys if options.get(k) is not None}
     SimConfig(scheme=scheme, **{"t_end": 1.0, **kw}).validate()
     res = options.get("resolution")

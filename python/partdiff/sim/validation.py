@@ -167,17 +167,24 @@ def _taylor_green(emit):  # pragma: no cover
     from . import SimConfig, simulate
     from .scenarios import taylor_green
 
-    emit("\n## Taylor–Green vortex, Re = 100, 50 × 50\n")
-    emit("| viscous operator | density | p_b | initial rate / 16π²ν | fitted rate over [0, 1] / 16π²ν |")
-    emit("| --- | --- | --- | --- | --- |")
-    for op in ("morris", "monaghan"):
-        for dens, pb in [("summation", 1.0), ("summation", 0.0), ("continuity", 1.0)]:
-            s = taylor_green(50, background=pb)
-            want = s.params["decay_rate"]
-            r0 = initial_decay_rate(s, SimConfig(t_end=1.0, viscous_operator=op, density=dens))
-            r = simulate("taylor-green", resolution=50, viscous_operator=op, density=dens,
-                         background=pb, progress=False, frames=False)
-            emit(f"| {op} | {dens} | {pb} | {r0 / want:.4f} | {decay_rate(r.monitors) / want:.3f} |")
+    emit("\n## Taylor–Green vortex, Re = 100\n")
+    emit("Fitted kinetic-energy decay rate over t ∈ [0, 1] / 16π²ν/L²; p_t = transport-velocity "
+         "background pressure / ρ₀c₀² (0 = plain WCSPH), p_b = equation-of-state background.\n")
+    emit("| resolution | viscous operator | density | p_t | p_b | initial rate | fitted rate |")
+    emit("| --- | --- | --- | --- | --- | --- | --- |")
+    cases = [(50, op, "summation", pt, None) for op in ("morris", "monaghan")
+             for pt in (5.0, 2.0, 1.0, 0.0)]
+    cases += [(50, "morris", "summation", 0.0, 0.0), (50, "morris", "continuity", 0.0, None)]
+    cases += [(n, "morris", "summation", 5.0, None) for n in (25, 100)]
+    cases += [(n, "morris", "summation", 1.0, None) for n in (25, 100)]
+    for n, op, dens, pt, pb in cases:
+        s = taylor_green(n, background=pb, transport=pt)
+        want = s.params["decay_rate"]
+        r0 = initial_decay_rate(s, SimConfig(t_end=1.0, viscous_operator=op, density=dens))
+        r = simulate("taylor-green", resolution=n, viscous_operator=op, density=dens,
+                     background=pb, transport=pt, progress=False, frames=False)
+        emit(f"| {n} | {op} | {dens} | {pt:g} | {s.background:g} | {r0 / want:.4f} | "
+             f"{decay_rate(r.monitors) / want:.3f} |")
 
 
 def _box(emit):  # pragma: no cover
