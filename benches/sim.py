@@ -13,8 +13,10 @@ CPU-seconds are the process's (all threads); "fluid" counts fluid particles only
 Run on a quiet machine: the numbers are meaningless while other jobs compete for the
 cores.
 
-PySPH (1.0b2, ``pysph.examples.dam_break_2d``, its own WCSPH with defaults) is run in a
-subprocess with ``--max-steps`` and ``--disable-output``; it reports the same counts.
+PySPH (``pysph.examples.dam_break_2d``, its own WCSPH with defaults) is run in a
+subprocess with ``--max-steps`` and ``--disable-output``; it reports the same counts. Its
+set-up and code generation are not counted (runs of 1 and N + 1 steps are differenced,
+after a first run that fills its compiled-code cache).
 """
 
 from __future__ import annotations
@@ -62,17 +64,27 @@ def bench_partdiff(resolution: int, workers: int, steps: int, warmup: int) -> di
     }
 
 
+def _pysph_run(python: str, steps: int, omp: bool) -> dict:
+    r = subprocess.run([python, "-c", PYSPH_SNIPPET, str(steps), "omp" if omp else "serial"],
+                       capture_output=True, text=True, check=True, timeout=3600)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def bench_pysph(python: str, steps: int, omp: bool) -> dict | None:
+    """PySPH's time per step without its set-up and code generation: a first run fills
+    its compiled-code cache, then runs of 1 and ``steps + 1`` steps are differenced."""
     try:
-        r = subprocess.run([python, "-c", PYSPH_SNIPPET, str(steps), "omp" if omp else "serial"],
-                           capture_output=True, text=True, check=True, timeout=3600)
-    except (OSError, subprocess.SubprocessError) as exc:
+        _pysph_run(python, 1, omp)
+        one = _pysph_run(python, 1, omp)
+        res = _pysph_run(python, steps + 1, omp)
+    except (OSError, subprocess.SubprocessError, ValueError) as exc:
         print(f"PySPH run failed: {exc}", file=sys.stderr)
         return None
-    res = json.loads(r.stdout.strip().splitlines()[-1])
+    cpu, wall = res["cpu"] - one["cpu"], res["wall"] - one["wall"]
     nf = res["counts"].get("fluid", 0)
     na = sum(res["counts"].values())
-    res.update(fluid_per_cpu_s=nf * steps / res["cpu"], all_per_cpu_s=na * steps / res["cpu"])
+    res.update(steps=steps, cpu=cpu, wall=wall, fluid_per_cpu_s=nf * steps / cpu,
+               all_per_cpu_s=na * steps / cpu)
     return res
 
 

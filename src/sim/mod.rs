@@ -113,6 +113,25 @@ pub struct Ctx<'a, const D: usize> {
     pub phys: &'a Physics<D>,
 }
 
+impl<const D: usize> Ctx<'_, D> {
+    /// The neighbours `b ≠ a` of `a` within the kernel support, in the Verlet row's
+    /// (sorted) order, with `x_ab = x_a − x_b` (minimum image) and `|x_ab|²`.
+    #[inline]
+    pub fn pairs(&self, a: usize) -> impl Iterator<Item = (usize, [f64; D], f64)> + '_ {
+        let xa = self.points[a];
+        let rc2 = self.kernel.radius2();
+        self.lists.row(a).iter().filter_map(move |&b| {
+            let b = b as usize;
+            if b == a {
+                return None;
+            }
+            let dx = self.metric.sep(&xa, &self.points[b]);
+            let r2 = state::norm2(&dx);
+            (r2 < rc2).then_some((b, dx, r2))
+        })
+    }
+}
+
 /// A particle scheme: how volumes and forces follow from the positions.
 pub trait Scheme<const D: usize>: Send + Sync + std::fmt::Debug {
     /// Name (`"sph"`, `"voronoi"`).

@@ -137,21 +137,10 @@ impl Sph {
     /// [`Scheme::shift`] use, so a restart recomputes it bit for bit.
     #[inline]
     fn shift_sum<const D: usize>(ctx: &Ctx<'_, D>, vol: &[f64], a: usize) -> [f64; D] {
-        let (pts, k, metric) = (ctx.points, ctx.kernel, ctx.metric);
-        let rc2 = k.radius2();
-        let xa = pts[a];
+        let k = ctx.kernel;
         let va2 = vol[a] * vol[a];
         let mut s = [0.0; D];
-        for &b in ctx.lists.row(a) {
-            let b = b as usize;
-            if b == a {
-                continue;
-            }
-            let dx = metric.sep(&xa, &pts[b]);
-            let r2 = norm2(&dx);
-            if r2 >= rc2 {
-                continue;
-            }
+        for (b, dx, r2) in ctx.pairs(a) {
             let w = (va2 + vol[b] * vol[b]) * k.f(r2.sqrt());
             for i in 0..D {
                 s[i] += w * dx[i];
@@ -247,8 +236,7 @@ impl<const D: usize> Scheme<D> for Sph {
     }
 
     fn forces(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
-        let (pts, lists, k, metric) = (ctx.points, ctx.lists, ctx.kernel, ctx.metric);
-        let rc2 = k.radius2();
+        let k = ctx.kernel;
         let h = k.h();
         let eta2 = 0.01 * h * h;
         let eta2_visc = 1e-3 * h * h;
@@ -294,21 +282,11 @@ impl<const D: usize> Scheme<D> for Sph {
                 let mut div = 0.0;
                 let mut diff = 0.0;
                 let mut sh = [0.0; D];
-                let xa = pts[a];
                 let va = v_visc[a];
                 let (vola, rhoa) = (vol[a], rho[a]);
                 let pa = vola * vola * p[a];
                 let mut f = [0.0; D];
-                for &b in lists.row(a) {
-                    let b = b as usize;
-                    if b == a {
-                        continue;
-                    }
-                    let dx = metric.sep(&xa, &pts[b]);
-                    let r2 = norm2(&dx);
-                    if r2 >= rc2 {
-                        continue;
-                    }
+                for (b, dx, r2) in ctx.pairs(a) {
                     let fk = k.f(r2.sqrt());
                     let volb = vol[b];
                     // pressure, eq. 4.17: coefficient of x_ab in m_a dv_a/dt
