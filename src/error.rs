@@ -26,7 +26,7 @@ pub enum Error {
         need: usize,
     },
     /// Every point lies on one line: no triangle exists.
-    #[error("all {n} points are collinear; no triangle exists")]
+    #[error("points: all {n} points are collinear; no triangle exists")]
     Collinear {
         /// Number of points.
         n: usize,
@@ -62,6 +62,14 @@ pub enum Error {
     /// A sparse or dense factorisation failed.
     #[error("matrix is singular: {0}")]
     Singular(String),
+    /// An output could not be allocated (reported instead of aborting the process).
+    #[error("cannot allocate {bytes} bytes for the {what}")]
+    OutOfMemory {
+        /// What was being allocated.
+        what: &'static str,
+        /// Bytes requested.
+        bytes: usize,
+    },
 }
 
 /// `Result` with the crate's [`Error`].

@@ -5,7 +5,9 @@
 //! * [`kdtree`]: k-nearest and radius queries (const-generic dimension), `local_h`.
 //! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
 //! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
+//! * [`frame`]: exact power-of-two rescaling, so that all of the above work at any scale.
 
 pub mod delaunay;
+pub mod frame;
 pub mod kdtree;
 pub mod voronoi;

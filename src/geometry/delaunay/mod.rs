@@ -29,7 +29,11 @@
 //! three distinct points give [`Error::TooFewPoints`], all points on one line
 //! [`Error::Collinear`].
 //!
-//! No tolerance is used anywhere: every geometric decision is an exact sign.
+//! No tolerance is used anywhere: every geometric decision is an exact sign. The
+//! predicates run in an exact power-of-two frame ([`crate::geometry::frame`]), so the
+//! result is the same at any scale (1e-300 … 1e300); an input whose nonzero coordinates
+//! span more than `2^180` (a point at `1e-60` next to one at `1`) is rejected with the
+//! index of the point, since no intermediate of the exact predicates may underflow.
 
 pub mod bowyer_watson;
 pub mod hilbert;
@@ -37,18 +41,14 @@ mod locate;
 pub mod predicates;
 mod validate;
 
+use std::borrow::Cow;
+
 use crate::error::check_finite;
+use crate::geometry::frame::Frame;
 use crate::{Error, Result};
 use bowyer_watson::{Builder, Slot, GHOST};
 use predicates::lex_cmp;
 use rayon::prelude::*;
-
-/// Largest accepted coordinate magnitude, `2^250 ≈ 1.8e75`: the in-circle
-/// determinant is a degree-4 polynomial of coordinate differences, so `(2·2^250)^4`
-/// stays below `f64::MAX` and the exact expansions never overflow. (At the other
-/// end, coordinate *differences* below about `1e-60` could underflow inside the
-/// expansions; such inputs are not detected.)
-pub const MAX_COORDINATE: f64 = 1.809_251_394_333_065_6e75;
 
 /// "No triangle" in [`Triangulation::neighbors`] (across a hull edge).
 pub const NONE: usize = usize::MAX;
@@ -101,8 +101,8 @@ impl Triangulation {
     ///
     /// # Errors
     /// [`Error::TooFewPoints`], [`Error::NonFinite`], [`Error::Collinear`],
-    /// [`Error::Duplicate`], [`Error::InvalidInput`] (`2^31` points or more, or a
-    /// coordinate beyond `±`[`MAX_COORDINATE`]).
+    /// [`Error::Duplicate`], [`Error::InvalidInput`] (`2^31` points or more, or nonzero
+    /// coordinates spanning more than `2^180`, see [`crate::geometry::frame`]).
     pub fn new(points: &[[f64; 2]]) -> Result<Self> {
         Self::with_duplicates(points, DuplicatePolicy::Reject)
     }
@@ -154,15 +154,15 @@ impl Triangulation {
             )));
         }
         check_finite(points)?;
-        if let Some(i) = points
-            .iter()
-            .position(|p| p[0].abs() > MAX_COORDINATE || p[1].abs() > MAX_COORDINATE)
-        {
-            return Err(Error::InvalidInput(format!(
-                "point {i} = {:?} is beyond ±{MAX_COORDINATE:e}: the exact predicates would overflow",
-                points[i]
-            )));
-        }
+        // Exact power-of-two rescaling: every predicate sign (and the lexicographic order
+        // of the perturbation) is the same as for the input, and nothing underflows.
+        let frame = Frame::for_predicates(points, &[], "points")?;
+        let scaled: Cow<'_, [[f64; 2]]> = if frame.is_identity() {
+            Cow::Borrowed(points)
+        } else {
+            Cow::Owned(frame.points(points))
+        };
+        let points = &scaled[..];
         let order = hilbert::hilbert_order(points);
         let (distinct, merged) = deduplicate(points, order, policy)?;
         // Vertex k of the mesh is the k-th point along the curve: neighbours in the

@@ -80,6 +80,93 @@ pub fn incircle(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> f64 {
     )
 }
 
+/// Relative cancellation below which [`orient2d_value`] leaves the float formula for the
+/// exact expansion: the float determinant is then within `3.3 · 2^-53 · 2^12 ≈ 1.5e-12`
+/// of the exact one, relatively.
+const ACCURATE_FILTER: f64 = 1.0 / 4096.0;
+
+/// The value of `orient2d(a, b, c) = (b − a) × (c − a)` (twice the signed area), with the
+/// correct sign and a relative error below `1.5e-12`: the float formula when it cancels
+/// less than 12 bits, else the exact expansion rounded (about 1 ulp). Exact for inputs
+/// whose expansions do not underflow (see [`crate::geometry::frame`]).
+#[inline]
+#[must_use]
+pub fn orient2d_value(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let l = (b[0] - a[0]) * (c[1] - a[1]);
+    let r = (b[1] - a[1]) * (c[0] - a[0]);
+    let det = l - r;
+    if det.abs() >= ACCURATE_FILTER * (l.abs() + r.abs()) {
+        det
+    } else {
+        orient2d_exact_value(a, b, c)
+    }
+}
+
+/// `(s, e)` with `s = fl(x + y)` and `s + e = x + y` exactly (Knuth's two-sum).
+#[inline]
+fn two_sum(x: f64, y: f64) -> (f64, f64) {
+    let s = x + y;
+    let bv = s - x;
+    let av = s - bv;
+    (s, (x - av) + (y - bv))
+}
+
+/// `(p, e)` with `p = fl(x y)` and `p + e = x y` exactly (fused multiply-add).
+#[inline]
+fn two_product(x: f64, y: f64) -> (f64, f64) {
+    let p = x * y;
+    (p, x.mul_add(y, -p))
+}
+
+/// [`orient2d_value`] by exact expansion arithmetic (Shewchuk 1997, §2): every
+/// coordinate difference is split into head and tail exactly, the 16 partial products are
+/// exact pairs, they are summed into a nonoverlapping expansion, and the expansion is
+/// rounded by summing it from its smallest component up.
+#[cold]
+#[must_use]
+pub fn orient2d_exact_value(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let diff = |x: f64, y: f64| {
+        let (s, e) = two_sum(x, -y);
+        [s, e]
+    };
+    let (bx, by, cx, cy) = (
+        diff(b[0], a[0]),
+        diff(b[1], a[1]),
+        diff(c[0], a[0]),
+        diff(c[1], a[1]),
+    );
+    // expansion components, increasing magnitude, nonoverlapping
+    let mut h = [0.0f64; 40];
+    let mut len = 0usize;
+    let grow = |x: f64, h: &mut [f64; 40], len: &mut usize| {
+        let mut q = x;
+        let mut k = 0;
+        for i in 0..*len {
+            let (s, e) = two_sum(q, h[i]);
+            q = s;
+            if e != 0.0 {
+                h[k] = e;
+                k += 1;
+            }
+        }
+        if q != 0.0 {
+            h[k] = q;
+            k += 1;
+        }
+        *len = k;
+    };
+    for (u, v, sign) in [(bx, cy, 1.0), (by, cx, -1.0)] {
+        for &p in &u {
+            for &q in &v {
+                let (hi, lo) = two_product(p, q);
+                grow(sign * lo, &mut h, &mut len);
+                grow(sign * hi, &mut h, &mut len);
+            }
+        }
+    }
+    h[..len].iter().fold(0.0, |s, &x| s + x)
+}
+
 /// Lexicographic `(x, y)` order of two points (coordinates are finite).
 #[inline]
 pub fn lex_cmp(p: [f64; 2], q: [f64; 2]) -> Ordering {
@@ -302,6 +389,36 @@ mod tests {
         // the other diagonal is not Delaunay
         assert!(in_circle_perturbed(p00, p10, p11, p01));
         assert!(in_circle_perturbed(p00, p11, p01, p10));
+    }
+
+    /// The accurate orientation value keeps the exact sign and ~1 ulp of relative
+    /// accuracy where the float formula cancels completely (points 1 ulp off a line).
+    #[test]
+    fn orient2d_value_is_accurate_under_cancellation() {
+        let (a, b) = ([0.1, 0.1], [0.7, 0.7]);
+        let c = [0.4, f64::from_bits(0.4f64.to_bits() + 1)];
+        let v = orient2d_value(a, b, c);
+        assert!(v > 0.0 && orient2d(a, b, c) > 0.0);
+        // exact: (0.6 (c_y - c_x) + ...) evaluated in rationals below
+        let exact = {
+            use core::ops::Sub;
+            // (b - a) x (c - a) with every input exactly representable: compute with
+            // integers in units of 2^-60 (all inputs are multiples of 2^-56 here)
+            let q = |x: f64| -> i128 {
+                let s = x * 2f64.powi(60);
+                assert_eq!(s.fract(), 0.0);
+                s as i128
+            };
+            let (ax, ay, bx, by, cx, cy) = (q(a[0]), q(a[1]), q(b[0]), q(b[1]), q(c[0]), q(c[1]));
+            let d = (bx.sub(ax)) * (cy.sub(ay)) - (by.sub(ay)) * (cx.sub(ax));
+            d as f64 / 2f64.powi(120)
+        };
+        assert!(((v - exact) / exact).abs() < 1e-15, "{v} vs {exact}");
+        // the plain float formula is wrong here (cancels to 0 or the wrong magnitude)
+        let float = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        assert!(((float - exact) / exact).abs() > 1e-3, "{float} vs {exact}");
+        assert_eq!(orient2d_value(a, b, [0.4, 0.4]), 0.0);
+        assert_eq!(orient2d_value([0.0, 0.0], [1.0, 0.0], [0.0, 1.0]), 1.0);
     }
 
     #[test]

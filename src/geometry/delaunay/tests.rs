@@ -44,7 +44,9 @@ fn check(points: &[[f64; 2]]) -> Triangulation {
 /// vertex set (points with some supporting line... computed as: not strictly inside
 /// and not strictly inside any hull edge's interior side).
 fn brute_force_delaunay(t: &Triangulation) {
-    let p = &t.points;
+    // the exact predicates in the exact power-of-two frame (they must not over/underflow)
+    let frame = crate::geometry::frame::Frame::of(&t.points, &[], 180, "points").unwrap();
+    let p = &frame.points(&t.points);
     for (k, v) in t.triangles.iter().enumerate() {
         for (i, &q) in p.iter().enumerate() {
             if t.merged[i] != i || v.contains(&i) {
@@ -306,13 +308,17 @@ fn errors() {
         Triangulation::new(&[[0.0, 0.0], [1.0, f64::NAN], [2.0, 0.0]]),
         Err(Error::NonFinite { index: 1 })
     ));
-    assert!(matches!(
-        Triangulation::new(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1e76]]),
-        Err(Error::InvalidInput(_))
-    ));
-    let m = MAX_COORDINATE;
-    let t = check(&[[m, -m], [-m, -m], [m, m], [-m, m], [0.0, 0.0], [m, 0.0]]);
-    brute_force_delaunay(&t);
+    // coordinates that the exact predicates cannot resolve together (2^-180 relative)
+    let e = Triangulation::new(&[[0.0, 5e-324], [0.2, 0.2], [0.4, 0.4], [0.8, 0.8]]).unwrap_err();
+    assert!(
+        matches!(e, Error::InvalidInput(ref m) if m.contains("points[0]")),
+        "{e}"
+    );
+    // large magnitudes are rescaled exactly instead of overflowing
+    for m in [1.8e75, 1e76, 1e300, f64::MAX / 4.0] {
+        let t = check(&[[m, -m], [-m, -m], [m, m], [-m, m], [0.0, 0.0], [m, 0.0]]);
+        brute_force_delaunay(&t);
+    }
     // three points, two equal: with Merge only two distinct points remain
     let pts = [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]];
     assert_eq!(
@@ -658,4 +664,63 @@ fn decimated_grid_with_duplicates() {
         }
     }
     assert!(full > 100, "{full}");
+}
+
+/// Regression (fuzz find): `Delaunay(rng(4).random((80, 2)) * 1e-80)` panicked with an
+/// index out of bounds, since the in-circle determinant (degree 4, ~1e-320) underflowed;
+/// below 1e-81 the result was not Delaunay although `sanity_check` passed. Now every scale
+/// gives the triangulation of the unit-scale cloud (power-of-two scales: exactly the same
+/// triangles), checked by the brute-force oracle in the exact frame.
+#[test]
+fn any_scale_triangulates_exactly() {
+    let pts = random_cloud(300, SEED + 40);
+    let unit = canonical(&check(&pts));
+    for k in [-1070, -1000, -700, -400, -270, 250, 400, 700, 1000, 1020] {
+        let s = crate::geometry::frame::ldexp(1.0, k);
+        let scaled: Vec<[f64; 2]> = pts.iter().map(|p| [p[0] * s, p[1] * s]).collect();
+        if scaled
+            .iter()
+            .flatten()
+            .any(|&x| x != 0.0 && x.abs() < f64::MIN_POSITIVE)
+        {
+            // subnormal coordinates: rejected as unresolvable, never triangulated wrongly
+            assert!(Triangulation::new(&scaled).is_err(), "2^{k}");
+            continue;
+        }
+        let t = check(&scaled);
+        assert_eq!(canonical(&t), unit, "scale 2^{k}");
+    }
+    for s in [1e-80, 1e-90, 1e-160, 1e-200, 1e-300, 1e80, 1e200, 1e300] {
+        let scaled: Vec<[f64; 2]> = pts.iter().map(|p| [p[0] * s, p[1] * s]).collect();
+        brute_force_delaunay(&check(&scaled));
+    }
+}
+
+/// Regression (fuzz find): a subnormal coordinate next to unit-scale points gave a
+/// collinear "triangle" without an error. It is now rejected naming the point, and
+/// `sanity_check` refuses to certify a triangulation that its predicates cannot verify.
+#[test]
+fn unresolvable_coordinates_are_rejected_and_not_certified() {
+    let pts = [
+        [0.0, 5e-324],
+        [0.2, 0.2],
+        [0.4, 0.4],
+        [0.6, 0.6],
+        [0.8, 0.8],
+    ];
+    let e = Triangulation::new(&pts).unwrap_err();
+    assert!(
+        matches!(e, Error::InvalidInput(ref m) if m.contains("points[0]") && m.contains("5e-324")),
+        "{e}"
+    );
+    // a hand-made (wrong) triangulation of those points is not certified
+    let t = Triangulation {
+        points: pts.to_vec(),
+        triangles: vec![[0, 1, 2]],
+        neighbors: vec![[NONE; 3]],
+        hull: vec![0, 1, 2],
+        merged: (0..5).collect(),
+    };
+    let msg = t.sanity_check().unwrap_err();
+    assert!(msg.contains("cannot be verified"), "{msg}");
 }
