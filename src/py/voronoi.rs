@@ -53,10 +53,16 @@ impl PyPeriodicExtension {
         super::convert::usize_to_numpy(py, self.0.origin.clone())
     }
 
-    /// The margin covered by the ghosts.
+    /// The margin covered by the ghosts on every side (the smaller of `margins`).
     #[getter]
     fn margin(&self) -> f64 {
-        self.0.margin
+        self.0.margin()
+    }
+
+    /// The margins covered by the ghosts along x and y.
+    #[getter]
+    fn margins(&self) -> (f64, f64) {
+        (self.0.margins[0], self.0.margins[1])
     }
 
     /// Smallest margin for which `triangles` gives exact periodic cells (`inf` if an
@@ -105,6 +111,18 @@ impl PyDual {
         })?))
     }
 
+    /// Periodic dual of `points` in the period `box`: ghost images, partdiff's Delaunay
+    /// and the margin loop all in Rust (`Dual::periodic`).
+    #[staticmethod]
+    fn from_points_periodic(
+        py: Python<'_>,
+        points: PyReadonlyArray2<'_, f64>,
+        r#box: (f64, f64, f64, f64),
+    ) -> PyResult<Self> {
+        let pts = as_points::<2>(&points)?;
+        Ok(Self(py.detach(|| Dual::periodic(pts, rect(r#box)))?))
+    }
+
     /// Periodic dual of the originals of `ext` from the triangles of `ext.points`.
     #[staticmethod]
     fn from_periodic(
@@ -126,8 +144,8 @@ impl PyDual {
     ) -> PyResult<(Option<Self>, f64)> {
         let tri = as_triangles(&triangles, "triangles")?;
         Ok(match py.detach(|| Dual::try_from_periodic(&ext.0, &tri))? {
-            PeriodicOutcome::Dual(d) => (Some(Self(*d)), ext.0.margin),
-            PeriodicOutcome::MarginTooSmall { needed } => (None, needed),
+            PeriodicOutcome::Dual(d) => (Some(Self(*d)), ext.0.margin()),
+            PeriodicOutcome::MarginTooSmall { needed } => (None, needed[0].max(needed[1])),
         })
     }
 

@@ -26,8 +26,6 @@ from __future__ import annotations
 import math
 from functools import cached_property
 
-import numpy as np
-
 from .. import _core
 from .._sparse import csr_from_parts
 from .._validate import as_points
@@ -35,17 +33,6 @@ from .._validate import as_points
 __all__ = ["Voronoi"]
 
 _CLOSURES = ("box", "periodic")
-
-
-def _triangulate(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise Delaunay triangles ``(M, 3)`` intp of ``(N, 2)`` points.
-
-    partdiff's own Bowyer–Watson (exact predicates, consistent cocircular ties).
-    Duplicate points and all-collinear input raise ``partdiff.GeometryError``.
-    """
-    from .delaunay import Delaunay
-
-    return Delaunay(points).simplices
 
 
 def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:
@@ -58,19 +45,6 @@ def _as_box(box, name: str = "box") -> tuple[float, float, float, float]:
             f"{name} must be finite (x0, y0, x1, y1) with x1 > x0, y1 > y0, got {box!r}"
         )
     return b
-
-
-def _periodic_dual(points: np.ndarray, period) -> _core.VoronoiDual:
-    """Periodic dual: grow the ghost margin until the triangulation closes every cell."""
-    x0, y0, x1, y1 = period
-    margin = 4.0 * math.sqrt((x1 - x0) * (y1 - y0) / len(points))
-    for _ in range(10):
-        ext = _core.PeriodicExtension(points, period, margin)
-        dual, need = _core.VoronoiDual.try_periodic(ext, _triangulate(ext.points))
-        if dual is not None:
-            return dual
-        margin = max(2.0 * margin, 1.05 * need) if math.isfinite(need) else 2.0 * margin
-    raise ValueError(f"periodic Voronoi: no ghost margin up to {margin} closes every cell")
 
 
 class Voronoi:
@@ -134,7 +108,8 @@ class Voronoi:
             # triangulated in Rust: no round trip of the triangles through numpy
             self._dual = _core.VoronoiDual.from_points_box(pts, b)
         else:
-            self._dual = _periodic_dual(pts, b)
+            # ghost images, triangulation and the margin loop in Rust
+            self._dual = _core.VoronoiDual.from_points_periodic(pts, b)
         d = self._dual
         self.areas = d.areas
         self.edges = d.edges

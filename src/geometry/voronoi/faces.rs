@@ -29,7 +29,7 @@
 use rayon::prelude::*;
 use robust::incircle;
 
-use super::clip::{Polygon, WALL};
+use super::clip::{circ_t, Polygon, WALL};
 use super::{coord, CellFace, Closure, Dual, Rect, NONE};
 use crate::linalg::sparse::split_at_bounds;
 
@@ -58,10 +58,7 @@ impl EdgeRec {
     fn new(points: &[[f64; 2]], a: usize, b: usize, l: usize, r: usize) -> Self {
         let (pa, pb) = (points[a], points[b]);
         let d = [pb[0] - pa[0], pb[1] - pa[1]];
-        let t_of = |v: usize| {
-            let p = points[v];
-            circ_t(d, [p[0] - pa[0], p[1] - pa[1]])
-        };
+        let t_of = |v: usize| circ_t(pa, pb, points[v], d);
         let t_hi = if l == NONE { f64::INFINITY } else { t_of(l) };
         let t_lo = if r == NONE {
             f64::NEG_INFINITY
@@ -200,14 +197,6 @@ impl EdgeList {
         }
         EdgeList { ptr, recs, degree }
     }
-}
-
-/// `t` of the circumcentre of `(0, d, e)` on the bisector `d/2 + t J d`.
-#[inline]
-fn circ_t(d: [f64; 2], e: [f64; 2]) -> f64 {
-    let num = e[0] * (e[0] - d[0]) + e[1] * (e[1] - d[1]);
-    let den = 2.0 * (d[0] * e[1] - d[1] * e[0]);
-    num / den
 }
 
 /// Clip `x(t) = m + t j`, `t ∈ [lo, hi]`, to `[b0, b1]` on one axis.
@@ -353,7 +342,7 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
                 }
                 let [p, q] = edges[f.edge];
                 let pb = points[if f.reversed { p } else { q }];
-                poly.clip([pb[0] - pa[0], pb[1] - pa[1]], k);
+                poly.clip_towards(pa, pb, k);
             }
             let mut wall = [0.0; 2];
             for i in 0..poly.v.len() {

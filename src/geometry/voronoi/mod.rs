@@ -81,10 +81,13 @@ use robust::{incircle, orient2d, Coord};
 
 use crate::error::{check_finite, Error, Result};
 use crate::geometry::delaunay::Triangulation;
+use crate::geometry::frame::Frame;
 use crate::linalg::sparse::Csr;
 use clip::{Polygon, WALL};
 
-pub use periodic::{periodic_extension, PeriodicExtension, PeriodicOutcome};
+pub use periodic::{
+    max_ghosts, periodic_extension, periodic_extension_xy, PeriodicExtension, PeriodicOutcome,
+};
 
 /// An axis-aligned rectangle `[x0, x1] × [y0, y1]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -223,6 +226,36 @@ pub(crate) fn check_inside(points: &[[f64; 2]], rect: Rect) -> Result<()> {
             points[i]
         ))),
         None => Ok(()),
+    }
+}
+
+/// A cell area or face length that is not a normal floating-point number in input units.
+fn unrepresentable(what: &str, value: f64) -> Error {
+    Error::InvalidInput(format!(
+        "{what} would be {value:e}, outside the range of normal double-precision \
+         numbers: the points (or the box) are too small or too large to represent their \
+         Voronoi cells; rescale them"
+    ))
+}
+
+/// [`Frame::for_box`]: the frame, the points in it (`None` for the identity) and the
+/// rectangle in it.
+type BoxFrame = (Frame, Option<Vec<[f64; 2]>>, Rect);
+
+impl Frame {
+    /// The predicate frame of `points` and the corners of `rect`, with the points and the
+    /// rectangle in it (`None`: the identity, nothing copied).
+    fn for_box(points: &[[f64; 2]], rect: Rect) -> Result<BoxFrame> {
+        let frame = Frame::for_predicates(points, &[rect.x0, rect.y0, rect.x1, rect.y1], "points")?;
+        if frame.is_identity() {
+            return Ok((frame, None, rect));
+        }
+        let f = |x: f64| frame.to_frame(x);
+        Ok((
+            frame,
+            Some(frame.points(points)),
+            Rect::new(f(rect.x0), f(rect.y0), f(rect.x1), f(rect.y1)),
+        ))
     }
 }
 
@@ -476,7 +509,7 @@ pub(crate) fn compute_cells(points: &[[f64; 2]], adj: &Adjacency, start: Rect) -
                         continue; // cocircular diagonal: its face is a point
                     }
                     let pb = points[b];
-                    poly.clip([pb[0] - pa[0], pb[1] - pa[1]], k - s0);
+                    poly.clip_towards(pa, pb, k - s0);
                 }
                 let (len, mid) = (
                     &mut lens[s0 - base..s1 - base],
@@ -562,7 +595,9 @@ impl Dual {
                 points[i]
             )));
         }
-        validate_triangles(points, triangles)?;
+        let (frame, scaled, r) = Frame::for_box(points, rect)?;
+        let pts = scaled.as_deref().unwrap_or(points);
+        validate_triangles(pts, triangles)?;
         let n = points.len();
         if u32::try_from(n).is_err() {
             return Err(Error::InvalidInput(format!(
@@ -575,11 +610,10 @@ impl Dual {
                 "point {a} belongs to no triangle"
             )));
         }
-        Ok(faces::box_dual(
-            points,
-            faces::EdgeList::from_adjacency(points, &adj),
-            rect,
-        ))
+        let mut dual = faces::box_dual(pts, faces::EdgeList::from_adjacency(pts, &adj), r);
+        dual.closure = Closure::Box(rect);
+        dual.unscale(frame)?;
+        Ok(dual)
     }
 
     /// [`Dual::from_box`] straight from a [`Triangulation`] of points inside `rect`: the
@@ -598,8 +632,58 @@ impl Dual {
                 tri.merged[i]
             )));
         }
-        let el = faces::EdgeList::from_neighbors(points, &tri.triangles, &tri.neighbors);
-        Ok(faces::box_dual(points, el, rect))
+        let (frame, scaled, r) = Frame::for_box(points, rect)?;
+        let pts = scaled.as_deref().unwrap_or(points);
+        let el = faces::EdgeList::from_neighbors(pts, &tri.triangles, &tri.neighbors);
+        let mut dual = faces::box_dual(pts, el, r);
+        dual.closure = Closure::Box(rect);
+        dual.unscale(frame)?;
+        Ok(dual)
+    }
+
+    /// Map a dual computed in `frame` back to input units: areas by `2^-2k`, lengths,
+    /// positions and vectors by `2^-k` (exact), unit vectors unchanged.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] naming the cell or face whose area or length leaves the
+    /// range of normal floating-point numbers (it would be 0, subnormal or infinite).
+    pub(crate) fn unscale(&mut self, frame: Frame) -> Result<()> {
+        if frame.is_identity() {
+            return Ok(());
+        }
+        let ok = |f: f64, x: f64| f == 0.0 || (x.is_finite() && x.abs() >= f64::MIN_POSITIVE);
+        for (a, v) in self.areas.iter_mut().enumerate() {
+            let x = frame.area(*v);
+            if !ok(*v, x) {
+                return Err(unrepresentable(&format!("the area of cell {a}"), x));
+            }
+            *v = x;
+        }
+        for (e, (l, r)) in self
+            .face_lengths
+            .iter_mut()
+            .zip(self.distances.iter_mut())
+            .enumerate()
+        {
+            let (xl, xr) = (frame.length(*l), frame.length(*r));
+            if !ok(*l, xl) || !ok(*r, xr) {
+                let [a, b] = self.edges[e];
+                return Err(unrepresentable(
+                    &format!("the face length or distance of edge {e} ({a}-{b})"),
+                    if ok(*l, xl) { xr } else { xl },
+                ));
+            }
+            (*l, *r) = (xl, xr);
+        }
+        for v in self
+            .face_midpoints
+            .iter_mut()
+            .chain(self.c.iter_mut())
+            .chain(self.wall_vectors.iter_mut())
+        {
+            *v = frame.vector(*v);
+        }
+        Ok(())
     }
 
     /// The reference construction of [`Dual::from_box`]: every cell clipped as a polygon.

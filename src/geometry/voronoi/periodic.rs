@@ -21,8 +21,14 @@
 //! and kept as a one-sided edge if it is at most [`ORPHAN_FACE_TOL`] `· r_ab`. Anything
 //! longer is an error (the triangulation is not Delaunay).
 //!
-//! [`Dual::periodic_with`] runs the loop (grow the margin until it suffices) with any
-//! triangulator.
+//! The margin is set per axis (`[m_x, m_y]`): in an elongated period rectangle the cells
+//! are elongated too, and an isotropic margin would need images across thousands of periods
+//! of the short side. [`Dual::periodic_with`] runs the loop (grow each axis's margin until
+//! it suffices) with any triangulator, and refuses (with a clear error, before building
+//! them) more than [`MAX_GHOSTS_PER_POINT`]` · n + `[`MAX_GHOSTS_EXTRA`] ghost images, so
+//! that every input finishes in time proportional to its size. [`Dual::periodic`] runs it
+//! with partdiff's own triangulation in an exact power-of-two frame
+//! ([`crate::geometry::frame`]), so the result does not depend on the scale.
 
 use rayon::prelude::*;
 
@@ -30,13 +36,22 @@ use super::{
     compute_cells, face_data, validate_triangles, Adjacency, CellFace, Closure, Dual, Rect, NONE,
 };
 use crate::error::{check_finite, Error, Result};
+use crate::geometry::delaunay::Triangulation;
+use crate::geometry::frame::Frame;
 
 /// Initial ghost margin of [`Dual::periodic_with`] in mean spacings `sqrt(area / n)`.
 /// Random clouds of 1e4–1e6 points need about 3: four avoids a second triangulation.
 pub const INITIAL_MARGIN: f64 = 4.0;
 
-/// Largest ghost margin accepted, in periods (the ghost count grows with its square).
+/// Largest ghost margin accepted, in periods of the longer side.
 pub const MAX_MARGIN_PERIODS: f64 = 64.0;
+
+/// Ghost images allowed per original point (plus [`MAX_GHOSTS_EXTRA`]): random clouds
+/// need a few percent of `n`, a single point about a hundred.
+pub const MAX_GHOSTS_PER_POINT: usize = 64;
+
+/// Ghost images allowed on top of [`MAX_GHOSTS_PER_POINT`]` · n`.
+pub const MAX_GHOSTS_EXTRA: usize = 4096;
 
 /// Result of [`Dual::try_from_periodic`].
 #[derive(Debug, Clone, PartialEq)]
@@ -45,8 +60,8 @@ pub enum PeriodicOutcome {
     Dual(Box<Dual>),
     /// The ghost margin is smaller than the triangulation needs.
     MarginTooSmall {
-        /// The margin needed ([`PeriodicExtension::margin_needed`]).
-        needed: f64,
+        /// The margins needed along x and y ([`PeriodicExtension::margins_needed`]).
+        needed: [f64; 2],
     },
 }
 
@@ -74,19 +89,42 @@ pub struct PeriodicExtension {
     pub n: usize,
     /// The period rectangle.
     pub rect: Rect,
-    /// The margin the ghosts cover.
-    pub margin: f64,
+    /// The margins the ghosts cover along x and y.
+    pub margins: [f64; 2],
 }
 
-/// Ghost images of `points` (in `[x0, x1) × [y0, y1)`) within `margin > 0` of `rect`.
+/// Ghost images of `points` (in `[x0, x1) × [y0, y1)`) within `margin > 0` of `rect` on
+/// every side ([`periodic_extension_xy`] with equal margins).
 ///
 /// # Errors
-/// [`Error::InvalidInput`] for a bad rectangle or margin, or a point outside the period;
-/// [`Error::NonFinite`]; [`Error::TooFewPoints`] for an empty set.
+/// As [`periodic_extension_xy`].
 pub fn periodic_extension(
     points: &[[f64; 2]],
     rect: Rect,
     margin: f64,
+) -> Result<PeriodicExtension> {
+    periodic_extension_xy(points, rect, [margin, margin])
+}
+
+/// The number of ghosts [`periodic_extension_xy`] allows for `n` points.
+#[must_use]
+pub fn max_ghosts(n: usize) -> usize {
+    MAX_GHOSTS_PER_POINT
+        .saturating_mul(n)
+        .saturating_add(MAX_GHOSTS_EXTRA)
+}
+
+/// Ghost images of `points` (in `[x0, x1) × [y0, y1)`) within `margins = [m_x, m_y]` of
+/// `rect` (`m_x` beyond the left and right sides, `m_y` below and above).
+///
+/// # Errors
+/// [`Error::InvalidInput`] for a bad rectangle or margin, a point outside the period, or
+/// more than [`max_ghosts`] images (checked before any is made); [`Error::NonFinite`];
+/// [`Error::TooFewPoints`] for an empty set.
+pub fn periodic_extension_xy(
+    points: &[[f64; 2]],
+    rect: Rect,
+    margins: [f64; 2],
 ) -> Result<PeriodicExtension> {
     rect.validate()?;
     if points.is_empty() {
@@ -98,7 +136,10 @@ pub fn periodic_extension(
     }
     check_finite(points)?;
     let cap = MAX_MARGIN_PERIODS * rect.width().max(rect.height());
-    if !(margin.is_finite() && margin > 0.0 && margin <= cap) {
+    if let Some(&margin) = margins
+        .iter()
+        .find(|&&m| !(m.is_finite() && m > 0.0 && m <= cap))
+    {
         return Err(Error::InvalidInput(format!(
             "periodic margin must be finite, positive and at most {MAX_MARGIN_PERIODS} periods \
              ({cap}), got {margin}"
@@ -114,14 +155,19 @@ pub fn periodic_extension(
         )));
     }
     let (lx, ly) = (rect.width(), rect.height());
+    let [mx, my] = margins;
+    let (fx, fy) = ((mx / lx).ceil(), (my / ly).ceil());
+    // images visited (an upper bound of the ghosts made), before any is made
+    #[allow(clippy::cast_precision_loss)]
+    let visited = (2.0 * fx + 1.0) * (2.0 * fy + 1.0) * points.len() as f64;
+    let limit = max_ghosts(points.len());
+    #[allow(clippy::cast_precision_loss)]
+    if visited.is_nan() || visited > 4.0 * limit as f64 {
+        return Err(too_many_ghosts(points.len(), rect, margins, visited, limit));
+    }
     #[allow(clippy::cast_possible_truncation)]
-    let (kx, ky) = ((margin / lx).ceil() as i64, (margin / ly).ceil() as i64);
-    let (gx0, gx1, gy0, gy1) = (
-        rect.x0 - margin,
-        rect.x1 + margin,
-        rect.y0 - margin,
-        rect.y1 + margin,
-    );
+    let (kx, ky) = (fx as i64, fy as i64);
+    let (gx0, gx1, gy0, gy1) = (rect.x0 - mx, rect.x1 + mx, rect.y0 - my, rect.y1 + my);
     let mut ext = points.to_vec();
     let mut origin: Vec<usize> = (0..points.len()).collect();
     for i in -kx..=kx {
@@ -140,13 +186,32 @@ pub fn periodic_extension(
             }
         }
     }
+    if ext.len() - points.len() > limit {
+        #[allow(clippy::cast_precision_loss)]
+        let made = (ext.len() - points.len()) as f64;
+        return Err(too_many_ghosts(points.len(), rect, margins, made, limit));
+    }
     Ok(PeriodicExtension {
         points: ext,
         origin,
         n: points.len(),
         rect,
-        margin,
+        margins,
     })
+}
+
+/// The ghost images needed exceed [`max_ghosts`].
+fn too_many_ghosts(n: usize, rect: Rect, margins: [f64; 2], ghosts: f64, limit: usize) -> Error {
+    Error::InvalidInput(format!(
+        "periodic Voronoi: closing the cells of {n} point(s) in the period box {rect} \
+         ({} x {}) needs ghost images out to margins ({:e}, {:e}), about {ghosts:.3e} of \
+         them (limit {limit}); the box is too elongated (or the points too few) for the \
+         periodic closure",
+        rect.width(),
+        rect.height(),
+        margins[0],
+        margins[1]
+    ))
 }
 
 impl PeriodicExtension {
@@ -160,23 +225,38 @@ impl PeriodicExtension {
         ]
     }
 
-    /// The smallest margin for which the triangles touching an original are Delaunay
-    /// triangles of the periodic tiling (see the module docs); `+∞` if an original lies on
-    /// the hull of the extended set.
+    /// The margin covered on every side, `min(m_x, m_y)`.
+    #[must_use]
+    pub fn margin(&self) -> f64 {
+        self.margins[0].min(self.margins[1])
+    }
+
+    /// The smallest margins `[m_x, m_y]` for which the triangles touching an original are
+    /// Delaunay triangles of the periodic tiling (see the module docs); `+∞` if an
+    /// original lies on the hull of the extended set.
     ///
     /// # Errors
     /// Bad triangle indices or orientation ([`Error::InvalidInput`]).
-    pub fn margin_needed(&self, triangles: &[[usize; 3]]) -> Result<f64> {
+    pub fn margins_needed(&self, triangles: &[[usize; 3]]) -> Result<[f64; 2]> {
         validate_triangles(&self.points, triangles)?;
         let adj = Adjacency::build(self.n, triangles)?;
         Ok(self.needed_with(&adj, triangles))
     }
 
-    fn needed_with(&self, adj: &Adjacency, triangles: &[[usize; 3]]) -> f64 {
+    /// The larger of [`PeriodicExtension::margins_needed`].
+    ///
+    /// # Errors
+    /// As [`PeriodicExtension::margins_needed`].
+    pub fn margin_needed(&self, triangles: &[[usize; 3]]) -> Result<f64> {
+        let [x, y] = self.margins_needed(triangles)?;
+        Ok(x.max(y))
+    }
+
+    fn needed_with(&self, adj: &Adjacency, triangles: &[[usize; 3]]) -> [f64; 2] {
         if (0..self.n).any(|a| adj.ptr[a] == adj.ptr[a + 1])
             || adj.left.par_iter().chain(&adj.right).any(|&v| v == NONE)
         {
-            return f64::INFINITY;
+            return [f64::INFINITY; 2];
         }
         let r = self.rect;
         triangles
@@ -185,12 +265,12 @@ impl PeriodicExtension {
             .map(|t| {
                 let (c, rad) =
                     circumcircle(self.points[t[0]], self.points[t[1]], self.points[t[2]]);
-                (r.x0 - (c[0] - rad))
-                    .max(c[0] + rad - r.x1)
-                    .max(r.y0 - (c[1] - rad))
-                    .max(c[1] + rad - r.y1)
+                [
+                    (r.x0 - (c[0] - rad)).max(c[0] + rad - r.x1),
+                    (r.y0 - (c[1] - rad)).max(c[1] + rad - r.y1),
+                ]
             })
-            .reduce(|| 0.0, f64::max)
+            .reduce(|| [0.0; 2], |a, b| [a[0].max(b[0]), a[1].max(b[1])])
     }
 }
 
@@ -217,8 +297,8 @@ impl Dual {
         match Dual::try_from_periodic(ext, triangles)? {
             PeriodicOutcome::Dual(d) => Ok(*d),
             PeriodicOutcome::MarginTooSmall { needed } => Err(Error::InvalidInput(format!(
-                "periodic ghost margin {} is too small: the triangulation needs {needed}",
-                ext.margin
+                "periodic ghost margins {:?} are too small: the triangulation needs {needed:?}",
+                ext.margins
             ))),
         }
     }
@@ -237,15 +317,15 @@ impl Dual {
         let pts = &ext.points;
         let adj = Adjacency::build(n, triangles)?;
         let needed = ext.needed_with(&adj, triangles);
-        if needed > ext.margin {
+        if !(needed[0] <= ext.margins[0] && needed[1] <= ext.margins[1]) {
             return Ok(PeriodicOutcome::MarginTooSmall { needed });
         }
-        let (m, r) = (ext.margin, ext.rect);
+        let ([mx, my], r) = (ext.margins, ext.rect);
         let start = Rect::new(
-            r.x0 - 2.0 * m,
-            r.y0 - 2.0 * m,
-            r.x1 + 2.0 * m,
-            r.y1 + 2.0 * m,
+            r.x0 - 2.0 * mx,
+            r.y0 - 2.0 * my,
+            r.x1 + 2.0 * mx,
+            r.y1 + 2.0 * my,
         );
         let cells = compute_cells(pts, &adj, start);
         if let Some(a) = cells.walls.iter().position(|w| w[0] != 0.0 || w[1] != 0.0) {
@@ -323,6 +403,22 @@ impl Dual {
                     ext.origin[jb] == a && ext.shift(jb) == [-s[0], -s[1]]
                 });
                 if let Some(kb) = kb.filter(|&kb| slot_edge[kb] != NONE) {
+                    // both cells measure the face: they must agree (rounded ghost
+                    // coordinates can make them differ when points are far closer
+                    // together than the period; the dual would not close)
+                    let (la, lb) = (cells.len[k], cells.len[kb]);
+                    let d = [pts[j][0] - pts[a][0], pts[j][1] - pts[a][1]];
+                    let tol = ORPHAN_FACE_TOL * (d[0].hypot(d[1]) + la.max(lb));
+                    if (la - lb).abs() > tol {
+                        return Err(Error::InvalidInput(format!(
+                            "periodic Voronoi: the cells of points {} and {} measure their \
+                             shared face as {la:e} and {lb:e}: the points are too close \
+                             together relative to the period for double precision (the \
+                             rounding of the periodic images decides the faces)",
+                            a.min(b),
+                            a.max(b)
+                        )));
+                    }
                     seen[slot_edge[kb]] = true;
                     dual.cell_faces.push(CellFace {
                         edge: slot_edge[kb],
@@ -356,35 +452,88 @@ impl Dual {
     }
 
     /// The periodic dual, triangulating with `triangulate` (counter-clockwise triangles of
-    /// the points it is given). The ghost margin starts at [`INITIAL_MARGIN`] mean spacings and grows until
-    /// [`PeriodicExtension::margin_needed`] is met.
+    /// the points it is given). The ghost margins start at [`INITIAL_MARGIN`] mean spacings
+    /// and each axis grows until [`PeriodicExtension::margins_needed`] is met.
     ///
     /// # Errors
-    /// Those of [`periodic_extension`], of `triangulate`, and [`Error::InvalidInput`] if ten
-    /// rounds of growing the margin do not suffice.
+    /// Those of [`periodic_extension_xy`] (among them: more than [`max_ghosts`] images
+    /// needed), of `triangulate` (duplicate indices of ghosts are mapped to the originals),
+    /// and [`Error::InvalidInput`] if ten rounds of growing the margins do not suffice.
     pub fn periodic_with<F>(points: &[[f64; 2]], rect: Rect, mut triangulate: F) -> Result<Dual>
     where
         F: FnMut(&[[f64; 2]]) -> Result<Vec<[usize; 3]>>,
     {
         rect.validate()?;
         #[allow(clippy::cast_precision_loss)]
-        let mut m = INITIAL_MARGIN * (rect.area() / points.len().max(1) as f64).sqrt();
+        let m0 = INITIAL_MARGIN * (rect.area() / points.len().max(1) as f64).sqrt();
+        // in an elongated box, start with a few periods of the short side (the first
+        // triangulation then tells how far the cells really reach)
+        let mut m = [m0.min(4.0 * rect.width()), m0.min(4.0 * rect.height())];
         for _ in 0..10 {
-            let ext = periodic_extension(points, rect, m)?;
-            let tri = triangulate(&ext.points)?;
+            let ext = periodic_extension_xy(points, rect, m)?;
+            let tri = triangulate(&ext.points).map_err(|e| ghost_error(e, &ext))?;
             match Dual::try_from_periodic(&ext, &tri)? {
                 PeriodicOutcome::Dual(d) => return Ok(*d),
                 PeriodicOutcome::MarginTooSmall { needed } => {
-                    m = if needed.is_finite() {
-                        (2.0 * m).max(1.05 * needed)
-                    } else {
-                        2.0 * m
-                    };
+                    let cap = MAX_MARGIN_PERIODS * rect.width().max(rect.height());
+                    for k in 0..2 {
+                        if needed[k].is_nan() || needed[k] > m[k] {
+                            m[k] = if needed[k].is_finite() {
+                                (2.0 * m[k]).max(1.05 * needed[k])
+                            } else {
+                                2.0 * m[k]
+                            }
+                            .min(cap);
+                        }
+                    }
                 }
             }
         }
         Err(Error::InvalidInput(format!(
-            "periodic dual: no ghost margin up to {m} gives a closed triangulation"
+            "periodic dual: no ghost margins up to {m:?} give a closed triangulation"
         )))
+    }
+
+    /// The periodic dual of `points` in the period `rect` with partdiff's Delaunay
+    /// triangulation ([`Dual::periodic_with`]), computed in an exact power-of-two frame so
+    /// that any scale works alike.
+    ///
+    /// # Errors
+    /// As [`Dual::periodic_with`]; [`Error::InvalidInput`] also for coordinates that the
+    /// exact predicates cannot resolve ([`crate::geometry::frame`]) and for cell areas or
+    /// lengths outside the range of normal floating-point numbers.
+    pub fn periodic(points: &[[f64; 2]], rect: Rect) -> Result<Dual> {
+        rect.validate()?;
+        check_finite(points)?;
+        let frame = Frame::for_predicates(points, &[rect.x0, rect.y0, rect.x1, rect.y1], "points")?;
+        let scaled = frame.points(points);
+        let r = Rect::new(
+            frame.to_frame(rect.x0),
+            frame.to_frame(rect.y0),
+            frame.to_frame(rect.x1),
+            frame.to_frame(rect.y1),
+        );
+        let mut dual = Dual::periodic_with(&scaled, r, |p| Ok(Triangulation::new(p)?.triangles))?;
+        dual.closure = Closure::Periodic(rect);
+        dual.unscale(frame)?;
+        Ok(dual)
+    }
+}
+
+/// A triangulation error on an extended point set, with ghost indices replaced by their
+/// originals.
+fn ghost_error(e: Error, ext: &PeriodicExtension) -> Error {
+    match e {
+        Error::Duplicate { first, second } => {
+            let (a, b) = (ext.origin[first], ext.origin[second]);
+            Error::InvalidInput(format!(
+                "points {} and {} coincide modulo the period {} (an image of one falls on \
+                 the other)",
+                a.min(b),
+                a.max(b),
+                ext.rect
+            ))
+        }
+        other => other,
     }
 }

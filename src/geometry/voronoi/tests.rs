@@ -687,3 +687,75 @@ fn from_triangulation_equals_from_box() {
         Err(Error::InvalidInput(_))
     ));
 }
+
+/// Regression (fuzz find): a cluster of extent ~1e-13 in a unit period gave cells that do
+/// not close (`Σ_b A_ab u_ab = 1e-3`). Two causes: the far vertices of the wedge-shaped
+/// cells were intersections of nearly parallel bisector lines (now circumcentres of the
+/// three points, exact enough); and the periodic images are rounded (`y − 1` is not
+/// exact), which moves the images by 1e-16 and, with the bisectors of points 1e-13 apart,
+/// the faces by 1e-3, differently as seen from either cell. The second is not fixable in
+/// double precision (the error is about `ε · period / spacing`): the dual now checks
+/// that both cells measure every face alike (to `1e-9` relative) and raises otherwise.
+#[test]
+fn periodic_tight_cluster_closes_or_is_refused() {
+    let rect = Rect::new(0.0, 0.0, 1.0, 1.0);
+    let base = random_points(59, SEED + 77, rect);
+    let cluster = |s: f64| -> Vec<[f64; 2]> {
+        base.iter()
+            .map(|p| [0.6451 + s * p[0], 0.2996 + s * p[1]])
+            .collect()
+    };
+    let closed_to = |d: &Dual, tol: f64| {
+        for a in 0..d.n {
+            let f = d.face_vector_sum(a);
+            assert!(f[0].abs() <= tol && f[1].abs() <= tol, "cell {a}: {f:?}");
+        }
+        assert_rel(d.areas.iter().sum(), 1.0, 1e-12, "Σ V_a");
+    };
+    for s in [1e-2, 1e-4, 1e-6] {
+        let d = Dual::periodic(&cluster(s), rect).unwrap();
+        closed_to(&d, 1e-13 / s);
+    }
+    match Dual::periodic(&cluster(2.6e-13), rect) {
+        Ok(d) => closed_to(&d, 1e-8),
+        Err(Error::InvalidInput(m)) => assert!(m.contains("too close together"), "{m}"),
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// Regression (fuzz find): a cluster of extent 1e-50 in a unit box (box cells clipped as
+/// polygons) gave a cell of negative area.
+#[test]
+fn box_tight_cluster_matches_clipping_reference() {
+    let rect = Rect::new(0.0, 0.0, 1.0, 1.0);
+    let base = random_points(60, SEED + 78, rect);
+    for s in [1e-50, 1e-13] {
+        let pts: Vec<[f64; 2]> = base.iter().map(|p| [s * p[0], s * p[1]]).collect();
+        let tri = brute_delaunay(&pts, None);
+        let d = Dual::from_box(&pts, &tri, rect).unwrap();
+        assert!(d.areas.iter().all(|&a| a > 0.0));
+        assert_rel(d.areas.iter().sum(), 1.0, 1e-12, "Σ V_a");
+        let reference = Dual::from_box_by_clipping(&pts, &tri, rect).unwrap();
+        for a in 0..d.n {
+            // closure on the scale of the cell (faces of length ~1 here)
+            let (f, w) = (d.face_vector_sum(a), d.wall_vectors[a]);
+            assert!(
+                (f[0] + w[0]).abs() <= 1e-13 && (f[1] + w[1]).abs() <= 1e-13,
+                "cell {a}"
+            );
+            assert_rel(
+                d.areas[a],
+                reference.areas[a],
+                1e-10,
+                "cell area vs clipping",
+            );
+        }
+        for e in 0..d.num_edges() {
+            let (l, r) = (d.face_lengths[e], reference.face_lengths[e]);
+            assert!(
+                (l - r).abs() <= 1e-10 * r.max(1e-12),
+                "edge {e}: {l} vs {r}"
+            );
+        }
+    }
+}
