@@ -1,7 +1,7 @@
 //! The only place that knows about Python exceptions.
 
 use crate::Error;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::PyErr;
 
 pyo3::create_exception!(
@@ -28,6 +28,7 @@ impl From<Error> for PyErr {
             Error::Collinear { .. } | Error::Duplicate { .. } => GeometryError::new_err(msg),
             Error::Infeasible { .. } | Error::NotConverged { .. } => ConvergenceError::new_err(msg),
             Error::Singular(_) => PyRuntimeError::new_err(msg),
+            Error::OutOfMemory { .. } => PyMemoryError::new_err(msg),
         }
     }
 }

@@ -114,7 +114,8 @@ impl PyKdTree {
         })
     }
 
-    /// k nearest neighbours: `(d, i)` of shape `(len(x), k)`; missing are `(inf, n)`.
+    /// k nearest neighbours: `(d, i)` of shape `(len(x), min(k, n))`; missing are
+    /// `(inf, n)` (the Python layer pads the columns beyond `n`).
     #[pyo3(signature = (x, k, distance_upper_bound, workers))]
     fn query<'py>(
         &self,
@@ -125,8 +126,9 @@ impl PyKdTree {
         workers: isize,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, IdxArray2<'py>)> {
         let m = x.shape()[0];
+        let k = k.min(dispatch!(&self.tree, t, t.len()));
         if m.checked_mul(k).is_none_or(|s| s > isize::MAX as usize / 8) {
-            return Err(PyValueError::new_err(format!(
+            return Err(pyo3::exceptions::PyMemoryError::new_err(format!(
                 "output of {m} x {k} neighbours is too large"
             )));
         }
@@ -168,12 +170,12 @@ impl PyKdTree {
             let q = as_points::<D>(&x)?;
             if t.len() <= i32::MAX as usize {
                 let (p, i) =
-                    py.detach(|| with_workers(workers, || t.within_batch::<u32>(q, radii)))?;
+                    py.detach(|| with_workers(workers, || t.try_within_batch::<u32>(q, radii)))??;
                 let i: Vec<i32> = bytemuck::allocation::cast_vec(i);
                 (p, i.into_pyarray(py).into_any())
             } else {
                 let (p, i) =
-                    py.detach(|| with_workers(workers, || t.within_batch::<usize>(q, radii)))?;
+                    py.detach(|| with_workers(workers, || t.try_within_batch::<usize>(q, radii)))??;
                 (p, usize_to_numpy(py, i).into_any())
             }
         });

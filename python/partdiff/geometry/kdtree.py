@@ -14,11 +14,12 @@ import operator
 import numpy as np
 
 from .. import _core
-from .._validate import as_points
+from .._validate import as_points, as_real, real_scalar
 
 __all__ = ["KDTree", "local_h"]
 
 _DIMS = (1, 2, 3)
+_MAX_WORKERS = 1024  # threads of one query (a larger value is a mistake, not a request)
 
 
 def _as_int(x, what: str) -> int:
@@ -32,9 +33,11 @@ def _as_int(x, what: str) -> int:
 
 def _workers(workers) -> int:
     workers = _as_int(workers, "workers must be an integer (-1 for all cores)")
-    if workers == -1 or workers >= 1:
+    if workers == -1 or 1 <= workers <= _MAX_WORKERS:
         return workers
-    raise ValueError(f"workers must be -1 (all cores) or >= 1, got {workers}")
+    raise ValueError(
+        f"workers must be -1 (all cores) or between 1 and {_MAX_WORKERS}, got {workers}"
+    )
 
 
 def _positive_int(k, name: str) -> int:
@@ -85,7 +88,8 @@ class KDTree:
     def __init__(self, points, leafsize: int = 16):
         pts = as_points(points, dims=_DIMS)
         leafsize = _positive_int(leafsize, "leafsize")
-        self._tree = _core.KDTree(pts, leafsize)
+        # a leaf larger than the point set is the point set (no overflow into Rust)
+        self._tree = _core.KDTree(pts, min(leafsize, pts.shape[0]))
 
     @property
     def n(self) -> int:
@@ -104,10 +108,7 @@ class KDTree:
 
     def _queries(self, x):
         """Coerce queries to ``(q, single)``: a ``(M, m)`` array and whether x was one point."""
-        try:
-            a = np.asarray(x, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"x must be a numeric array of shape (M, {self.m}): {exc}") from None
+        a = as_real(x, name="x", what=f"a numeric array of shape (M, {self.m})")
         single = a.ndim == 1 and self.m > 1 and a.shape[0] == self.m
         if a.ndim == 0 and self.m == 1:
             single = True
@@ -155,11 +156,21 @@ class KDTree:
         [[1, 0, 2, 3, 3]]
         """
         k = _positive_int(k, "k")
-        ub = float(distance_upper_bound)
+        ub = real_scalar(distance_upper_bound, "distance_upper_bound")
         if np.isnan(ub) or ub < 0:
             raise ValueError(f"distance_upper_bound must be >= 0, got {distance_upper_bound}")
         q, single = self._queries(x)
-        d, i = self._tree.query(q, k, ub, _workers(workers))
+        d, i = self._tree.query(q, min(k, self.n), ub, _workers(workers))
+        if k > self.n:  # scipy's padding: (inf, n) beyond the n points
+            if q.shape[0] * k > 2**60:
+                raise MemoryError(
+                    f"query with k={k} for {q.shape[0]} points needs an output of "
+                    f"{q.shape[0]} x {k} entries"
+                )
+            d_all = np.full((q.shape[0], k), np.inf)
+            i_all = np.full((q.shape[0], k), self.n, dtype=i.dtype)
+            d_all[:, : self.n], i_all[:, : self.n] = d, i
+            d, i = d_all, i_all
         if k == 1:
             d, i = d[:, 0], i[:, 0]
         if single:
@@ -196,10 +207,7 @@ class KDTree:
         ([0, 2, 3], [0, 1, 2])
         """
         q, _ = self._queries(x)
-        try:
-            radii = np.asarray(r, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"r must be a number or an array of numbers: {exc}") from None
+        radii = as_real(r, name="r", what="a number or an array of numbers")
         if radii.ndim == 0:
             radii = np.full(q.shape[0], float(radii))
         if radii.shape != (q.shape[0],):

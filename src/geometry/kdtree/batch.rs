@@ -3,6 +3,7 @@
 use super::groups::Scratch;
 use super::query::{dist2, Heap, Radius};
 use super::KdTree;
+use crate::{Error, Result};
 use rayon::prelude::*;
 
 /// Queries per parallel work item; one scratch buffer per item.
@@ -85,8 +86,52 @@ impl<const D: usize> KdTree<D> {
 
     /// As [`KdTree::knn_batch`], keeping only neighbours at distance `< max_distance`
     /// (strictly, as scipy's `distance_upper_bound`); the others are `(inf, n)`.
+    ///
+    /// The search runs with `min(k, n)` slots per query; the output has `k` per query
+    /// (callers that cannot afford `m · k` entries for a huge `k` ask for `min(k, n)`).
     #[must_use]
     pub fn knn_batch_bounded(
+        &self,
+        queries: &[[f64; D]],
+        k: usize,
+        max_distance: f64,
+    ) -> (Vec<f64>, Vec<usize>) {
+        let (m, n) = (queries.len(), self.len());
+        let kk = k.min(n);
+        let (q, far) = self.frame_queries(queries);
+        let (mut dist, mut ind) = self.knn_batch_in_frame(&q, kk, self.frame_bound(max_distance));
+        drop(q);
+        if !self.frame.is_identity() {
+            dist.par_iter_mut()
+                .with_min_len(4096)
+                .for_each(|d| *d = self.frame.length(*d));
+        }
+        for &qi in &far {
+            for (s, nb) in self
+                .knn_scan(&queries[qi], kk, max_distance)
+                .into_iter()
+                .enumerate()
+            {
+                dist[qi * kk + s] = nb.distance;
+                ind[qi * kk + s] = nb.index;
+            }
+        }
+        if kk == k || m == 0 {
+            return (dist, ind);
+        }
+        let (mut d, mut i) = (filled(m * k, f64::INFINITY), filled(m * k, n));
+        d.par_chunks_mut(k)
+            .zip(i.par_chunks_mut(k))
+            .zip(dist.par_chunks(kk).zip(ind.par_chunks(kk)))
+            .for_each(|((d, i), (ds, is))| {
+                d[..kk].copy_from_slice(ds);
+                i[..kk].copy_from_slice(is);
+            });
+        (d, i)
+    }
+
+    /// [`KdTree::knn_batch_bounded`] with `k <= n`, queries and bound in the frame.
+    fn knn_batch_in_frame(
         &self,
         queries: &[[f64; D]],
         k: usize,
@@ -179,14 +224,91 @@ impl<const D: usize> KdTree<D> {
     /// the output (~50 neighbours per point at 1e6 points: 200 MB instead of 400 MB).
     ///
     /// # Panics
-    /// If `radii.len() != queries.len()` (the Python layer checks this first), or if `I`
-    /// cannot hold the indices of the tree's points.
+    /// If `radii.len() != queries.len()` (the Python layer checks this first), if `I`
+    /// cannot hold the indices of the tree's points, or if the output cannot be allocated
+    /// ([`KdTree::try_within_batch`] reports that as an error instead).
     #[must_use]
     pub fn within_batch<I: NeighbourIndex>(
         &self,
         queries: &[[f64; D]],
         radii: &[f64],
     ) -> (Vec<usize>, Vec<I>) {
+        match self.try_within_batch(queries, radii) {
+            Ok(x) => x,
+            Err(e) => panic!("within_batch: {e}"),
+        }
+    }
+
+    /// [`KdTree::within_batch`], with an output too large to allocate reported as
+    /// [`Error::OutOfMemory`] (before anything is written).
+    ///
+    /// # Errors
+    /// [`Error::OutOfMemory`].
+    ///
+    /// # Panics
+    /// As [`KdTree::within_batch`], except for the allocation.
+    pub fn try_within_batch<I: NeighbourIndex>(
+        &self,
+        queries: &[[f64; D]],
+        radii: &[f64],
+    ) -> Result<(Vec<usize>, Vec<I>)> {
+        assert_eq!(
+            radii.len(),
+            queries.len(),
+            "within_batch: one radius per query"
+        );
+        let (q, far) = self.frame_queries(queries);
+        let mut r: Vec<f64> = radii.par_iter().map(|&x| self.frame_bound(x)).collect();
+        for &qi in &far {
+            r[qi] = f64::NAN; // no tree candidates; the scan fills the row
+        }
+        let (indptr, indices) = self.within_batch_in_frame::<I>(&q, &r)?;
+        drop(q);
+        if far.is_empty() {
+            return Ok((indptr, indices));
+        }
+        // splice in the scanned rows
+        let rows: Vec<(usize, Vec<usize>)> = far
+            .iter()
+            .map(|&qi| {
+                let r = radii[qi];
+                let row = if r >= 0.0 {
+                    self.within_scan(&queries[qi], r)
+                } else {
+                    Vec::new()
+                };
+                (qi, row)
+            })
+            .collect();
+        let extra: usize = rows.iter().map(|(_, r)| r.len()).sum();
+        let m = queries.len();
+        let mut ptr = Vec::with_capacity(m + 1);
+        ptr.push(0usize);
+        let mut out = try_filled(indices.len() + extra, I::default())?;
+        let mut next_far = rows.iter().peekable();
+        let mut o = 0;
+        for a in 0..m {
+            if let Some((_, row)) = next_far.next_if(|(qi, _)| *qi == a) {
+                for &i in row {
+                    out[o] = I::from_index(i);
+                    o += 1;
+                }
+            } else {
+                let src = &indices[indptr[a]..indptr[a + 1]];
+                out[o..o + src.len()].copy_from_slice(src);
+                o += src.len();
+            }
+            ptr.push(o);
+        }
+        Ok((ptr, out))
+    }
+
+    /// [`KdTree::try_within_batch`] with queries and radii in the frame.
+    fn within_batch_in_frame<I: NeighbourIndex>(
+        &self,
+        queries: &[[f64; D]],
+        radii: &[f64],
+    ) -> Result<(Vec<usize>, Vec<I>)> {
         assert_eq!(
             radii.len(),
             queries.len(),
@@ -235,7 +357,7 @@ impl<const D: usize> KdTree<D> {
         for a in 0..m {
             indptr[a + 1] += indptr[a];
         }
-        let mut indices = vec![I::default(); indptr[m]];
+        let mut indices = try_filled(indptr[m], I::default())?;
         {
             let mut rows = rows_in_order(
                 &order,
@@ -307,7 +429,7 @@ impl<const D: usize> KdTree<D> {
                     }
                 });
         }
-        (indptr, indices)
+        Ok((indptr, indices))
     }
 }
 
@@ -348,6 +470,18 @@ impl Accepted {
 
 /// `vec![value; len]`, written in parallel (the first touch of large fresh buffers is
 /// a good part of a batch query).
+/// `vec![value; len]`, or [`Error::OutOfMemory`] if it cannot be allocated (instead of
+/// aborting the process).
+fn try_filled<T: Clone>(len: usize, value: T) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| Error::OutOfMemory {
+        what: "radius neighbour lists",
+        bytes: len.saturating_mul(std::mem::size_of::<T>()),
+    })?;
+    v.resize(len, value);
+    Ok(v)
+}
+
 fn filled<T: Copy + Send + Sync>(len: usize, value: T) -> Vec<T> {
     (0..len)
         .into_par_iter()

@@ -4,6 +4,7 @@ use rayon::prelude::*;
 
 use super::{KdTree, Node};
 use crate::error::check_finite;
+use crate::geometry::frame::{Frame, DISTANCE_SPREAD};
 use crate::{Error, Result};
 
 /// Subtrees with more points than this are built in parallel (`rayon::join`).
@@ -16,7 +17,9 @@ impl<const D: usize> KdTree<D> {
     ///
     /// # Errors
     /// [`Error::TooFewPoints`] for an empty input, [`Error::InvalidInput`] for
-    /// `leafsize == 0` or `D == 0`, [`Error::NonFinite`] for a NaN or infinite coordinate.
+    /// `leafsize == 0` or `D == 0`, or nonzero coordinate magnitudes spanning more than
+    /// `2^900` (no single scale then computes every distance in double precision),
+    /// [`Error::NonFinite`] for a NaN or infinite coordinate.
     pub fn build(points: &[[f64; D]], leafsize: usize) -> Result<Self> {
         if D == 0 {
             return Err(Error::InvalidInput(
@@ -36,6 +39,7 @@ impl<const D: usize> KdTree<D> {
             ));
         }
         check_finite(points)?;
+        let frame = Frame::centred(points, DISTANCE_SPREAD, "points")?;
         let n = points.len();
         let mut levels = 0u32;
         while n.div_ceil(1usize << levels) > leafsize {
@@ -44,9 +48,14 @@ impl<const D: usize> KdTree<D> {
         let [lo, hi] = points
             .par_iter()
             .with_min_len(4096)
-            .fold(empty_box::<D>, |bx, p| grow(bx, &[*p, *p]))
+            .map(|p| frame.point(*p))
+            .fold(empty_box::<D>, |bx, p| grow(bx, &[p, p]))
             .reduce(empty_box::<D>, |a, b| grow(a, &b));
-        let mut items: Vec<([f64; D], usize)> = points.par_iter().copied().zip(0..n).collect();
+        let mut items: Vec<([f64; D], usize)> = points
+            .par_iter()
+            .map(|p| frame.point(*p))
+            .zip(0..n)
+            .collect();
         let mut nodes = vec![Node { split: 0.0, dim: 0 }; (1usize << levels) - 1];
         build_rec(&mut items, &mut nodes, levels, lo, hi);
         let pts: Vec<[f64; D]> = items.par_iter().map(|x| x.0).collect();
@@ -62,6 +71,7 @@ impl<const D: usize> KdTree<D> {
             hi,
             boxes,
             leaf_start,
+            frame,
         })
     }
 }

@@ -39,6 +39,15 @@
 //! * `within`: every point with `sqrt(d²) <= r`, sorted by index.
 //! * batch versions run the queries in parallel (rayon) with one scratch buffer per chunk.
 //!
+//! # Scale
+//!
+//! The points are stored in an exact power-of-two frame (`scan`), the identity for every
+//! input whose nonzero coordinates lie in about `[3e-136, 3e135]`; queries, radii and
+//! bounds are mapped into it and distances back, so the results above hold at any scale
+//! (a cloud at 1e-300 or at 1e300 alike). Queries outside the frame's band are answered by
+//! a linear scan with overflow-free distances; an input whose own coordinates span more
+//! than `2^900` is rejected ([`KdTree::build`]).
+//!
 //! # Local spacing
 //!
 //! `local_h(points, k)[a]` is the distance from `a` to its `k`-th nearest *other* point.
@@ -50,7 +59,11 @@ mod batch;
 mod build;
 mod groups;
 mod query;
+mod scan;
 
+use std::borrow::Cow;
+
+use crate::geometry::frame::Frame;
 use crate::{Error, Result};
 pub use batch::DEFAULT_LEAFSIZE;
 use rayon::prelude::*;
@@ -104,6 +117,8 @@ pub struct KdTree<const D: usize> {
     boxes: Vec<[[f64; D]; 2]>,
     /// Leaf `l` holds the leaf-order positions `leaf_start[l]..leaf_start[l + 1]`.
     leaf_start: Vec<usize>,
+    /// `pts` (and every box and split) are the input points times `2^frame.exp`.
+    frame: Frame,
 }
 
 impl<const D: usize> KdTree<D> {
@@ -129,10 +144,15 @@ impl<const D: usize> KdTree<D> {
         (self, order)
     }
 
-    /// The points in leaf order (their labels after [`KdTree::into_leaf_labels`]).
+    /// The points in leaf order (their labels after [`KdTree::into_leaf_labels`]),
+    /// borrowed unless the tree stores them rescaled.
     #[must_use]
-    pub fn leaf_points(&self) -> &[[f64; D]] {
-        &self.pts
+    pub fn leaf_points(&self) -> Cow<'_, [[f64; D]]> {
+        if self.frame.is_identity() {
+            Cow::Borrowed(&self.pts)
+        } else {
+            Cow::Owned(self.pts.iter().map(|p| self.frame.vector(*p)).collect())
+        }
     }
 
     /// The points in their original order (a copy).
@@ -140,7 +160,7 @@ impl<const D: usize> KdTree<D> {
     pub fn points(&self) -> Vec<[f64; D]> {
         let mut out = vec![[0.0; D]; self.len()];
         for (p, &i) in self.pts.iter().zip(&self.idx) {
-            out[i] = *p;
+            out[i] = self.frame.vector(*p);
         }
         out
     }
@@ -205,7 +225,7 @@ impl<const D: usize> KdTree<D> {
                         &mut heap,
                         &mut scratch,
                         |t, heap| {
-                            out[j - j0 + t] = heap.items[k].distance.sqrt();
+                            out[j - j0 + t] = self.frame.length(heap.items[k].distance.sqrt());
                         },
                     );
                     j = end;

@@ -292,6 +292,12 @@ impl<const D: usize> KdTree<D> {
         }
         let n = self.len();
         let k = k.min(n);
+        let qf = self.frame.point(*q);
+        if !super::scan::in_band(&qf) || super::scan::overflows(q, &qf) {
+            *out = self.knn_scan(q, k, f64::INFINITY);
+            return;
+        }
+        let q = &qf;
         out.resize(
             k,
             Neighbour {
@@ -306,7 +312,7 @@ impl<const D: usize> KdTree<D> {
         self.knn_into(q, &mut heap);
         *out = heap.items;
         for nb in out.iter_mut() {
-            nb.distance = nb.distance.sqrt();
+            nb.distance = self.frame.length(nb.distance.sqrt());
         }
     }
 
@@ -315,7 +321,15 @@ impl<const D: usize> KdTree<D> {
     /// to `q`.
     pub fn within(&self, q: &[f64; D], r: f64, out: &mut Vec<usize>) {
         out.clear();
-        self.within_visit(q, r, &mut |j| out.push(self.idx[j]));
+        let qf = self.frame.point(*q);
+        if !super::scan::in_band(&qf) || super::scan::overflows(q, &qf) {
+            if r >= 0.0 {
+                *out = self.within_scan(q, r);
+            }
+            return;
+        }
+        let r = self.frame_bound(r);
+        self.within_visit(&qf, r, &mut |j| out.push(self.idx[j]));
         out.sort_unstable();
     }
 }
