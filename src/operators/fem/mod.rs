@@ -77,7 +77,9 @@ use std::borrow::Cow;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::geometry::delaunay::predicates::{orient2d, orient2d_value};
 use crate::geometry::delaunay::Triangulation;
+use crate::geometry::frame::Frame;
 use crate::linalg::sparse::{Csr, StackRow};
 use crate::particles::relabel::Relabel;
 
@@ -169,14 +171,13 @@ fn delaunay_along_curve(points: &[[f64; 2]]) -> Result<AlongCurve> {
     let (order, triangles) = Triangulation::along_curve(&sheared)?;
     drop(sheared);
     let inner: Vec<[f64; 2]> = order.par_iter().map(|&i| points[i as usize]).collect();
-    let c = |v: usize| robust::Coord {
-        x: inner[v][0],
-        y: inner[v][1],
-    };
+    // exact orientation in the exact frame (no underflow at any scale)
+    let frame = Frame::for_predicates(points, &[], "points")?;
+    let c = |v: usize| frame.point(inner[v]);
     let triangles = triangles
         .into_par_iter()
         .filter_map(|t| {
-            let o = robust::orient2d(c(t[0]), c(t[1]), c(t[2]));
+            let o = orient2d(c(t[0]), c(t[1]), c(t[2]));
             if o > 0.0 {
                 Some(t)
             } else if o < 0.0 {
@@ -190,7 +191,7 @@ fn delaunay_along_curve(points: &[[f64; 2]]) -> Result<AlongCurve> {
 }
 
 /// Index range, distinct vertices and positive orientation (exact predicate) of triangle
-/// `t` with vertex positions `p`.
+/// `t` with vertex positions `p` (in the mesh's exact frame).
 fn check_triangle(n: usize, t: usize, tri: &[usize; 3], p: [[f64; 2]; 3]) -> Result<()> {
     if let Some(&v) = tri.iter().find(|&&v| v >= n) {
         return Err(Error::InvalidInput(format!(
@@ -203,11 +204,7 @@ fn check_triangle(n: usize, t: usize, tri: &[usize; 3], p: [[f64; 2]; 3]) -> Res
              small for the triangle)"
         )));
     }
-    let c = |k: usize| robust::Coord {
-        x: p[k][0],
-        y: p[k][1],
-    };
-    if robust::orient2d(c(0), c(1), c(2)) <= 0.0 {
+    if orient2d(p[0], p[1], p[2]) <= 0.0 {
         return Err(Error::InvalidInput(format!(
             "triangle {t} {tri:?} is degenerate or clockwise; triangles must be \
              counter-clockwise with positive area"
@@ -216,11 +213,26 @@ fn check_triangle(n: usize, t: usize, tri: &[usize; 3], p: [[f64; 2]; 3]) -> Res
     Ok(())
 }
 
-/// Area, basis gradients and angle cotangents of a (valid, CCW) triangle.
-fn triangle_data(p: [[f64; 2]; 3]) -> (f64, [[f64; 2]; 3], [f64; 3]) {
+/// Area, basis gradients and angle cotangents of a (valid, CCW) triangle with vertex
+/// positions `p` in `frame` (see [`crate::geometry::frame`]), in input units.
+///
+/// Twice the area is the accurate orientation value ([`orient2d_value`]): on a sliver
+/// (three nearly collinear vertices, e.g. a rotated boundary ring) the float formula
+/// cancels to 0 or to the wrong magnitude, which made `∇s = perp(d)/(2A)` infinite and
+/// `|e| ∇s` NaN. The quantities are computed at unit scale and mapped back exactly (areas
+/// by `2^-2k`, gradients by `2^k`).
+///
+/// # Errors
+/// [`Error::InvalidInput`] naming triangle `t` when its area or gradients leave the
+/// normal floating-point range in input units.
+fn triangle_data(
+    t: usize,
+    tri: &[usize; 3],
+    p: [[f64; 2]; 3],
+    frame: Frame,
+) -> Result<(f64, [[f64; 2]; 3], [f64; 3])> {
     let e = |i: usize, j: usize| [p[j][0] - p[i][0], p[j][1] - p[i][1]];
-    let (e01, e02) = (e(0, 1), e(0, 2));
-    let twice_area = e01[0] * e02[1] - e01[1] * e02[0];
+    let twice_area = orient2d_value(p[0], p[1], p[2]);
     let mut g = [[0.0; 2]; 3];
     let mut ct = [0.0; 3];
     for k in 0..3 {
@@ -232,7 +244,17 @@ fn triangle_data(p: [[f64; 2]; 3]) -> (f64, [[f64; 2]; 3], [f64; 3]) {
         let (u, v) = (e(k, i), e(k, j));
         ct[k] = (u[0] * v[0] + u[1] * v[1]) / twice_area;
     }
-    (0.5 * twice_area, g, ct)
+    let area = frame.area(0.5 * twice_area);
+    let g = g.map(|gk| gk.map(|x| frame.to_frame(x)));
+    let finite = g.iter().flatten().chain(&ct).all(|x| x.is_finite());
+    if !(area.is_finite() && area >= f64::MIN_POSITIVE && finite) {
+        return Err(Error::InvalidInput(format!(
+            "triangle {t} {tri:?} has area {area:e}: its FEM data (area, basis gradients, \
+             cotangents) leave the range of normal double-precision numbers; the points \
+             are too close together or too far apart (rescale them)"
+        )));
+    }
+    Ok((area, g, ct))
 }
 
 /// Periodic images of the vertices: `offsets[t][k]` times the period is added to the
@@ -389,18 +411,35 @@ impl Mesh {
                 "a 2D FEM mesh needs at least one triangle".into(),
             ));
         }
+        // the exact frame of every vertex position (images included: bounded by the
+        // largest coordinate plus the largest shift)
+        let extra = match images {
+            Some((off, per)) => {
+                let big = |k: usize| {
+                    let shift = off
+                        .iter()
+                        .flatten()
+                        .map(|o| f64::from(o[k]).abs())
+                        .fold(0.0, f64::max);
+                    points.iter().map(|p| p[k].abs()).fold(0.0, f64::max) + shift * per[k]
+                };
+                vec![big(0), big(1)]
+            }
+            None => Vec::new(),
+        };
+        let frame = Frame::for_predicates(&points, &extra, "points")?;
         let position = |t: usize, tri: &[usize; 3]| -> [[f64; 2]; 3] {
             let mut p = [[0.0; 2]; 3];
             for k in 0..3 {
                 // Out-of-range indices are reported by `check_triangle`; use a dummy here.
                 let q = points.get(tri[k]).copied().unwrap_or([0.0, 0.0]);
-                p[k] = match images {
+                p[k] = frame.point(match images {
                     Some((off, per)) => [
                         q[0] + f64::from(off[t][k][0]) * per[0],
                         q[1] + f64::from(off[t][k][1]) * per[1],
                     ],
                     None => q,
-                };
+                });
             }
             p
         };
@@ -419,15 +458,20 @@ impl Mesh {
         let mut measure = vec![0.0; m];
         let mut grads = vec![[[0.0; 2]; 3]; m];
         let mut cot = vec![[0.0; 3]; m];
-        measure
+        if let Some(err) = measure
             .par_iter_mut()
             .zip(grads.par_iter_mut())
             .zip(cot.par_iter_mut())
             .zip(triangles.par_iter())
             .enumerate()
-            .for_each(|(t, (((ms, g), c), tri))| {
-                (*ms, *g, *c) = triangle_data(position(t, tri));
-            });
+            .map(|(t, (((ms, g), c), tri))| {
+                (*ms, *g, *c) = triangle_data(t, tri, position(t, tri), frame)?;
+                Ok(())
+            })
+            .find_map_first(|r: Result<()>| r.err())
+        {
+            return Err(err);
+        }
         Ok(Self::with_vertex_map(
             n,
             2,
@@ -714,9 +758,12 @@ impl Mesh {
         let b = self.mask_in(boundary)?;
         let b = b.as_deref();
         let inv = self.inverse_lumped_mass(b)?;
-        Ok(self.assemble(b, |e, la, lb| {
-            inv[self.elements[e][la]] * self.local_stiffness(e, la, lb)
-        }))
+        finite_rows(
+            self.assemble(b, |e, la, lb| {
+                inv[self.elements[e][la]] * self.local_stiffness(e, la, lb)
+            }),
+            "fem-lumped Laplacian",
+        )
     }
 
     /// Gradient operators `(∇f)_a = (1/m_a) Σ_b G_ab f_b`, one [`Csr`] per component.
@@ -726,20 +773,26 @@ impl Mesh {
         let b = b.as_deref();
         let inv = self.inverse_lumped_mass(b)?;
         let den = (self.dim + 1) as f64;
-        Ok((0..self.dim)
+        (0..self.dim)
             .map(|i| {
-                self.assemble(b, |e, la, lb| {
-                    inv[self.elements[e][la]] * self.measure[e] / den * self.grads[e][lb][i]
-                })
+                finite_rows(
+                    self.assemble(b, |e, la, lb| {
+                        inv[self.elements[e][la]] * self.measure[e] / den * self.grads[e][lb][i]
+                    }),
+                    "FEM gradient",
+                )
             })
-            .collect())
+            .collect()
     }
 
     /// Divergence operators `D_i = −m₀⁻¹ G_iᵀ` (the adjoint of [`Mesh::gradient`], §4.3.1):
     /// `(∇·v)_a = Σ_i (D_i v_i)_a`. Rows of `boundary` nodes are empty.
     pub fn divergence(&self, boundary: Option<&[bool]>) -> Result<Vec<Csr>> {
         let b = self.mask_in(boundary)?;
-        self.divergence_rows(b.as_deref(), true)
+        self.divergence_rows(b.as_deref(), true)?
+            .into_iter()
+            .map(|d| finite_rows(d, "FEM divergence"))
+            .collect()
     }
 
     /// [`Mesh::divergence`] with the mask in internal labels and the result in user
@@ -774,6 +827,25 @@ impl Mesh {
         // the product in internal labels (neighbouring rows in neighbouring memory)
         let div = self.divergence_rows(b, false)?;
         let pairs: Vec<(&Csr, &Csr)> = div.iter().zip(&grad).collect();
-        Ok(self.to_user(Csr::sum_of_products(&pairs)))
+        finite_rows(
+            self.to_user(Csr::sum_of_products(&pairs)),
+            "fem-divgrad Laplacian",
+        )
+    }
+}
+
+/// `m` itself if every entry is finite, else [`Error::InvalidInput`] naming the first row
+/// (in `m`'s labels) with a non-finite entry: the triangles at that node are too flat for
+/// double precision (their cotangents or inverse masses overflow).
+fn finite_rows(m: Csr, what: &str) -> Result<Csr> {
+    match m.data.par_iter().position_first(|v| !v.is_finite()) {
+        None => Ok(m),
+        Some(k) => {
+            let row = m.indptr.partition_point(|&p| p <= k) - 1;
+            Err(Error::InvalidInput(format!(
+                "the {what} has a non-finite entry in row {row}: the triangles at node {row} \
+                 are too flat (or too small) for double precision"
+            )))
+        }
     }
 }

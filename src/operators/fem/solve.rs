@@ -206,6 +206,25 @@ impl Factor {
             .map_err(|e| Error::Singular(format!("{what} is singular ({e:?})")))
     }
 
+    /// A direct factor that produces non-finite values is singular in practice (faer's
+    /// sparse LU does not report a zero pivot): test it once on `n` ones, so that the
+    /// error comes at construction, not at the first application.
+    fn verify(&self, n: usize, what: &str) -> Result<()> {
+        if matches!(self, Factor::Krylov { .. }) {
+            return Ok(());
+        }
+        let mut x = vec![1.0; n];
+        self.solve_in_place(&mut x)?;
+        if x.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(Error::Singular(format!(
+                "{what} is singular (its factorisation produces non-finite values; a \
+                 degenerate mesh?)"
+            )))
+        }
+    }
+
     fn solve_in_place(&self, rhs: &mut [f64]) -> Result<()> {
         match self {
             Factor::Llt(l) => solve_in_place(l, rhs),
@@ -445,6 +464,7 @@ impl Mesh {
                 Factor::new(m, true, solver, "the interior mass matrix")?
             }
         };
+        factor.verify(split.interior.len(), "the interior mass matrix")?;
         Ok(FullLaplacian {
             n: self.n,
             stiffness,

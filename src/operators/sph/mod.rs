@@ -113,6 +113,34 @@ pub struct Sph<const D: usize> {
     empty: Option<Vec<bool>>,
 }
 
+/// Why a smoothing length outside [`smoothing_range`] is refused.
+const KERNEL_RANGE_WHY: &str = "the kernel values (∝ h^-d) and derivatives (∝ h^-(d+2)) \
+     and the SPH volumes (∝ h^d) would overflow or underflow in double precision; rescale \
+     the points (or choose h / eta accordingly)";
+
+/// Largest `|log2 h|`: `h^±(D+2)` stays within `2^±1000`, so kernel values, derivatives,
+/// volumes and their products in every operator are normal floating-point numbers.
+fn max_log2_h<const D: usize>() -> i32 {
+    #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+    let p = (D + 2) as i32;
+    1000 / p
+}
+
+/// Whether the smoothing length `h` keeps every kernel quantity finite and normal.
+fn smoothing_length_ok<const D: usize>(h: f64) -> bool {
+    h.is_finite() && h > 0.0 && crate::geometry::frame::exponent(h).abs() <= max_log2_h::<D>()
+}
+
+/// The accepted smoothing lengths, for messages.
+fn smoothing_range<const D: usize>() -> String {
+    let e = max_log2_h::<D>();
+    format!(
+        "[2^-{e}, 2^{e}] ≈ [{:.1e}, {:.1e}] in {D}D",
+        crate::geometry::frame::ldexp(1.0, -e),
+        crate::geometry::frame::ldexp(1.0, e)
+    )
+}
+
 /// Pair geometry: `x_a − x_b`, `r_ab`, `h_ab`.
 #[inline]
 fn pair<const D: usize>(pa: &[f64; D], pb: &[f64; D], ha: f64, hb: f64) -> ([f64; D], f64, f64) {
@@ -148,6 +176,13 @@ impl<const D: usize> Sph<D> {
                         "SPH smoothing length h must be finite and > 0, got {h}"
                     )));
                 }
+                if !smoothing_length_ok::<D>(h) {
+                    return Err(Error::InvalidInput(format!(
+                        "SPH smoothing length h = {h:e} is outside {}: {}",
+                        smoothing_range::<D>(),
+                        KERNEL_RANGE_WHY
+                    )));
+                }
                 vec![h; n]
             }
             Smoothing::Adaptive { eta, k } => {
@@ -171,12 +206,22 @@ impl<const D: usize> Sph<D> {
                     });
                 }
                 h.iter_mut().for_each(|v| *v *= eta);
+                if let Some(a) = h.iter().position(|&v| !smoothing_length_ok::<D>(v)) {
+                    return Err(Error::InvalidInput(format!(
+                        "SPH smoothing length h = eta · local_h = {:e} of particle {} (eta = \
+                         {eta:e}) is outside {}: {}",
+                        h[a],
+                        relabel.user(a),
+                        smoothing_range::<D>(),
+                        KERNEL_RANGE_WHY
+                    )));
+                }
                 h
             }
         };
         let s = kernel.support();
         let radii: Vec<f64> = h.iter().map(|&v| s * v).collect();
-        let (mut nb_ptr, mut nb_idx) = tree.within_batch(points, &radii);
+        let (mut nb_ptr, mut nb_idx) = tree.try_within_batch(points, &radii)?;
         if matches!(smoothing, Smoothing::Adaptive { .. }) {
             // symmetrise: union of N(a) and {b : a ∈ N(b)}, keeping pairs with r < s h_ab
             let pattern = Csr {
