@@ -16,12 +16,42 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator
 
-from ._validate import as_mask, as_points
+from ._validate import RealTypeError, as_mask, as_points, as_real
 
 __all__ = ["consistency_residuals", "max_symmetric_eigenvalue", "symmetry_defect"]
 
 _MONOMIALS_1D = {"1": (0, 0), "x": (1, 0), "x2": (2, 0)}
 _MONOMIALS_2D = {"1": (0, 0), "x": (1, 0), "y": (0, 1), "x2": (2, 0), "xy": (1, 1), "y2": (0, 2)}
+
+
+def _checked_operator(op, n: int | None = None, name: str = "op"):
+    """``op`` itself if it is a real square operator (``(n, n)`` when ``n`` is given):
+    sparse, ``LinearOperator`` or dense (returned as a float64 array).
+
+    Raises
+    ------
+    TypeError
+        Complex, object or string entries, or not a matrix at all.
+    ValueError
+        Not square (or not ``(n, n)``), or non-finite entries.
+    """
+    if sp.issparse(op) or isinstance(op, LinearOperator):
+        dtype, shape = np.dtype(op.dtype), tuple(op.shape)
+        if dtype.kind not in "biuf":
+            raise RealTypeError(f"{name} must have real entries, got dtype {dtype}")
+        if sp.issparse(op) and not np.isfinite(op.data).all():
+            raise ValueError(f"{name} has non-finite entries")
+        a = op
+    else:
+        a = as_real(op, name=name, what="a real matrix")
+        shape = a.shape
+        if not np.isfinite(a).all():
+            raise ValueError(f"{name} has non-finite entries")
+    if len(shape) != 2 or shape[0] != shape[1]:
+        raise ValueError(f"{name} must be a square (n, n) operator, got shape {shape}")
+    if n is not None and shape[0] != n:
+        raise ValueError(f"{name} must have shape ({n}, {n}) (one row per point), got {shape}")
+    return a
 
 
 def _apply(op, f):
@@ -60,6 +90,12 @@ def consistency_residuals(op, points, *, kind: str = "laplacian", rows=None) -> 
     """
     pts = as_points(points, dims=(1, 2))
     n, d = pts.shape
+    if kind == "gradient":
+        if not isinstance(op, (tuple, list)):
+            raise RealTypeError("op: a gradient must be given as a tuple of d component operators")
+        op = tuple(_checked_operator(g, n, name=f"op[{k}]") for k, g in enumerate(op))
+    elif kind == "laplacian":
+        op = _checked_operator(op, n)
     sel = np.ones(n, dtype=bool) if rows is None else as_mask(rows, n, name="rows")
     monos = _MONOMIALS_1D if d == 1 else _MONOMIALS_2D
     x = pts[:, 0]
@@ -87,16 +123,20 @@ def consistency_residuals(op, points, *, kind: str = "laplacian", rows=None) -> 
 
 
 def _as_matrix(op, n_max: int = 4000):
+    op = _checked_operator(op)
     if sp.issparse(op):
-        return sp.csr_array(op)
+        return sp.csr_array(op, dtype=np.float64)
     if isinstance(op, LinearOperator):
         n = op.shape[1]
         if n > n_max:
             raise ValueError(
                 f"materialising a {n}×{n} LinearOperator is too costly (limit {n_max})"
             )
-        return sp.csr_array(op @ np.eye(n))
-    return sp.csr_array(np.asarray(op, dtype=np.float64))
+        a = np.asarray(op @ np.eye(n), dtype=np.float64)
+        if not np.isfinite(a).all():
+            raise ValueError("op has non-finite entries")
+        return sp.csr_array(a)
+    return sp.csr_array(op)
 
 
 def symmetry_defect(op) -> float:

@@ -7,7 +7,7 @@ from functools import cached_property
 import numpy as np
 
 from .. import _core
-from .._validate import as_points
+from .._validate import as_points, as_real
 
 __all__ = ["Delaunay"]
 
@@ -150,7 +150,7 @@ class Delaunay:
             edge or vertex get one of the incident triangles), ``-1`` outside the
             convex hull.
         """
-        x = np.asarray(xi, dtype=np.float64)
+        x = as_real(xi, name="xi", what="an array of shape (..., 2)")
         if x.ndim == 0 or x.shape[-1] != 2:
             raise ValueError(f"xi must have shape (..., 2), got {x.shape}")
         shape = x.shape[:-1]
