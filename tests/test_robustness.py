@@ -1,0 +1,485 @@
+"""Regression tests for the fuzz finds in the geometry and the operators built on it.
+
+Each test is named after one find (a panic, an abort, a hang, a silently wrong result)
+and checks the fixed behaviour against an independent oracle (``tests/fuzz/oracles.py``:
+exact rational predicates, cells clipped by the bisectors of *all* other points,
+``math.hypot`` brute-force neighbours, an exact-area cotangent assembly) or checks
+that the failure is a clear ``ValueError`` / ``TypeError`` / ``MemoryError`` naming the
+argument. Cases that used to abort or hang the process run in a subprocess with a time
+limit (and, for the allocation failures, an address-space limit).
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from fuzz.oracles import (
+    check_delaunay,
+    fem_lumped_oracle,
+    knn_oracle,
+    voronoi_oracle,
+)
+
+import partdiff as pdf
+
+
+def run_isolated(code: str, timeout: float = 60.0, memory_mb: int | None = None):
+    """Run ``code`` in a fresh interpreter; return ``(returncode, stdout, stderr)``.
+    ``memory_mb`` limits the address space so an oversized allocation fails at once."""
+    prelude = ""
+    if memory_mb is not None:
+        prelude = (
+            "import resource\n"
+            f"resource.setrlimit(resource.RLIMIT_AS, ({memory_mb << 20}, {memory_mb << 20}))\n"
+        )
+    r = subprocess.run(
+        [sys.executable, "-c", prelude + textwrap.dedent(code)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={"RAYON_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"},
+    )
+    return r.returncode, r.stdout, r.stderr
+
+
+def assert_faces_match_clipping(vor, points, box, rel=1e-9, exact_arith=True):
+    """Every face length equals the independent clipping of the cells (and no face
+    of positive length is missing from the edges)."""
+    areas, faces = voronoi_oracle(points, box, exact_arith)
+    scale = math.sqrt((box[2] - box[0]) * (box[3] - box[1]))
+    np.testing.assert_allclose(vor.areas, areas, rtol=1e-9, atol=1e-12 * scale**2)
+    edges = {(int(a), int(b)): k for k, (a, b) in enumerate(vor.edges)}
+    for (a, b), length in faces.items():
+        assert (a, b) in edges, f"face {a}-{b} of length {length} is not an edge"
+    for (a, b), k in edges.items():
+        assert vor.face_lengths[k] == pytest.approx(
+            faces.get((a, b), 0.0), rel=rel, abs=1e-12 * scale
+        ), f"face {a}-{b}"
+
+
+# ------------------------------------------------------------ scale: underflow, overflow
+
+
+@pytest.mark.parametrize("scale", [1e-80, 1e-90, 1e-160, 1e-200, 1e-300, 1e80, 1e300])
+def test_delaunay_at_extreme_scales_is_exactly_delaunay(scale):
+    """Was: a Rust panic at 1e-80 (index out of bounds), a non-Delaunay result that
+    passed ``sanity_check`` below 1e-81, "all 50 points are collinear" at 1e-200."""
+    pts = np.random.default_rng(4).random((80, 2)) * scale
+    tri = pdf.Delaunay(pts)
+    tri.sanity_check()
+    check_delaunay(pts, tri.simplices)
+
+
+def test_delaunay_power_of_two_scales_give_identical_triangles():
+    pts = np.random.default_rng(5).random((300, 2))
+    ref = pdf.Delaunay(pts).simplices
+    for k in (-1000, -600, -270, 250, 600, 1000):
+        np.testing.assert_array_equal(pdf.Delaunay(pts * 2.0**k).simplices, ref)
+
+
+@pytest.mark.parametrize("scale", [1e-80, 1e-86, 1e-120, 1e80, 1e120])
+def test_voronoi_at_extreme_scales_matches_clipping(scale):
+    """Was: a panic at 1e-80 and wrong areas from ~1e-86."""
+    pts = np.random.default_rng(4).random((40, 2)) * scale
+    box = (0.0, 0.0, scale, scale)
+    vor = pdf.Voronoi(pts, box=box)
+    assert vor.areas.sum() == pytest.approx(scale * scale, rel=1e-12)
+    assert_faces_match_clipping(vor, pts, box)
+
+
+def test_voronoi_cells_below_the_double_range_raise():
+    """At 1e-160 the cell areas (~1e-322) are subnormal: a clear error naming a cell."""
+    pts = np.random.default_rng(4).random((80, 2)) * 1e-160
+    with pytest.raises(ValueError, match="area of cell"):
+        pdf.Voronoi(pts, box=(0.0, 0.0, 1e-160, 1e-160))
+    with pytest.raises(ValueError, match="area of cell"):
+        pdf.Voronoi(np.random.default_rng(1).random((20, 2)) * 1e200, box=(0, 0, 1e200, 1e200))
+
+
+def test_fem_laplacian_at_1e_80_is_the_rescaled_unit_operator():
+    pts = np.random.default_rng(4).random((80, 2))
+    unit = pdf.laplacian(pts, "fem-lumped").toarray()
+    small = pdf.laplacian(pts * 2.0**-266, "fem-lumped").toarray()
+    np.testing.assert_array_equal(small, unit * 2.0**532)
+    tiny = pdf.laplacian(pts * 1e-80, "fem-lumped")
+    assert np.isfinite(tiny.data).all()
+    np.testing.assert_allclose(tiny.toarray() * 1e-160, unit, rtol=1e-9, atol=1e-9)
+
+
+def test_fem_and_covolume_below_the_double_range_raise():
+    pts = np.random.default_rng(4).random((80, 2)) * 1e-160
+    with pytest.raises(ValueError, match="triangle"):
+        pdf.laplacian(pts, "fem-lumped")
+    with pytest.raises(ValueError, match="area of cell"):
+        pdf.laplacian(pts, "covolume", box=(0.0, 0.0, 1e-160, 1e-160))
+
+
+def test_subnormal_coordinate_is_rejected_naming_the_point():
+    """Was: a collinear "triangle" returned without an error (its own sanity check
+    failed)."""
+    with pytest.raises(ValueError, match=r"points\[0\]"):
+        pdf.Delaunay([[0, 5e-324], [0.2, 0.2], [0.4, 0.4], [0.6, 0.6], [0.8, 0.8]])
+
+
+# ------------------------------------------------------------ Voronoi faces and areas
+
+
+def test_voronoi_face_between_non_neighbours_is_zero():
+    """Was: edge (0, 3) got a face of length 9.0 although cells 1 and 2 lie between
+    (nearly collinear hull points: a float circumcentre on the wrong side)."""
+    pts = np.array(
+        [[0, 0], [-1e-9, 1], [-2e-9, 2], [-3.0000000000000004e-9, 3], [2.9999999985, 1.500000003]]
+    )
+    box = (-3, -3, 6, 6)
+    vor = pdf.Voronoi(pts, box=box)
+    k = {(int(a), int(b)): i for i, (a, b) in enumerate(vor.edges)}[(0, 3)]
+    assert vor.face_lengths[k] == 0.0
+    assert vor.areas.sum() == pytest.approx(81.0, rel=1e-12)
+    assert_faces_match_clipping(vor, pts, box)
+    # the covolume Laplacian inherits the faces: no coupling 0-3
+    lap = pdf.laplacian(pts, "covolume", box=box).toarray()
+    assert lap[0, 3] == 0.0 and lap[3, 0] == 0.0
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_voronoi_nearly_collinear_walls_match_clipping(seed):
+    """Tank walls: points on slightly perturbed straight lines plus an interior."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.05, 0.95, 12)
+    eps = 10.0 ** rng.uniform(-16, -8, size=(4, 12)) * rng.choice([-1, 1], size=(4, 12))
+    walls = np.concatenate(
+        [
+            np.column_stack([0.01 + eps[0], t]),
+            np.column_stack([0.99 + eps[1], t]),
+            np.column_stack([t, 0.01 + eps[2]]),
+            np.column_stack([t, 0.99 + eps[3] * t]),
+        ]
+    )
+    pts = np.vstack([walls, 0.1 + 0.8 * rng.random((15, 2))])
+    box = (0.0, 0.0, 1.0, 1.0)
+    vor = pdf.Voronoi(pts, box=box)
+    assert vor.areas.sum() == pytest.approx(1.0, rel=1e-12)
+    assert_faces_match_clipping(vor, pts, box, exact_arith=False)
+
+
+def test_voronoi_near_duplicate_keeps_the_area_sum():
+    """Was: a fifth point one ulp from the first gave sum V_a = 1.00033 for the unit box
+    (a circumcentre from `e - d` of two rounded differences)."""
+    pts = np.array(
+        [
+            [0.2986961328189226, 0.6719948779563594],
+            [0.1995154439682133, 0.9421131105064978],
+            [0.36511016824482856, 0.10549527957022953],
+            [0.6291081515397092, 0.9271545530678674],
+            [np.nextafter(0.2986961328189226, 1.0), 0.6719948779563594],
+        ]
+    )
+    vor = pdf.Voronoi(pts)
+    assert abs(vor.areas.sum() - 1.0) < 1e-12
+    assert_faces_match_clipping(vor, pts, (0.0, 0.0, 1.0, 1.0))
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        p = rng.random((6, 2))
+        p[5] = [np.nextafter(p[0, 0], 2.0), p[0, 1]]
+        assert abs(pdf.Voronoi(p).areas.sum() - 1.0) < 1e-12
+
+
+# ------------------------------------------------------------ aborts and hangs
+
+
+def test_knn_with_huge_k_raises_memory_error_instead_of_aborting():
+    """Was: "memory allocation of 160000000000 bytes failed" (process abort)."""
+    code = """
+        import numpy as np, partdiff as pdf
+        try:
+            pdf.KDTree(np.random.rand(20, 2)).query(np.zeros((20, 2)), k=10**9)
+        except MemoryError as e:
+            print("MemoryError", e)
+        d, i = pdf.KDTree(np.random.rand(20, 2)).query(np.zeros((3, 2)), k=25)
+        assert d.shape == (3, 25) and np.isinf(d[:, 20:]).all() and (i[:, 20:] == 20).all()
+        print("padded")
+    """
+    rc, out, err = run_isolated(code, memory_mb=4096)
+    assert rc == 0, err
+    assert "MemoryError" in out and "padded" in out
+
+
+def _radius_lists_too_large(n, memory_mb, timeout):
+    code = f"""
+        import numpy as np, partdiff as pdf
+        p = np.zeros(({n}, 2))
+        try:
+            pdf.KDTree(p).query_radius(p, 0.0)
+        except MemoryError as e:
+            print("MemoryError", e)
+    """
+    rc, out, err = run_isolated(code, timeout=timeout, memory_mb=memory_mb)
+    assert rc == 0, err
+    assert "MemoryError" in out
+
+
+def test_radius_lists_too_large_raise_memory_error_instead_of_aborting():
+    """Was: an abort for coincident points with r = 0 (n^2 neighbours that do not fit):
+    now a MemoryError (here 2.2e4 points, 1.9 GB of int32 under a 1.5 GB limit)."""
+    _radius_lists_too_large(22_000, 1536, 60)
+
+
+@pytest.mark.slow
+def test_radius_lists_of_60000_coincident_points_raise_memory_error():
+    """The fuzz find itself: 60 000 coincident points, 3.6e9 neighbours (14 GB)."""
+    _radius_lists_too_large(60_000, 3072, 300)
+
+
+def test_periodic_box_of_width_1e_300_is_rejected_at_once():
+    """Was: an abort (an isotropic ghost margin of 1e153 periods of width 2e-300)."""
+    code = """
+        import partdiff as pdf
+        try:
+            pdf.Voronoi([[0.0, 0.5]], closure="periodic", box=(-1e-300, 0.4999995, 1e-300, 0.5000005))
+        except ValueError as e:
+            print("ValueError", e)
+    """
+    rc, out, err = run_isolated(code, timeout=60)
+    assert rc == 0, err
+    assert "ValueError" in out and "box" in out
+
+
+@pytest.mark.parametrize("method", ["voronoi", "covolume"])
+def test_elongated_periodic_box_finishes(method):
+    """Was: a hang (the ghost margin doubled without bound) at aspect ratio 1e5."""
+    code = f"""
+        import numpy as np, partdiff as pdf
+        pts = np.random.default_rng(0).random((10, 2)) * [1, 1e-5]
+        try:
+            if "{method}" == "voronoi":
+                pdf.Voronoi(pts, closure="periodic", box=(0, 0, 1, 1e-5))
+            else:
+                pdf.laplacian(pts, "covolume", closure="periodic", box=(0, 0, 1, 1e-5))
+            print("done")
+        except ValueError as e:
+            print("ValueError", e)
+    """
+    rc, out, err = run_isolated(code, timeout=60)
+    assert rc == 0, err
+    assert "done" in out or ("ValueError" in out and "elongated" in out)
+
+
+def test_elongated_periodic_box_is_exact_where_it_succeeds():
+    """Per-axis ghost margins: an aspect ratio of 100 works, and the cells equal the
+    clipping of the tiling (the images of all points in a 3 x 9 window)."""
+    rng = np.random.default_rng(3)
+    lx, ly = 1.0, 0.01
+    pts = rng.random((30, 2)) * [lx, ly]
+    vor = pdf.Voronoi(pts, closure="periodic", box=(0, 0, lx, ly))
+    assert vor.areas.sum() == pytest.approx(lx * ly, rel=1e-12)
+    shifts = [(i * lx, j * ly) for i in (-1, 0, 1) for j in range(-4, 5)]
+    tiling = np.concatenate([pts + s for s in shifts])
+    centre = shifts.index((0.0, 0.0)) * len(pts)
+    far = (-lx, -5 * ly, 2 * lx, 6 * ly)
+    for a in range(0, len(pts), 7):
+        from fuzz.oracles import clip_cell, polygon_area
+
+        poly, _ = clip_cell(tiling, centre + a, far, exact_arith=False)
+        assert vor.areas[a] == pytest.approx(float(polygon_area(poly)), rel=1e-9)
+
+
+# ------------------------------------------------------------ FEM on slivers
+
+
+@pytest.mark.parametrize("angle", [1e-12, 1e-9, 1e-6, 1e-3, 0.1, math.pi / 6])
+def test_fem_divgrad_on_a_rotated_ring_is_finite(angle):
+    """Was: NaN on interior rows (a sliver of three ring points with float area 0)."""
+    c = pdf.layout("regular", 400, 2)
+    rot = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    p = (c.points - 0.5) @ rot.T + 0.5
+    for method in ("fem-divgrad", "fem-lumped"):
+        lap = pdf.laplacian(p, method, boundary=c.boundary)
+        assert np.isfinite(lap.data).all(), method
+        # consistency on linear fields at the interior rows (zero row sums, exact x)
+        f = p[:, 0] - 2 * p[:, 1]
+        interior = ~c.boundary
+        assert np.abs((lap @ f)[interior]).max() < 1e-6 * np.abs(lap.data).max()
+
+
+def test_fem_lumped_on_a_sliver_matches_the_exact_assembly():
+    """Was: +-inf (the float area of a nearly flat triangle was 0)."""
+    pts = np.array([[0, 0.1], [0.3, 0.19], [0.7, 0.31], [0.8, 0.33999999999999997]])
+    lap = pdf.laplacian(pts, "fem-lumped")
+    tri = pdf.Delaunay(pts).simplices
+    np.testing.assert_allclose(lap.toarray(), fem_lumped_oracle(pts, tri), rtol=1e-9)
+
+
+def test_fem_full_on_a_sliver_is_built_and_applies():
+    """Was: "matrix is singular" only at ``L @ f``; now the mass system is sound (exact
+    areas) and a singular one is reported at construction."""
+    pts = np.array([[0, 0.1], [0.3, 0.19], [0.7, 0.31], [0.8, 0.33999999999999997]])
+    lap = pdf.laplacian(pts, "fem-full")
+    f = np.array([1.0, -2.0, 0.5, 3.0])
+    stiff, mass = lap.stiffness.toarray(), lap.mass.toarray()
+    np.testing.assert_allclose(lap @ f, np.linalg.solve(mass, stiff @ f), rtol=1e-6)
+
+
+# ------------------------------------------------------------ kd-tree range
+
+
+def test_knn_with_coordinates_at_1e300_reports_every_neighbour():
+    """Was: existing neighbours reported missing (inf, n) since d^2 overflowed."""
+    data = [[0, 0], [1e300, 0], [0, 2e300]]
+    d, i = pdf.KDTree(data).query([0, 0], k=3)
+    assert i.tolist() == [0, 1, 2]
+    assert d.tolist() == [0.0, 1e300, 2e300]
+
+
+@pytest.mark.parametrize("scale", [1e-300, 1e-200, 1e-160, 1e160, 1e300])
+def test_knn_and_local_h_at_extreme_scales_match_hypot_brute_force(scale):
+    """Was: all distances 0 at 1e-300 (d^2 underflowed), local_h 0 or inf."""
+    rng = np.random.default_rng(9)
+    data = rng.random((60, 2)) * scale
+    queries = np.vstack([data[:10], rng.random((10, 2)) * scale])
+    tree = pdf.KDTree(data)
+    d, i = tree.query(queries, k=5)
+    for q, dq, iq in zip(queries, d, i, strict=True):
+        dd, ii = knn_oracle(data, q, 5)
+        assert iq.tolist() == ii
+        np.testing.assert_allclose(dq, dd, rtol=1e-15)
+    h = pdf.local_h(data, k=3)
+    for a in range(len(data)):
+        dd, _ = knn_oracle(data, data[a], 4)
+        assert h[a] == pytest.approx(dd[3], rel=1e-15)
+    # radius lists: the same points as the hypot brute force
+    r = 0.2 * scale
+    indptr, idx = tree.query_radius(queries, r)
+    for a, q in enumerate(queries):
+        want = [j for j, p in enumerate(data) if math.hypot(*(q - p)) <= r]
+        assert sorted(idx[indptr[a] : indptr[a + 1]].tolist()) == want
+
+
+def test_far_and_tiny_queries_are_answered_exactly():
+    """Queries outside the tree's overflow-free band use the hypot scan."""
+    data = np.random.default_rng(2).random((50, 2))
+    tree = pdf.KDTree(data)
+    for q in ([1e200, -3e199], [1e-300, 0.5], [0.0, 1e-320]):
+        d, i = tree.query(q, k=4)
+        dd, ii = knn_oracle(data, q, 4)
+        assert i.tolist() == ii
+        np.testing.assert_allclose(d, dd, rtol=1e-15)
+    _, idx = tree.query_radius([[1e200, 0.0]], 2e200)
+    assert idx.tolist() == list(range(50))
+
+
+def test_kdtree_of_coordinates_spanning_2_900_is_rejected():
+    with pytest.raises(ValueError, match=r"points\[1\]"):
+        pdf.KDTree([[1e300, 0.0], [1e-300, 0.0]])
+
+
+# ------------------------------------------------------------ input types and values
+
+
+@pytest.mark.parametrize(
+    "build",
+    [
+        lambda x: pdf.KDTree(x),
+        lambda x: pdf.Delaunay(x),
+        lambda x: pdf.Voronoi(x),
+        lambda x: pdf.local_h(x),
+        lambda x: pdf.laplacian(x, "fem-lumped"),
+    ],
+)
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.array([[0.1 + 5j, 0.2], [0.3, 0.4], [0.5, 0.9], [0.7, 0.1]] * 4),
+        np.array([[0.1, 0.2], [0.3, None], [0.5, 0.9], [0.7, 0.1]] * 4, dtype=object),
+        np.array([["0.1", "0.2"]] * 16),
+    ],
+)
+def test_complex_object_and_string_points_raise_type_error(build, bad):
+    """Was: complex input cast to its real part with only a NumPy warning."""
+    with pytest.raises(TypeError, match="points"):
+        build(bad)
+
+
+def test_complex_queries_and_radii_raise_type_error():
+    tree = pdf.KDTree([[1.0], [2.0]])
+    with pytest.raises(TypeError, match="x"):
+        tree.query([[1 + 100j]])
+    with pytest.raises(TypeError, match="r"):
+        tree.query_radius([[1.0]], 1 + 1j)
+    with pytest.raises(TypeError, match="xi"):
+        pdf.Delaunay([[0, 0], [1, 0], [0, 1]]).find_simplex([[0.1 + 1j, 0.1]])
+
+
+@pytest.mark.parametrize(
+    ("opts", "name"),
+    [({"h": 1e300}, "h"), ({"h": 1e-300}, "h"), ({"eta": 1e300}, "eta"), ({"h": 1j}, "h")],
+)
+@pytest.mark.parametrize("method", ["sph", "sph-direct"])
+def test_sph_parameters_that_overflow_the_kernel_raise(opts, name, method):
+    """Was: NaN matrices for h = 1e300, eta = 1e300, h = 1e-300."""
+    pts = np.random.default_rng(0).random((50, 2))
+    with pytest.raises((ValueError, TypeError), match=name):
+        pdf.laplacian(pts, method, **opts)
+
+
+def test_sph_at_moderate_scales_still_works():
+    pts = np.random.default_rng(0).random((200, 2))
+    ref = pdf.laplacian(pts, "sph").toarray()
+    scaled = pdf.laplacian(pts * 2.0**-40, "sph").toarray()
+    np.testing.assert_allclose(scaled * 2.0**-80, ref, rtol=1e-12, atol=1e-9)
+
+
+def test_diagnostics_reject_complex_and_non_square_operators():
+    """Was: complex or non-square matrices accepted (returning 0)."""
+    with pytest.raises(TypeError, match="op"):
+        pdf.symmetry_defect(np.eye(3) * 1j)
+    with pytest.raises(TypeError, match="op"):
+        pdf.max_symmetric_eigenvalue(sp.csr_array(np.eye(3) * (1 + 1j)))
+    with pytest.raises(ValueError, match="square"):
+        pdf.max_symmetric_eigenvalue(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="square"):
+        pdf.symmetry_defect(sp.csr_array(np.ones((3, 2))))
+    with pytest.raises(ValueError, match="non-finite"):
+        pdf.symmetry_defect(np.array([[1.0, np.nan], [0.0, 1.0]]))
+    pts = np.random.default_rng(0).random((10, 2))
+    with pytest.raises(ValueError, match=r"\(10, 10\)"):
+        pdf.consistency_residuals(np.eye(9), pts)
+    with pytest.raises(TypeError, match="op"):
+        pdf.consistency_residuals(np.eye(10) * 1j, pts)
+
+
+# ------------------------------------------------------------ messages name the argument
+
+
+def test_huge_integer_arguments_name_the_argument():
+    """Was: "int too big to convert" (from the Rust boundary)."""
+    pts = np.random.default_rng(0).random((20, 2))
+    tree = pdf.KDTree(pts, leafsize=10**30)  # a leaf larger than the set: one leaf
+    assert tree.query(pts[0], k=1)[1] == 0
+    with pytest.raises(MemoryError, match="k="):
+        tree.query(pts[:2], k=10**30)
+    with pytest.raises(ValueError, match="k="):
+        pdf.local_h(pts, k=10**30)
+    with pytest.raises(ValueError, match="workers"):
+        tree.query(pts, k=2, workers=10**30)
+
+
+def test_duplicate_and_collinear_messages_name_points_and_indices():
+    """Was: "points 36 and 36 are duplicates" (an underflowed spacing in SPH) and "all
+    50 points are collinear" for non-collinear points at 1e-200."""
+    p = np.random.default_rng(0).random((50, 2))
+    p[36] = p[5]
+    with pytest.raises(pdf.GeometryError, match="points 5 and 36"):
+        pdf.Delaunay(p)
+    pdf.Delaunay(np.random.default_rng(0).random((50, 2)) * 1e-200).sanity_check()
+    with pytest.raises(pdf.GeometryError, match="points"):
+        pdf.Delaunay([[0, 0], [1, 1], [2, 2]])
+    q = np.random.default_rng(1).random((30, 2)) * 1e-60
+    h = pdf.local_h(q)
+    assert (h > 0).all()
