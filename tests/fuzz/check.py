@@ -183,6 +183,17 @@ def _check_op(case, out, n):
     mats = list(out) if isinstance(out, tuple) else [out]
     boundary = case["opts"].get("boundary")
     rows = np.ones(n, dtype=bool) if boundary is None else ~np.asarray(boundary)
+    # the operator's natural scale, 1/h (gradients) or 1/h^2 (Laplacians), h the mean
+    # spacing: entries that cancel to round-off (few periodic points, symmetric
+    # configurations) are judged against it rather than against their own noise
+    pts = np.asarray(case["points"], dtype=np.float64).reshape(n, -1)
+    box = case["opts"].get("box")
+    if box is not None:
+        extent = (box[2] - box[0]) * (box[3] - box[1])
+    else:
+        extent = float(np.prod(np.maximum(np.ptp(pts, axis=0), 1e-300)))
+    h = math.sqrt(extent / n) if pts.shape[1] == 2 else extent / n
+    floor = 1e-6 / (h * h if case["op"] == "laplacian" else h)
     for m in mats:
         _require(m.shape == (n, n), f"operator shape {m.shape}, expected ({n}, {n})")
         if sp.issparse(m):
@@ -193,7 +204,7 @@ def _check_op(case, out, n):
         one = np.asarray(m @ np.ones(n), dtype=np.float64)
         _require(np.isfinite(one).all(), "non-finite operator applied to a constant")
         if (case["op"], case["method"]) in ZERO_ROW_SUM and absrow is not None:
-            bad = np.abs(one[rows]) > 1e-8 * absrow[rows] + 1e-300
+            bad = np.abs(one[rows]) > 1e-8 * np.maximum(absrow[rows], floor)
             _require(not bad.any(), f"constants not annihilated at rows {np.flatnonzero(bad)[:5]}")
 
 
