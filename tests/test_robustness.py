@@ -311,7 +311,7 @@ def test_fem_divgrad_on_a_rotated_ring_is_finite(angle):
 def test_fem_lumped_on_a_sliver_matches_the_exact_assembly():
     """Was: +-inf (the float area of a nearly flat triangle was 0)."""
     pts = np.array([[0, 0.1], [0.3, 0.19], [0.7, 0.31], [0.8, 0.33999999999999997]])
-    lap = pdf.laplacian(pts, "fem-lumped")
+    lap = pdf.laplacian(pts, "fem-lumped", boundary="none")  # every row, hull ones too
     tri = pdf.Delaunay(pts).simplices
     np.testing.assert_allclose(lap.toarray(), fem_lumped_oracle(pts, tri), rtol=1e-9)
 
@@ -320,7 +320,7 @@ def test_fem_full_on_a_sliver_is_built_and_applies():
     """Was: "matrix is singular" only at ``L @ f``; now the mass system is sound (exact
     areas) and a singular one is reported at construction."""
     pts = np.array([[0, 0.1], [0.3, 0.19], [0.7, 0.31], [0.8, 0.33999999999999997]])
-    lap = pdf.laplacian(pts, "fem-full")
+    lap = pdf.laplacian(pts, "fem-full", boundary="none")  # every row, hull ones too
     f = np.array([1.0, -2.0, 0.5, 3.0])
     stiff, mass = lap.stiffness.toarray(), lap.mass.toarray()
     np.testing.assert_allclose(lap @ f, np.linalg.solve(mass, stiff @ f), rtol=1e-6)
@@ -372,6 +372,55 @@ def test_far_and_tiny_queries_are_answered_exactly():
         np.testing.assert_allclose(d, dd, rtol=1e-15)
     _, idx = tree.query_radius([[1e200, 0.0]], 2e200)
     assert idx.tolist() == list(range(50))
+
+
+@pytest.mark.parametrize("e", [-700, 700])
+def test_minkowski_periodic_and_pair_searches_commute_with_power_of_two_scaling(e):
+    """The Minkowski, periodic and pair searches (scipy parity) run in the tree's exact
+    frame (stored points at 2^-700 are rescaled, queries and radii must be too). A
+    power-of-two scale is exact: every answer must be the unit-scale one, scaled."""
+    rng = np.random.default_rng(4)
+    data = rng.random((80, 2))
+    q = rng.random((15, 2))
+    s = 2.0**e
+    unit, big = pdf.KDTree(data), pdf.KDTree(data * s)
+    for p in (1.0, 3.0, np.inf):
+        d0, i0 = unit.query(q, k=4, p=p)
+        d1, i1 = big.query(q * s, k=4, p=p)
+        assert i1.tolist() == i0.tolist(), p
+        np.testing.assert_allclose(d1 / s, d0, rtol=1e-12)
+        got = big.query_ball_point(q * s, 0.2 * s, p=p)
+        assert [sorted(r) for r in got] == [sorted(r) for r in unit.query_ball_point(q, 0.2, p=p)]
+    # approximate kNN obeys its bound; pairs, sparse distances, pair counts
+    d0, _ = unit.query(q, k=3)
+    d1, _ = big.query(q * s, k=3, eps=0.5)
+    assert (d1 / s <= 1.5 * d0 * (1 + 1e-12)).all()
+    assert big.query_pairs(0.1 * s) == unit.query_pairs(0.1)
+    other0, other1 = pdf.KDTree(q), pdf.KDTree(q * s)
+    m0 = unit.sparse_distance_matrix(other0, 0.3, output_type="dict")
+    m1 = big.sparse_distance_matrix(other1, 0.3 * s, output_type="dict")
+    assert m1.keys() == m0.keys()
+    np.testing.assert_allclose([m1[k] / s for k in m0], list(m0.values()), rtol=1e-12)
+    radii = [0.05, 0.1, 0.4]
+    assert (
+        big.count_neighbors(other1, [r * s for r in radii]).tolist()
+        == unit.count_neighbors(other0, radii).tolist()
+    )
+    # periodic: data in [0, L) at the same scale
+    per0 = pdf.KDTree(data, boxsize=1.0)
+    per1 = pdf.KDTree(data * s, boxsize=s)
+    d0, i0 = per0.query(q, k=5)
+    d1, i1 = per1.query(q * s, k=5)
+    assert i1.tolist() == i0.tolist()
+    np.testing.assert_allclose(d1 / s, d0, rtol=1e-12)
+
+
+def test_two_trees_at_scales_too_far_apart_are_rejected():
+    a, b = pdf.KDTree([[1.0, 0.0], [0.0, 1.0]]), pdf.KDTree([[1e-200, 0.0], [0.0, 1e-200]])
+    with pytest.raises(ValueError, match="scales"):
+        a.sparse_distance_matrix(b, 1.0)
+    with pytest.raises(ValueError, match="scales"):
+        a.count_neighbors(b, 1.0)
 
 
 def test_kdtree_of_coordinates_spanning_2_900_is_rejected():

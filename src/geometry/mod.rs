@@ -6,8 +6,10 @@
 //! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
 //! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
 //! * [`frame`]: exact power-of-two rescaling, so that all of the above work at any scale.
+//! * [`hull`]: the convex hull, collinear boundary points included.
 
 pub mod delaunay;
 pub mod frame;
+pub mod hull;
 pub mod kdtree;
 pub mod voronoi;

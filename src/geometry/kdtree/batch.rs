@@ -216,7 +216,7 @@ impl<const D: usize> KdTree<D> {
     ///
     /// Two passes so that the output is allocated exactly once: the count pass computes
     /// every distance once and keeps the accepted candidates of each query as a bitmask
-    /// over its run's candidate buffer ([`Accepted`], a few words per query); the fill
+    /// over its run's candidate buffer (`Accepted`, a few words per query); the fill
     /// pass rebuilds each run's candidate indices from the recorded leaf list and expands
     /// the bits, without computing distances again.
     ///
@@ -267,7 +267,6 @@ impl<const D: usize> KdTree<D> {
         if far.is_empty() {
             return Ok((indptr, indices));
         }
-        // splice in the scanned rows
         let rows: Vec<(usize, Vec<usize>)> = far
             .iter()
             .map(|&qi| {
@@ -280,27 +279,7 @@ impl<const D: usize> KdTree<D> {
                 (qi, row)
             })
             .collect();
-        let extra: usize = rows.iter().map(|(_, r)| r.len()).sum();
-        let m = queries.len();
-        let mut ptr = Vec::with_capacity(m + 1);
-        ptr.push(0usize);
-        let mut out = try_filled(indices.len() + extra, I::default())?;
-        let mut next_far = rows.iter().peekable();
-        let mut o = 0;
-        for a in 0..m {
-            if let Some((_, row)) = next_far.next_if(|(qi, _)| *qi == a) {
-                for &i in row {
-                    out[o] = I::from_index(i);
-                    o += 1;
-                }
-            } else {
-                let src = &indices[indptr[a]..indptr[a + 1]];
-                out[o..o + src.len()].copy_from_slice(src);
-                o += src.len();
-            }
-            ptr.push(o);
-        }
-        Ok((ptr, out))
+        super::scan::splice_rows(&indptr, &indices, &rows)
     }
 
     /// [`KdTree::try_within_batch`] with queries and radii in the frame.
@@ -357,7 +336,7 @@ impl<const D: usize> KdTree<D> {
         for a in 0..m {
             indptr[a + 1] += indptr[a];
         }
-        let mut indices = try_filled(indptr[m], I::default())?;
+        let mut indices = try_filled(indptr[m], I::default(), "radius neighbour lists")?;
         {
             let mut rows = rows_in_order(
                 &order,
@@ -472,10 +451,10 @@ impl Accepted {
 /// a good part of a batch query).
 /// `vec![value; len]`, or [`Error::OutOfMemory`] if it cannot be allocated (instead of
 /// aborting the process).
-fn try_filled<T: Clone>(len: usize, value: T) -> Result<Vec<T>> {
+pub(crate) fn try_filled<T: Clone>(len: usize, value: T, what: &'static str) -> Result<Vec<T>> {
     let mut v = Vec::new();
     v.try_reserve_exact(len).map_err(|_| Error::OutOfMemory {
-        what: "radius neighbour lists",
+        what,
         bytes: len.saturating_mul(std::mem::size_of::<T>()),
     })?;
     v.resize(len, value);

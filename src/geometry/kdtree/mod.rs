@@ -58,14 +58,20 @@
 mod batch;
 mod build;
 mod groups;
+mod metric;
+mod pairs;
+mod periodic;
 mod query;
 mod scan;
+mod search;
 
 use std::borrow::Cow;
 
 use crate::geometry::frame::Frame;
 use crate::{Error, Result};
-pub use batch::DEFAULT_LEAFSIZE;
+pub use batch::{NeighbourIndex, DEFAULT_LEAFSIZE};
+pub use metric::{Metric, Minkowski};
+pub use pairs::NodeWeights;
 use rayon::prelude::*;
 
 /// One neighbour of a query point.
@@ -179,7 +185,7 @@ pub fn local_h<const D: usize>(points: &[[f64; D]], k: usize) -> Result<Vec<f64>
     KdTree::build(points, DEFAULT_LEAFSIZE)?.local_h(k)
 }
 
-fn check_local_h_args(n: usize, k: usize) -> Result<()> {
+pub(crate) fn check_local_h_args(n: usize, k: usize) -> Result<()> {
     if k == 0 {
         return Err(Error::InvalidInput("local_h: k must be at least 1".into()));
     }
@@ -242,3 +248,5 @@ impl<const D: usize> KdTree<D> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_metric;

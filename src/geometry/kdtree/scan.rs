@@ -17,8 +17,15 @@
 
 use std::borrow::Cow;
 
+use rayon::prelude::*;
+
+use super::batch::{try_filled, NeighbourIndex};
+use super::metric::Metric;
+use super::pairs::NodeWeights;
+use super::periodic::wrap_diff;
 use super::{KdTree, Neighbour};
 use crate::geometry::frame::{exponent, ldexp, DISTANCE_SPREAD};
+use crate::{Error, Result};
 
 /// Whether every nonzero finite coordinate of `q` (in the frame) lies in the band (a
 /// non-finite query has no neighbours, which the tree path reports as before).
@@ -125,11 +132,22 @@ impl<const D: usize> KdTree<D> {
     /// below `max_distance`, by a scan: nearest first, ties by index; the rest are
     /// `(inf, n)` (length `min(k, n)`).
     pub(crate) fn knn_scan(&self, q: &[f64; D], k: usize, max_distance: f64) -> Vec<Neighbour> {
+        self.knn_scan_by(q, k, max_distance, hypot_distance)
+    }
+
+    /// [`KdTree::knn_scan`] with the distance `dist(q, p)`.
+    fn knn_scan_by(
+        &self,
+        q: &[f64; D],
+        k: usize,
+        max_distance: f64,
+        dist: impl Fn(&[f64; D], &[f64; D]) -> f64,
+    ) -> Vec<Neighbour> {
         let n = self.len();
         let k = k.min(n);
         let mut best: Vec<Neighbour> = Vec::with_capacity(k + 1);
         for j in 0..n {
-            let d = hypot_distance(q, &self.original(j));
+            let d = dist(q, &self.original(j));
             let i = self.idx[j];
             if d.partial_cmp(&max_distance) != Some(std::cmp::Ordering::Less) {
                 continue;
@@ -162,12 +180,290 @@ impl<const D: usize> KdTree<D> {
     /// Indices of the points within distance `r` of `q` (input coordinates), by a scan,
     /// sorted.
     pub(crate) fn within_scan(&self, q: &[f64; D], r: f64) -> Vec<usize> {
+        self.within_scan_by(q, r, hypot_distance)
+    }
+
+    /// [`KdTree::within_scan`] with the distance `dist(q, p)`.
+    fn within_scan_by(
+        &self,
+        q: &[f64; D],
+        r: f64,
+        dist: impl Fn(&[f64; D], &[f64; D]) -> f64,
+    ) -> Vec<usize> {
         let mut out: Vec<usize> = (0..self.len())
-            .filter(|&j| hypot_distance(q, &self.original(j)) <= r)
+            .filter(|&j| dist(q, &self.original(j)) <= r)
             .map(|j| self.idx[j])
             .collect();
         out.sort_unstable();
         out
+    }
+}
+
+/// `metric(q, p)` for finite `q` and `p` (inside the periods), without overflow or
+/// underflow: the axis distances are scaled by the power of two of the largest before
+/// they are raised to `p`.
+#[inline]
+pub(crate) fn metric_distance<const D: usize>(m: &Metric<D>, q: &[f64; D], p: &[f64; D]) -> f64 {
+    let mut diff = [0.0; D];
+    let mut big = 0.0f64;
+    for d in 0..D {
+        diff[d] = wrap_diff(q[d] - p[d], m.period[d]);
+        big = big.max(diff[d]);
+    }
+    if big == 0.0 {
+        return 0.0;
+    }
+    if !big.is_finite() {
+        return f64::INFINITY;
+    }
+    let e = exponent(big);
+    let mut s = 0.0;
+    for x in diff {
+        s = m.kind.acc(s, ldexp(x, -e));
+    }
+    ldexp(m.kind.to_dist(s), e)
+}
+
+/// The CSR rows `(indptr, indices)` with the rows `rows[..].0` (ascending) replaced by
+/// `rows[..].1`.
+///
+/// # Errors
+/// [`Error::OutOfMemory`] if the output cannot be allocated.
+pub(crate) fn splice_rows<I: NeighbourIndex>(
+    indptr: &[usize],
+    indices: &[I],
+    rows: &[(usize, Vec<usize>)],
+) -> Result<(Vec<usize>, Vec<I>)> {
+    let extra: usize = rows.iter().map(|(_, r)| r.len()).sum();
+    let m = indptr.len() - 1;
+    let mut ptr = Vec::with_capacity(m + 1);
+    ptr.push(0usize);
+    let mut out = try_filled(
+        indices.len() + extra,
+        I::default(),
+        "radius neighbour lists",
+    )?;
+    let mut next_far = rows.iter().peekable();
+    let mut o = 0;
+    for a in 0..m {
+        if let Some((_, row)) = next_far.next_if(|(qi, _)| *qi == a) {
+            for &i in row {
+                out[o] = I::from_index(i);
+                o += 1;
+            }
+        } else {
+            let src = &indices[indptr[a]..indptr[a + 1]];
+            out[o..o + src.len()].copy_from_slice(src);
+            o += src.len();
+        }
+        ptr.push(o);
+    }
+    out.truncate(o);
+    Ok((ptr, out))
+}
+
+/// The searches under any [`Metric`], run in the tree's frame: queries wrapped into the
+/// periods and mapped into the frame, radii and bounds mapped, distances mapped back;
+/// queries outside the frame's band are answered by a scan with
+/// `metric_distance` (exact search, which meets every `eps` guarantee).
+impl<const D: usize> KdTree<D> {
+    /// `metric` with its periods in the tree's frame.
+    fn frame_metric(&self, metric: &Metric<D>) -> Metric<D> {
+        let mut m = *metric;
+        for l in &mut m.period {
+            *l = self.frame.to_frame(*l);
+        }
+        m
+    }
+
+    /// The queries wrapped into the periods of `metric` (borrowed without periodic axes).
+    fn wrapped<'q>(queries: &'q [[f64; D]], metric: &Metric<D>) -> Cow<'q, [[f64; D]]> {
+        if metric.is_periodic() {
+            Cow::Owned(queries.par_iter().map(|q| metric.wrap(q)).collect())
+        } else {
+            Cow::Borrowed(queries)
+        }
+    }
+
+    /// Error unless `other` stores its points in the same frame (two-tree searches
+    /// compare coordinates of both trees directly).
+    fn same_frame(&self, other: &KdTree<D>) -> Result<()> {
+        if self.frame == other.frame {
+            Ok(())
+        } else {
+            Err(Error::InvalidInput(format!(
+                "the two trees' points lie at scales 2^{} apart, too far for one exact frame; \
+                 rescale the data of both trees by the same factor first",
+                (self.frame.exp - other.frame.exp).abs()
+            )))
+        }
+    }
+
+    /// k nearest neighbours of every query under `metric` with approximation `eps`:
+    /// row-major `(m * k)` distances and indices, nearest first, ties by index, keeping
+    /// only distances `< max_distance`; missing ones are `(inf, n)`. Parallel over
+    /// queries. With the Euclidean metric and `eps = 0` this equals
+    /// [`KdTree::knn_batch_bounded`].
+    #[must_use]
+    pub fn knn_with(
+        &self,
+        queries: &[[f64; D]],
+        k: usize,
+        max_distance: f64,
+        metric: &Metric<D>,
+        eps: f64,
+    ) -> (Vec<f64>, Vec<usize>) {
+        let w = Self::wrapped(queries, metric);
+        let (q, far) = self.frame_queries(&w);
+        let fm = self.frame_metric(metric);
+        let (mut dist, mut ind) =
+            self.knn_with_in_frame(&q, k, self.frame_bound(max_distance), &fm, eps);
+        drop(q);
+        if !self.frame.is_identity() {
+            dist.par_iter_mut()
+                .with_min_len(4096)
+                .for_each(|d| *d = self.frame.length(*d));
+        }
+        if k > 0 && !(max_distance.is_nan() || max_distance <= 0.0) {
+            for &qi in &far {
+                let row = self.knn_scan_by(&w[qi], k, max_distance, |a, b| {
+                    metric_distance(metric, a, b)
+                });
+                for (s, nb) in row.into_iter().enumerate() {
+                    dist[qi * k + s] = nb.distance;
+                    ind[qi * k + s] = nb.index;
+                }
+            }
+        }
+        (dist, ind)
+    }
+
+    /// Radius neighbour lists under `metric` with approximation `eps`, CSR
+    /// `(indptr, indices)`: row `a` holds the points within `radii[a]` of `queries[a]`
+    /// (see the `search` module doc for `eps > 0`), sorted by index. Parallel over queries.
+    ///
+    /// # Errors
+    /// [`Error::OutOfMemory`] if the output cannot be allocated.
+    ///
+    /// # Panics
+    /// If `radii.len() != queries.len()` or `I` cannot hold the tree's indices (the
+    /// Python layer checks both).
+    pub fn within_with<I: NeighbourIndex>(
+        &self,
+        queries: &[[f64; D]],
+        radii: &[f64],
+        metric: &Metric<D>,
+        eps: f64,
+    ) -> Result<(Vec<usize>, Vec<I>)> {
+        let w = Self::wrapped(queries, metric);
+        let (q, far) = self.frame_queries(&w);
+        let mut r: Vec<f64> = radii.par_iter().map(|&x| self.frame_bound(x)).collect();
+        for &qi in &far {
+            r[qi] = f64::NAN; // no tree candidates; the scan fills the row
+        }
+        let (indptr, indices) =
+            self.within_with_in_frame::<I>(&q, &r, &self.frame_metric(metric), eps)?;
+        drop(q);
+        if far.is_empty() {
+            return Ok((indptr, indices));
+        }
+        let rows: Vec<(usize, Vec<usize>)> = far
+            .iter()
+            .map(|&qi| {
+                let row = if radii[qi] >= 0.0 {
+                    self.within_scan_by(&w[qi], radii[qi], |a, b| metric_distance(metric, a, b))
+                } else {
+                    Vec::new()
+                };
+                (qi, row)
+            })
+            .collect();
+        splice_rows(&indptr, &indices, &rows)
+    }
+
+    /// The number of points [`KdTree::within_with`] would list for each query, without
+    /// listing them (whole nodes are counted at once).
+    ///
+    /// # Panics
+    /// If `radii.len() != queries.len()`.
+    #[must_use]
+    pub fn count_within_with(
+        &self,
+        queries: &[[f64; D]],
+        radii: &[f64],
+        metric: &Metric<D>,
+        eps: f64,
+    ) -> Vec<usize> {
+        let w = Self::wrapped(queries, metric);
+        let (q, far) = self.frame_queries(&w);
+        let mut r: Vec<f64> = radii.par_iter().map(|&x| self.frame_bound(x)).collect();
+        for &qi in &far {
+            r[qi] = f64::NAN;
+        }
+        let mut c = self.count_within_in_frame(&q, &r, &self.frame_metric(metric), eps);
+        for &qi in &far {
+            c[qi] = if radii[qi] >= 0.0 {
+                self.within_scan_by(&w[qi], radii[qi], |a, b| metric_distance(metric, a, b))
+                    .len()
+            } else {
+                0
+            };
+        }
+        c
+    }
+
+    /// Every unordered pair `[i, j]` (`i < j`, original indices) of the tree's points
+    /// within distance `r` under `metric` (approximation `eps`, `pairs` module doc),
+    /// sorted.
+    #[must_use]
+    pub fn pairs_within(&self, r: f64, metric: &Metric<D>, eps: f64) -> Vec<[usize; 2]> {
+        self.pairs_within_in_frame(self.frame_bound(r), &self.frame_metric(metric), eps)
+    }
+
+    /// Every `(i, j, d)` with `i` a point of `self`, `j` one of `other` and
+    /// `d = dist(i, j) <= r` under `metric`, sorted by `(i, j)`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] if the two trees store their points in different frames
+    /// (point sets more than `2^450` apart in scale).
+    pub fn sparse_distances(
+        &self,
+        other: &KdTree<D>,
+        r: f64,
+        metric: &Metric<D>,
+    ) -> Result<Vec<(usize, usize, f64)>> {
+        self.same_frame(other)?;
+        let mut out =
+            self.sparse_distances_in_frame(other, self.frame_bound(r), &self.frame_metric(metric));
+        if !self.frame.is_identity() {
+            for e in &mut out {
+                e.2 = self.frame.length(e.2);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Weighted pair counts between `self` and `other` (`pairs` module doc): for sorted
+    /// distinct `radii`, `hist[u]` is the sum of `w_x w_y` over ordered pairs `(x ∈ self,
+    /// y ∈ other)` whose distance lies in `(r_{u−1}, r_u]` (`r_{−1} = −∞`). Parallel and
+    /// deterministic.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] if the two trees store their points in different frames.
+    ///
+    /// # Panics
+    /// If a weight table does not belong to its tree.
+    pub fn count_pairs(
+        &self,
+        other: &KdTree<D>,
+        radii: &[f64],
+        metric: &Metric<D>,
+        w_self: &NodeWeights,
+        w_other: &NodeWeights,
+    ) -> Result<Vec<f64>> {
+        self.same_frame(other)?;
+        let r: Vec<f64> = radii.iter().map(|&x| self.frame_bound(x)).collect();
+        Ok(self.count_pairs_in_frame(other, &r, &self.frame_metric(metric), w_self, w_other))
     }
 }
 
