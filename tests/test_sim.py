@@ -35,6 +35,28 @@ def test_every_scenario_runs_a_few_steps(name, tmp_path):
     assert (tmp_path / "checkpoint.npz").exists() and (tmp_path / "particles.pvd").exists()
 
 
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_every_scenario_runs_at_its_coarsest_resolution_and_refuses_coarser(name):
+    least = 4
+    while True:  # the smallest resolution the scenario accepts
+        try:
+            setup = SCENARIOS[name](resolution=least)
+            break
+        except ValueError as exc:
+            assert "resolution must be an integer >= " in str(exc)
+            least += 1
+    # periodic axes: the neighbour radius (support 2h + skin 0.3h) below half the period
+    for axis, periodic in enumerate(setup.periodic or ()):
+        if periodic:
+            period = setup.hi[axis] - setup.lo[axis]
+            assert 2.3 * setup.h_factor * setup.spacing < period / 2
+    run = pdf.simulate(name, resolution=least, max_steps=3, progress=False, frames=False)
+    assert run.monitors["step"][-1] == 3
+    if least > 4:
+        with pytest.raises(ValueError, match=f"resolution must be an integer >= {least} for"):
+            SCENARIOS[name](resolution=least - 1)
+
+
 def test_outputs_open_in_meshio_and_paraview_series(tmp_path):
     import meshio
 
@@ -81,6 +103,28 @@ def test_restart_continues_bit_for_bit(tmp_path, workers):
     got = read_monitors(os.path.join(part, "monitors.csv"))
     np.testing.assert_array_equal(got["step"][-1], 120)
     np.testing.assert_array_equal(got["kinetic"][-1], full.monitors["kinetic"][-1])
+
+
+def test_transport_velocity_restarts_bit_for_bit_and_keeps_momentum(tmp_path):
+    # Taylor–Green runs with the transport-velocity correction by default
+    kw = {"resolution": 12, "progress": False, "frames": False, "output_every": 0.01}
+    full = pdf.simulate("taylor-green", max_steps=60, **kw)
+    assert full.params["transport"] == 5.0 * full.params["rho0"] * full.params["c0"] ** 2
+    part = str(tmp_path / "part")
+    pdf.simulate("taylor-green", max_steps=25, out=part, **kw)
+    rest = pdf.simulate(restart=part, max_steps=60, progress=False, frames=False)
+    assert rest.params["transport"] == full.params["transport"]
+    for k in ("x", "v", "p", "rho"):
+        assert np.array_equal(full.state[k], rest.state[k]), k
+    off = pdf.simulate("taylor-green", max_steps=60, transport=False, **kw)
+    assert off.params["transport"] is None and off.params["background"] == 1.0
+    assert not np.array_equal(off.state["x"], full.state["x"])
+    box = pdf.simulate("periodic-box", resolution=16, max_steps=300, t_end=100.0,
+                       transport=True, progress=False, monitor_every=1e-9)
+    scale = np.sum(box.state["m"] * np.hypot(*box.state["v"].T))
+    mom = np.hypot(box.monitors["momentum_x"] - box.monitors["momentum_x"][0],
+                   box.monitors["momentum_y"] - box.monitors["momentum_y"][0])
+    assert mom.max() <= 1e-12 * scale
 
 
 def test_one_and_two_threads_give_the_same_bits():
@@ -155,6 +199,12 @@ def test_custom_particles_and_their_errors(tmp_path):
         ({"kernel": "box"}, "unknown kernel"),
         ({"dt": 0.0}, "dt must be"),
         ({"bogus": 1}, "unexpected keyword"),
+        ({"scenario": "dam-break", "transport": True}, "cannot be combined with the p >= 0"),
+        ({"density": "continuity", "transport": 1.0}, "cannot be combined"),
+        ({"transport": -1.0}, "transport must be"),
+        ({"scenario": "taylor-green", "resolution": 12, "transport": -1.0},
+         "transport must be .*a number >= 0"),
+        ({"transport": "yes"}, "transport must be"),
     ],
 )
 def test_bad_options_raise_value_errors(kw, match):
@@ -204,6 +254,20 @@ def test_cli_simulate_and_restart(tmp_path, capsys):
     assert main(["simulate", "custom", "--particles", str(tmp_path / "mine.npz"),
                  "--max-steps", "2", "--out", str(tmp_path / "c"), "--quiet",
                  "--no-frames"]) == 0
+    for args, key, want in [
+        (["taylor-green", "--transport", "0"], ("setup", "transport"), 0.0),
+        (["taylor-green", "--transport", "2"], ("setup", "transport"), 2.0),
+        (["hydrostatic", "--density", "summation"], ("config", "density"), "summation"),
+    ]:
+        out = tmp_path / "-".join(args)
+        assert main(["simulate", *args, "--resolution", "12", "--max-steps", "2", "--out",
+                     str(out), "--quiet", "--no-frames"]) == 0
+        rec = json.loads(str(np.load(out / "checkpoint.npz")["run"]))
+        assert rec[key[0]][key[1]] == want, rec[key[0]]
+    capsys.readouterr()
+    assert main(["simulate", "dam-break", "--transport", "1", "--quiet", "--no-frames",
+                 "--max-steps", "1", "--out", str(tmp_path / "db")]) == 2
+    assert "cannot be combined with the p >= 0 clamp" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
