@@ -3,9 +3,12 @@
 //! Input: a triangular lattice jittered by ±10 % of the spacing, whose Delaunay
 //! triangulation is known in closed form (every opposite-angle sum stays below 180°),
 //! so the benchmark needs no triangulator. Sizes 1e4 … 1e6 particles; throughput is in
-//! particles per second. Also the issue-2 case: uniform random points in the unit box,
-//! partdiff's Delaunay, then the box dual straight from the triangulation
-//! (`dual_from_triangulation`) and from the triangles alone (`dual_box_random`).
+//! particles per second. Also uniform random points in the unit box: partdiff's Delaunay,
+//! then the box dual straight from the triangulation (`dual_from_triangulation`) and from
+//! the triangles alone (`dual_box_random`); and, on one thread at 10⁶ random points, the
+//! Delaunay triangulation alone against the triangulation plus its box dual
+//! (`dual_cost/delaunay`, `dual_cost/delaunay + box dual`: the dual's cost is their
+//! difference, the price the Voronoi simulation pays every step).
 
 use std::hint::black_box;
 
@@ -115,5 +118,34 @@ fn bench_random(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_dual, bench_random);
+/// Delaunay alone and Delaunay + box dual at 10⁶ uniform random points, one thread.
+fn bench_dual_cost(c: &mut Criterion) {
+    let mut g = c.benchmark_group("dual_cost");
+    g.sample_size(10);
+    let unit = Rect::new(0.0, 0.0, 1.0, 1.0);
+    let n = 1_000_000usize;
+    let mut rng = SmallRng::seed_from_u64(7);
+    let pts: Vec<[f64; 2]> = (0..n)
+        .map(|_| [rng.random::<f64>(), rng.random::<f64>()])
+        .collect();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool");
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function(BenchmarkId::new("delaunay", n), |b| {
+        one.install(|| b.iter(|| Triangulation::new(black_box(&pts)).unwrap()));
+    });
+    g.bench_function(BenchmarkId::new("delaunay + box dual", n), |b| {
+        one.install(|| {
+            b.iter(|| {
+                let tri = Triangulation::new(black_box(&pts)).unwrap();
+                Dual::from_triangulation(&tri, unit).unwrap()
+            });
+        });
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_dual, bench_random, bench_dual_cost);
 criterion_main!(benches);

@@ -46,15 +46,35 @@ const DET_FILTER: f64 = 1.0 / 4096.0;
 /// give a face between cells that do not touch).
 #[inline]
 pub(crate) fn circ_t(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> f64 {
+    circ_t_err(a, b, c, d).0
+}
+
+/// [`circ_t`] and a bound on its absolute error.
+///
+/// With `u` the unit roundoff: the factors of the numerator are differences of inputs
+/// (relative error `u` each), so `|δ num| ≤ 4u Σ|e_i f_i|` (products, sum, and the
+/// inputs' rounding: a first-order bound, doubled below); the float determinant has
+/// `|δ det| ≤ 4u (|l| + |r|)` (differences, products, subtraction), the accurate one
+/// `|δ det| ≤ 2u |det|`; the division adds `u |t|`. The bound returned is twice
+/// `(4u Σ|e_i f_i| + |t| (|δ det| + u |det|)) / |2 det|`, which also covers the
+/// second-order terms while every relative error is below `2^-30`.
+#[inline]
+pub(crate) fn circ_t_err(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> (f64, f64) {
+    const U: f64 = f64::EPSILON / 2.0;
     let e = [c[0] - a[0], c[1] - a[1]];
     let f = [c[0] - b[0], c[1] - b[1]];
     let num = e[0] * f[0] + e[1] * f[1];
+    let num_abs = (e[0] * f[0]).abs() + (e[1] * f[1]).abs();
     let (l, r) = (d[0] * e[1], d[1] * e[0]);
     let mut det = l - r;
+    let mut det_err = 4.0 * U * (l.abs() + r.abs());
     if det.abs() < DET_FILTER * (l.abs() + r.abs()) {
         det = orient2d_value(a, b, c);
+        det_err = 2.0 * U * det.abs();
     }
-    num / (2.0 * det)
+    let t = num / (2.0 * det);
+    let err = 2.0 * (4.0 * U * num_abs + t.abs() * (det_err + U * det.abs())) / (2.0 * det).abs();
+    (t, err)
 }
 
 /// A convex polygon, counter-clockwise, in coordinates relative to the cell's particle.

@@ -18,6 +18,10 @@
 //! ```
 //!
 //! Exactly cocircular quads (exact `incircle` = 0) get `A_ab = 0`, as in [`super::clip`].
+//! The exact test is evaluated only when `|t(l) − t(r)|` is within the error bounds of the
+//! two parameters ([`super::clip::circ_t_err`]): two circumcentres farther apart than that
+//! certainly differ, so the quad is not cocircular (the face is not a point). This skips
+//! the exact predicate on all but the (nearly) cocircular quads of a random cloud.
 //! A cell none of whose faces is clipped lies inside the box (it is convex and its vertices,
 //! the circumcentres, are face ends), so its area is the pyramid sum
 //! `V_a = Σ_b A_ab r_ab / 4 = Σ_b (t₁ − t₀) r_ab² / 4` and its wall vector is zero. Only the
@@ -29,7 +33,7 @@
 use rayon::prelude::*;
 use robust::incircle;
 
-use super::clip::{circ_t, Polygon, WALL};
+use super::clip::{circ_t_err, Polygon, WALL};
 use super::{coord, CellFace, Closure, Dual, Rect, NONE};
 use crate::linalg::sparse::split_at_bounds;
 
@@ -58,15 +62,26 @@ impl EdgeRec {
     fn new(points: &[[f64; 2]], a: usize, b: usize, l: usize, r: usize) -> Self {
         let (pa, pb) = (points[a], points[b]);
         let d = [pb[0] - pa[0], pb[1] - pa[1]];
-        let t_of = |v: usize| circ_t(pa, pb, points[v], d);
-        let t_hi = if l == NONE { f64::INFINITY } else { t_of(l) };
-        let t_lo = if r == NONE {
-            f64::NEG_INFINITY
+        let t_of = |v: usize| circ_t_err(pa, pb, points[v], d);
+        let (t_hi, e_hi) = if l == NONE {
+            (f64::INFINITY, 0.0)
+        } else {
+            t_of(l)
+        };
+        let (t_lo, e_lo) = if r == NONE {
+            (f64::NEG_INFINITY, 0.0)
         } else {
             t_of(r)
         };
+        // the exact test only where the two circumcentres may coincide: farther apart
+        // than their error bounds (and the rounding of the difference), they do not
+        // (a NaN gap or bound, which does not compare, keeps the exact test)
+        let bound = e_hi + e_lo + 2.0 * f64::EPSILON * (t_hi.abs() + t_lo.abs());
+        let may_touch =
+            (t_hi - t_lo).abs().partial_cmp(&bound) != Some(std::cmp::Ordering::Greater);
         let cocircular = l != NONE
             && r != NONE
+            && may_touch
             && incircle(coord(pa), coord(pb), coord(points[l]), coord(points[r])) == 0.0;
         EdgeRec {
             d,
@@ -374,5 +389,78 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
         wall_vectors,
         cell_ptr,
         cell_faces,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::delaunay::Triangulation;
+    use crate::geometry::voronoi::tests::random_points;
+
+    /// The float filter in front of the exact in-circle test never decides differently
+    /// from the exact test alone: on regular grids (every square cocircular), grids
+    /// offset far from the origin and slightly sheared (nearly cocircular quads), points
+    /// on circles, and random clouds.
+    #[test]
+    fn cocircular_flags_equal_the_exact_in_circle_test() {
+        let mut sets: Vec<Vec<[f64; 2]>> = Vec::new();
+        for (h, x0, shear) in [
+            (0.1, 0.0, 0.0),
+            (1e-3, 1e6, 0.0),
+            (0.37, -3.0, 1e-15),
+            (1.0, 0.0, 1e-9),
+        ] {
+            let mut g = Vec::new();
+            for j in 0..12 {
+                for i in 0..12 {
+                    let (x, y) = (f64::from(i) * h, f64::from(j) * h);
+                    g.push([x0 + x + shear * y, x0 + y]);
+                }
+            }
+            sets.push(g);
+        }
+        // two concentric circles of 24 points each (exactly representable rotations by
+        // quarter turns, so many exactly cocircular quadruples)
+        let mut circ = Vec::new();
+        for k in 0..24 {
+            let a = f64::from(k) * std::f64::consts::PI / 12.0;
+            circ.push([a.cos(), a.sin()]);
+            circ.push([0.5 * a.cos(), 0.5 * a.sin()]);
+        }
+        sets.push(circ);
+        sets.push(random_points(2000, 3, Rect::new(0.0, 0.0, 1.0, 1.0)));
+        let mut exact_zero = 0;
+        for pts in &sets {
+            let tri = Triangulation::new(pts).unwrap();
+            let el = EdgeList::from_neighbors(pts, &tri.triangles, &tri.neighbors);
+            let adj = super::super::Adjacency::build(pts.len(), &tri.triangles).unwrap();
+            let mut k = 0;
+            for a in 0..pts.len() {
+                for s in adj.ptr[a]..adj.ptr[a + 1] {
+                    let b = adj.nbr[s];
+                    if b <= a {
+                        continue;
+                    }
+                    let (l, r) = (adj.left[s], adj.right[s]);
+                    let exact = l != NONE
+                        && r != NONE
+                        && incircle(coord(pts[a]), coord(pts[b]), coord(pts[l]), coord(pts[r]))
+                            == 0.0;
+                    let rec = &el.recs[el.ptr[a]..el.ptr[a + 1]]
+                        .iter()
+                        .find(|e| e.b as usize == b)
+                        .unwrap();
+                    assert_eq!(rec.cocircular, exact, "edge {a}-{b}");
+                    exact_zero += usize::from(exact);
+                    k += 1;
+                }
+            }
+            assert_eq!(k, el.recs.len());
+        }
+        assert!(
+            exact_zero > 100,
+            "the sets have cocircular quads ({exact_zero})"
+        );
     }
 }
