@@ -2,7 +2,7 @@
 
 use crate::Error;
 use numpy::IntoPyArray;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::PyErr;
 
@@ -41,6 +41,7 @@ impl From<Error> for PyErr {
                 err
             }
             Error::Singular(_) => PyRuntimeError::new_err(msg),
+            Error::OutOfMemory { .. } => PyMemoryError::new_err(msg),
         }
     }
 }

@@ -17,12 +17,13 @@ import operator
 import numpy as np
 
 from .. import _core
-from .._validate import as_points
+from .._validate import as_points, as_real, real_scalar
 
 __all__ = ["KDTree", "local_h"]
 
 _DIMS = (1, 2, 3, 4, 5, 6)
 _LOCAL_H_DIMS = (1, 2, 3)
+_MAX_WORKERS = 1024  # threads of one query (a larger value is a mistake, not a request)
 
 
 def _as_int(x, what: str) -> int:
@@ -36,9 +37,11 @@ def _as_int(x, what: str) -> int:
 
 def _workers(workers) -> int:
     workers = _as_int(workers, "workers must be an integer (-1 for all cores)")
-    if workers == -1 or workers >= 1:
+    if workers == -1 or 1 <= workers <= _MAX_WORKERS:
         return workers
-    raise ValueError(f"workers must be -1 (all cores) or >= 1, got {workers}")
+    raise ValueError(
+        f"workers must be -1 (all cores) or between 1 and {_MAX_WORKERS}, got {workers}"
+    )
 
 
 def _positive_int(k, name: str) -> int:
@@ -55,8 +58,10 @@ _SPARSE_DTYPE = np.dtype([("i", np.intp), ("j", np.intp), ("v", np.float64)], al
 
 def _minkowski_p(p) -> float:
     try:
-        p = float(p)
-    except (TypeError, ValueError):
+        p = real_scalar(p, "p")
+    except TypeError:
+        raise
+    except ValueError:
         raise ValueError(f"p must be a number with 1 <= p <= inf, got {p!r}") from None
     if not p >= 1:
         raise ValueError(f"p must satisfy 1 <= p <= inf, got {p}")
@@ -65,8 +70,10 @@ def _minkowski_p(p) -> float:
 
 def _eps(eps) -> float:
     try:
-        eps = float(eps)
-    except (TypeError, ValueError):
+        eps = real_scalar(eps, "eps")
+    except TypeError:
+        raise
+    except ValueError:
         raise ValueError(f"eps must be a number >= 0, got {eps!r}") from None
     if not (np.isfinite(eps) and eps >= 0):
         raise ValueError(f"eps must be finite and >= 0, got {eps}")
@@ -181,8 +188,12 @@ class KDTree:
         period = None
         if boxsize is not None:
             try:
-                period = np.broadcast_to(np.asarray(boxsize, dtype=np.float64), (m,)).copy()
-            except (TypeError, ValueError):
+                period = np.broadcast_to(
+                    as_real(boxsize, name="boxsize", what="a number or one per dimension"), (m,)
+                ).copy()
+            except TypeError:
+                raise
+            except ValueError:
                 raise ValueError(
                     f"boxsize must be a number or have one entry per dimension ({m}), "
                     f"got {boxsize!r}"
@@ -209,7 +220,8 @@ class KDTree:
             self._data = pts
         else:
             per_list = None if period is None else period.tolist()
-            self._tree = _core.KDTree(pts, leafsize, per_list)
+            # a leaf larger than the point set is the point set (no overflow into Rust)
+            self._tree = _core.KDTree(pts, min(leafsize, pts.shape[0]), per_list)
             self._data = None  # the tree's copy, handed out on first access
 
     # -- pickling: rebuilt from the data and options (cheap and exact) ------------------
@@ -266,10 +278,7 @@ class KDTree:
     def _queries(self, x):
         """Coerce queries to ``(q, lead, single)``: a ``(M, m)`` array, the leading shape of
         the results and whether x was one point."""
-        try:
-            a = np.asarray(x, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"x must be a numeric array of shape (M, {self.m}): {exc}") from None
+        a = as_real(x, name="x", what=f"a numeric array of shape (M, {self.m})")
         if a.ndim == 0:
             if self.m != 1:
                 raise ValueError(
@@ -288,10 +297,7 @@ class KDTree:
         return q, lead, a.ndim == 1
 
     def _radii(self, r, lead: tuple, nq: int) -> np.ndarray:
-        try:
-            radii = np.asarray(r, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"r must be a number or an array of numbers: {exc}") from None
+        radii = as_real(r, name="r", what="a number or an array of numbers")
         if radii.ndim == 0:
             radii = np.full(nq, float(radii))
         elif radii.shape == (nq,):
@@ -380,7 +386,7 @@ class KDTree:
         kmax, cols = _ks(k)
         eps = _eps(eps)
         p = _minkowski_p(p)
-        ub = float(distance_upper_bound)
+        ub = real_scalar(distance_upper_bound, "distance_upper_bound")
         if np.isnan(ub) or ub < 0:
             raise ValueError(f"distance_upper_bound must be >= 0, got {distance_upper_bound}")
         workers = _workers(workers)
@@ -389,7 +395,19 @@ class KDTree:
             d = np.full((q.shape[0], kmax), np.inf)
             i = np.full((q.shape[0], kmax), self.n, dtype=np.intp)
         else:
-            d, i = self._tree.query(q, kmax, ub, workers, p, eps)
+            # searched with min(k, n) slots; scipy's padding (inf, n) beyond the n points
+            # is added here, where an impossible size is a MemoryError, not an abort
+            d, i = self._tree.query(q, min(kmax, self.n), ub, workers, p, eps)
+            if kmax > self.n:
+                if q.shape[0] * kmax > 2**60:
+                    raise MemoryError(
+                        f"query with k={kmax} for {q.shape[0]} points needs an output of "
+                        f"{q.shape[0]} x {kmax} entries"
+                    )
+                d_all = np.full((q.shape[0], kmax), np.inf)
+                i_all = np.full((q.shape[0], kmax), self.n, dtype=i.dtype)
+                d_all[:, : self.n], i_all[:, : self.n] = d, i
+                d, i = d_all, i_all
         if cols is not None:
             d, i = d[:, cols], i[:, cols]
         elif kmax == 1:
@@ -655,10 +673,7 @@ class KDTree:
         """
         other = self._other(other)
         p = _minkowski_p(p)
-        try:
-            rr = np.asarray(r, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"r must be a number or a 1-D array of numbers: {exc}") from None
+        rr = as_real(r, name="r", what="a number or a 1-D array of numbers")
         if rr.ndim > 1:
             raise ValueError(f"r must be a number or a 1-D array, got shape {rr.shape}")
         if np.isnan(rr).any():
@@ -689,7 +704,7 @@ class KDTree:
         def one(w, tree, name):
             if w is None:
                 return None
-            a = np.ascontiguousarray(np.asarray(w, dtype=np.float64))
+            a = np.ascontiguousarray(as_real(w, name=name, what=f"an array of shape ({tree.n},)"))
             if a.shape != (tree.n,):
                 raise ValueError(f"{name} must have shape ({tree.n},), got {a.shape}")
             if not np.isfinite(a).all():
@@ -712,7 +727,7 @@ class KDTree:
 
     def _build_weights(self, weights) -> np.ndarray:
         """Weight sums of every node in pre-order (scipy's private ``_build_weights``)."""
-        w = np.ascontiguousarray(np.asarray(weights, dtype=np.float64))
+        w = np.ascontiguousarray(as_real(weights, name="weights", what=f"an array of shape ({self.n},)"))
         if w.shape != (self.n,):
             raise ValueError(f"weights must have shape ({self.n},), got {w.shape}")
         if self._tree is None:

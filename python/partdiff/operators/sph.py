@@ -34,7 +34,7 @@ L. Brookshaw, Proc. Astron. Soc. Aust. 6 (1985) 207.
 from __future__ import annotations
 
 from .._sparse import csr_from_parts
-from .._validate import as_optional_mask
+from .._validate import as_optional_mask, real_scalar
 from ..particles import _positive_int, as_particles
 
 __all__ = ["sph_divergence", "sph_gradient", "sph_laplacian", "sph_volumes"]
@@ -56,9 +56,9 @@ def _setup(points, kernel, h, eta, k):
     P = as_particles(points)
     if not isinstance(kernel, str):
         raise TypeError(f"kernel must be a string, one of {KERNELS}, got {kernel!r}")
-    h = None if h is None else float(h)
+    h = None if h is None else real_scalar(h, "h")
     k = _DEFAULT_K[P.dim] if k is None else _positive_int(k, "k")
-    return P, P._sph(kernel, h, float(eta), k)
+    return P, P._sph(kernel, h, real_scalar(eta, "eta"), k)
 
 
 def sph_volumes(

@@ -18,10 +18,11 @@
 
 use rayon::prelude::*;
 
-use super::batch::{NeighbourIndex, CHUNK};
+use super::batch::{try_filled, NeighbourIndex, CHUNK};
 use super::metric::{Metric, Minkowski, SLACK};
 use super::query::Heap;
 use super::KdTree;
+use crate::Result;
 
 /// Radius thresholds of a search (see the module doc).
 #[derive(Debug, Clone, Copy)]
@@ -70,7 +71,7 @@ impl<const D: usize> KdTree<D> {
     /// queries. With the Euclidean metric and `eps = 0` this equals
     /// [`KdTree::knn_batch_bounded`].
     #[must_use]
-    pub fn knn_with(
+    pub(crate) fn knn_with_in_frame(
         &self,
         queries: &[[f64; D]],
         k: usize,
@@ -200,17 +201,19 @@ impl<const D: usize> KdTree<D> {
     /// `(indptr, indices)`: row `a` holds the points within `radii[a]` of `queries[a]`
     /// (see the module doc for `eps > 0`), sorted by index. Parallel over queries.
     ///
+    /// # Errors
+    /// [`crate::Error::OutOfMemory`] if the output cannot be allocated.
+    ///
     /// # Panics
     /// If `radii.len() != queries.len()` or `I` cannot hold the tree's indices (the
     /// Python layer checks both).
-    #[must_use]
-    pub fn within_with<I: NeighbourIndex>(
+    pub(crate) fn within_with_in_frame<I: NeighbourIndex>(
         &self,
         queries: &[[f64; D]],
         radii: &[f64],
         metric: &Metric<D>,
         eps: f64,
-    ) -> (Vec<usize>, Vec<I>) {
+    ) -> Result<(Vec<usize>, Vec<I>)> {
         assert_eq!(
             radii.len(),
             queries.len(),
@@ -249,7 +252,7 @@ impl<const D: usize> KdTree<D> {
                 indptr.push(indptr[indptr.len() - 1] + c);
             }
         }
-        let mut indices = vec![I::default(); indptr[m]];
+        let mut indices = try_filled(indptr[m], I::default(), "radius neighbour lists")?;
         let mut rest: &mut [I] = &mut indices;
         let mut parts = Vec::with_capacity(chunks.len());
         for (_, flat) in &chunks {
@@ -260,7 +263,7 @@ impl<const D: usize> KdTree<D> {
         parts
             .into_par_iter()
             .for_each(|(dst, src)| dst.copy_from_slice(src));
-        (indptr, indices)
+        Ok((indptr, indices))
     }
 
     /// The number of points [`KdTree::within_with`] would list for each query, without
@@ -269,7 +272,7 @@ impl<const D: usize> KdTree<D> {
     /// # Panics
     /// If `radii.len() != queries.len()`.
     #[must_use]
-    pub fn count_within_with(
+    pub(crate) fn count_within_in_frame(
         &self,
         queries: &[[f64; D]],
         radii: &[f64],

@@ -87,7 +87,9 @@ fn check_all<const D: usize>(n: usize, leafsize: usize, seed: u64) {
         // radius lists, counts, exact and approximate
         let radii: Vec<f64> = (0..queries.len()).map(|a| 0.05 * (a % 7) as f64).collect();
         for eps in [0.0, 0.25] {
-            let (indptr, idx) = tree.within_with::<usize>(&queries, &radii, &m, eps);
+            let (indptr, idx) = tree
+                .within_with::<usize>(&queries, &radii, &m, eps)
+                .unwrap();
             let counts = tree.count_within_with(&queries, &radii, &m, eps);
             for (a, q) in queries.iter().enumerate() {
                 let row = &idx[indptr[a]..indptr[a + 1]];
@@ -150,7 +152,7 @@ fn euclidean_metric_search_equals_the_fast_path() {
     );
     let radii = vec![0.03; queries.len()];
     assert_eq!(
-        tree.within_with::<u32>(&queries, &radii, &m, 0.0),
+        tree.within_with::<u32>(&queries, &radii, &m, 0.0).unwrap(),
         tree.within_batch::<u32>(&queries, &radii)
     );
 }
@@ -167,7 +169,7 @@ fn sparse_distances_and_weighted_counts_match_brute_force() {
     let radii = [0.0, 0.05, 0.1, 0.2, 0.5, 2.0];
     for m in metrics::<3>() {
         let r = 0.15;
-        let got = ta.sparse_distances(&tb, r, &m);
+        let got = ta.sparse_distances(&tb, r, &m).unwrap();
         let mut want = Vec::new();
         for (i, p) in a.iter().enumerate() {
             for (j, q) in b.iter().enumerate() {
@@ -179,7 +181,7 @@ fn sparse_distances_and_weighted_counts_match_brute_force() {
         }
         assert_eq!(got, want, "{m:?}");
         let (w1, w2) = (ta.node_weights(Some(&wa)), tb.node_weights(Some(&wb)));
-        let hist = ta.count_pairs(&tb, &radii, &m, &w1, &w2);
+        let hist = ta.count_pairs(&tb, &radii, &m, &w1, &w2).unwrap();
         let mut want = [0.0; 6];
         let mut count = [0usize; 6];
         for (i, p) in a.iter().enumerate() {
@@ -202,7 +204,7 @@ fn sparse_distances_and_weighted_counts_match_brute_force() {
         }
         // unweighted counts are exact integers
         let (u1, u2) = (ta.node_weights(None), tb.node_weights(None));
-        let hist = ta.count_pairs(&tb, &radii, &m, &u1, &u2);
+        let hist = ta.count_pairs(&tb, &radii, &m, &u1, &u2).unwrap();
         for u in 0..radii.len() {
             assert_eq!(hist[u], count[u] as f64, "{m:?} bin {u}");
         }
@@ -222,12 +224,12 @@ fn counts_do_not_depend_on_the_thread_count() {
         .num_threads(1)
         .build()
         .unwrap()
-        .install(|| t.count_pairs(&t, &radii, &m, &nw, &nw));
+        .install(|| t.count_pairs(&t, &radii, &m, &nw, &nw).unwrap());
     let many = rayon::ThreadPoolBuilder::new()
         .num_threads(3)
         .build()
         .unwrap()
-        .install(|| t.count_pairs(&t, &radii, &m, &nw, &nw));
+        .install(|| t.count_pairs(&t, &radii, &m, &nw, &nw).unwrap());
     assert_eq!(one, many);
 }
 
