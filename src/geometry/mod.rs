@@ -4,8 +4,12 @@
 //!
 //! * [`kdtree`]: k-nearest and radius queries (const-generic dimension), `local_h`.
 //! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
-//! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives).
+//! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives), and cells
+//!   closed at a free surface ([`voronoi::free_surface`]).
+//! * [`moving`]: the per-step geometry of a Voronoi simulation (flips, closed cells,
+//!   derivatives, FEM weights).
 
 pub mod delaunay;
 pub mod kdtree;
+pub mod moving;
 pub mod voronoi;

@@ -33,6 +33,7 @@
 
 pub mod bowyer_watson;
 pub mod hilbert;
+pub mod kinetic;
 mod locate;
 pub mod predicates;
 mod validate;

@@ -72,6 +72,7 @@
 
 pub(crate) mod clip;
 mod faces;
+pub mod free_surface;
 pub mod periodic;
 pub(crate) mod stencil;
 
