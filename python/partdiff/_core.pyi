@@ -17,6 +17,8 @@ __all__ = [
     "GeometryError",
     "KDTree",
     "ParticleSet",
+    "Simulation2D",
+    "SimulationError",
     "SphSetup",
     "Triangulation",
     "VoronoiDual",
@@ -27,6 +29,10 @@ __all__ = [
     "fem_delaunay_triangles",
     "fem_periodic_triangles",
     "local_h",
+    "sim_lattice_volume",
+    "voronoi_box_cells",
+    "voronoi_diagram",
+    "voronoi_periodic_cells",
 ]
 
 class GeometryError(ValueError): ...
@@ -37,18 +43,45 @@ class ConvergenceError(RuntimeError):
 # -- kd-tree ------------------------------------------------------------------------
 @final
 class KDTree:
-    def __new__(cls, points: _F64, leafsize: int = 16) -> KDTree: ...
+    def __new__(
+        cls, points: _F64, leafsize: int = 16, boxsize: list[float] | None = None
+    ) -> KDTree: ...
     @property
     def n(self) -> int: ...
     @property
     def m(self) -> int: ...
+    @property
+    def boxsize(self) -> list[float]: ...
     def data(self) -> _F64: ...
     def query(
-        self, x: _F64, k: int, distance_upper_bound: float, workers: int
+        self,
+        x: _F64,
+        k: int,
+        distance_upper_bound: float,
+        workers: int,
+        p: float = 2.0,
+        eps: float = 0.0,
     ) -> tuple[_F64, _Intp]: ...
     def query_radius(
-        self, x: _F64, r: _F64, workers: int
+        self, x: _F64, r: _F64, workers: int, p: float = 2.0, eps: float = 0.0
     ) -> tuple[_Intp, NDArray[np.int32] | _Intp]: ...
+    def count_radius(
+        self, x: _F64, r: _F64, workers: int, p: float = 2.0, eps: float = 0.0
+    ) -> _Intp: ...
+    def query_pairs(self, r: float, workers: int, p: float = 2.0, eps: float = 0.0) -> _Intp: ...
+    def sparse_distance_matrix(
+        self, other: KDTree, r: float, workers: int, p: float = 2.0
+    ) -> tuple[_Intp, _Intp, _F64]: ...
+    def count_neighbors(
+        self,
+        other: KDTree,
+        radii: _F64,
+        workers: int,
+        p: float = 2.0,
+        w_self: _F64 | None = None,
+        w_other: _F64 | None = None,
+    ) -> _F64: ...
+    def build_weights(self, weights: _F64) -> _F64: ...
 
 def local_h(points: _F64, k: int, workers: int = ...) -> _F64: ...
 
@@ -92,6 +125,14 @@ class VoronoiDual:
     def divergence(self) -> tuple[_CsrParts, _CsrParts]: ...
     def divgrad(self) -> _CsrParts: ...
     def covolume_laplacian(self) -> _CsrParts: ...
+
+def voronoi_diagram(points: _F64) -> tuple[_F64, _Intp, _Intp, _Intp, _Intp]: ...
+def voronoi_box_cells(
+    points: _F64, box: tuple[float, float, float, float]
+) -> tuple[_Intp, _F64]: ...
+def voronoi_periodic_cells(
+    points: _F64, period: tuple[float, float, float, float]
+) -> tuple[_Intp, _F64]: ...
 
 # -- FEM ----------------------------------------------------------------------------
 @final
@@ -165,7 +206,10 @@ class ParticleSet:
     def box(self) -> list[float] | None: ...
     @property
     def points(self) -> _F64: ...
+    def hull(self) -> _Intp: ...
+    def boundary_layer(self) -> _Intp: ...
     def spacing(self, k: int) -> _F64: ...
+    def near_duplicate(self, fraction: float) -> tuple[int, int, float, float] | None: ...
     def within(self, radii: _F64) -> tuple[_Intp, NDArray[np.int32]]: ...
     def within_scaled(self, c: float) -> tuple[_Intp, NDArray[np.int32]]: ...
     def set_positions(self, points: _F64) -> None: ...
@@ -212,3 +256,69 @@ def _maxent_laplacian(
     gap: str,
     max_gap_halvings: int,
 ) -> dict[str, Any]: ...
+
+# -- particle simulation ------------------------------------------------------------
+class SimulationError(RuntimeError):
+    """args = (message, step, particle, t)"""
+
+@final
+class Simulation2D:
+    def __new__(
+        cls,
+        x: _F64,
+        v: _F64,
+        m: _F64,
+        fluid: NDArray[np.bool_],
+        lo: tuple[float, float],
+        hi: tuple[float, float],
+        periodic: tuple[bool, bool],
+        *,
+        spacing: float,
+        h: float,
+        kernel: str,
+        skin: float,
+        rho0: float,
+        c0: float,
+        gamma: int,
+        background: float,
+        clamp: bool,
+        nu: float,
+        alpha: float,
+        viscous_operator: str,
+        body: tuple[float, float],
+        cfl: float,
+        visc_cfl: float,
+        force_cfl: float,
+        dt: float | None,
+        min_distance: float,
+        front: tuple[float, float, float] | None,
+        scheme: str,
+        workers: int | None = None,
+        density: str = "summation",
+        delta: float = 0.1,
+        rho: _F64 | None = None,
+    ) -> Simulation2D: ...
+    def advance(self, max_steps: int, t_end: float) -> int: ...
+    def monitors(self) -> dict[str, float]: ...
+    def state(self) -> dict[str, Any]: ...
+    def checkpoint(self) -> dict[str, Any]: ...
+    def restore(self, ck: dict[str, Any]) -> None: ...
+    def next_dt(self) -> float: ...
+    @property
+    def t(self) -> float: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def dt0(self) -> float: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def n_walls(self) -> int: ...
+    @property
+    def neighbour_builds(self) -> int: ...
+    @property
+    def scheme(self) -> str: ...
+
+def sim_lattice_volume(kernel: str, h: float, dx: float) -> float: ...

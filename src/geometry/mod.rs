@@ -6,10 +6,12 @@
 //! * [`delaunay`]: 2D Delaunay triangulation by Bowyer–Watson with exact predicates.
 //! * [`voronoi`]: the Voronoi dual (cell areas, faces, volume derivatives), and cells
 //!   closed at a free surface ([`voronoi::free_surface`]).
+//! * [`hull`]: the convex hull, collinear boundary points included.
 //! * [`moving`]: the per-step geometry of a Voronoi simulation (flips, closed cells,
 //!   derivatives, FEM weights).
 
 pub mod delaunay;
+pub mod hull;
 pub mod kdtree;
 pub mod moving;
 pub mod voronoi;

@@ -10,6 +10,7 @@ mod fem;
 mod kdtree;
 mod maxent;
 mod particles;
+mod sim;
 mod sph;
 mod voronoi;
 
@@ -31,5 +32,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     voronoi::register(m)?;
     sph::register(m)?;
     particles::register(m)?;
+    sim::register(m)?;
     Ok(())
 }
