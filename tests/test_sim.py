@@ -165,7 +165,7 @@ def test_custom_particles_and_their_errors(tmp_path):
     [
         ({"scenario": "nope"}, "unknown scenario"),
         ({"scheme": "nope"}, "unknown scheme"),
-        ({"scheme": "voronoi"}, "not implemented yet"),
+        ({"scheme": "voronoi", "viscous_operator": "monaghan"}, "for scheme 'voronoi'"),
         ({"viscous_operator": "nope"}, "unknown viscous_operator"),
         ({"t_end": 0.0}, "t_end must be finite and > 0"),
         ({"t_end": -1.0}, "t_end"),
@@ -219,8 +219,9 @@ def test_cli_simulate_and_restart(tmp_path, capsys):
     assert read_monitors(str(out / "monitors.csv"))["step"][-1] == 8
     rec = np.load(out / "checkpoint.npz")["run"]
     assert json.loads(str(rec))["scenario"] == "hydrostatic"
-    assert main(["simulate", "dam-break", "--scheme", "voronoi", "--quiet"]) == 2
-    assert "not implemented yet" in capsys.readouterr().err
+    assert main(["simulate", "dam-break", "--scheme", "voronoi", "--viscous-operator",
+                 "morris", "--quiet"]) == 2
+    assert "for scheme 'voronoi'" in capsys.readouterr().err
     np.savez(tmp_path / "mine.npz", fluid=lattice(6, 6, 0.1),
              walls=lattice(12, 3, 0.1, -0.3, -0.3), spacing=0.1)
     assert main(["simulate", "custom", "--particles", str(tmp_path / "mine.npz"),
@@ -229,7 +230,8 @@ def test_cli_simulate_and_restart(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "name", ["partdiff.sim", "partdiff.sim.scenarios", "partdiff.sim.validation"]
+    "name", ["partdiff.sim", "partdiff.sim.scenarios", "partdiff.sim.validation",
+             "partdiff.sim.compare"]
 )
 def test_sim_module_examples(name):
     import doctest

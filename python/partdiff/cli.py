@@ -275,6 +275,7 @@ def cmd_simulate(args) -> int:
         kernel=args.kernel,
         h_factor=args.h_factor,
         dt=args.dt,
+        eta=args.eta,
         **opts,
     )
     mon = run.monitors
@@ -287,6 +288,18 @@ def cmd_simulate(args) -> int:
                         "max_speed", "front_x", "column_h") if k in mon]
     print("final: " + ", ".join(f"{k} = {mon[k][-1]:.6g}" for k in keys))
     print("wrote " + ", ".join(str(v) for k, v in sorted(run.files.items()) if k != "frames"))
+    return 0
+
+
+def cmd_compare_schemes(args) -> int:
+    from .sim.compare import main as compare_main
+
+    sizes = {}
+    for item in args.size or []:
+        k, _, v = item.partition("=")
+        sizes[k] = int(v)
+    path = compare_main(args.out, sizes)
+    print(f"wrote {path}")
     return 0
 
 
@@ -372,7 +385,11 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--t-end", type=float, default=None, help="end time [s]")
     sm.add_argument("--scheme", default="sph", help=f"one of {SCHEMES}")
     sm.add_argument("--viscosity", type=float, default=None, help="kinematic viscosity [m²/s]")
-    sm.add_argument("--viscous-operator", default="morris", help=f"one of {VISCOUS_OPERATORS}")
+    sm.add_argument("--viscous-operator", default=None,
+                    help=f"one of {VISCOUS_OPERATORS} (sph: morris, monaghan; voronoi: fem, "
+                    "covolume; default the scheme's first)")
+    sm.add_argument("--eta", type=float, default=1.0,
+                    help="voronoi: disk radius closing the free-surface cells, in units of Δx")
     sm.add_argument("--alpha", type=float, default=None, help="artificial viscosity α")
     sm.add_argument("--kernel", default="wendland", help=f"one of {KERNELS}")
     sm.add_argument("--h-factor", type=float, default=None, help="h / Δx")
@@ -389,6 +406,14 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--no-frames", action="store_true", help="skip PNG frames and the GIF")
     sm.add_argument("--quiet", action="store_true")
     sm.set_defaults(func=cmd_simulate)
+
+    cs = sub.add_parser("compare-schemes",
+                        help="SPH vs Voronoi-FEM at equal particle counts (markdown table)")
+    cs.add_argument("--out", default="docs/results/compare-schemes.md")
+    cs.add_argument("--size", action="append", metavar="CASE=N",
+                    help="resolution of a case (hydrostatic, taylor-green, poiseuille, "
+                    "periodic-box)")
+    cs.set_defaults(func=cmd_compare_schemes)
 
     b = sub.add_parser("bench", help="time partdiff against scipy in this process")
     b.add_argument("--sizes", type=_ints, default=None, help="comma-separated point counts")

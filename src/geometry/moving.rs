@@ -55,7 +55,8 @@
 //!   [`VoronoiGeometry::fem_weights`].
 //!
 //! Rows follow the particles' labels; row `a` lists the Delaunay neighbours of `a` in
-//! counter-clockwise order (in the periodic closure a neighbour can appear more than once,
+//! counter-clockwise order from the one of smallest label (so a triangulation repaired by
+//! flips and a fresh build of the same triangles give the same rows, bit for bit) (in the periodic closure a neighbour can appear more than once,
 //! through different images, when the box holds few particles). Each row stores, per
 //! neighbour `b`, `∂V_a/∂r_b` and `∂V_b/∂r_a` (both computed from `a`'s fan, see
 //! [`crate::geometry::voronoi::free_surface`]), so every per-particle loop reads its own
@@ -673,6 +674,15 @@ impl VoronoiGeometry {
                         if k0 == k1 || !ring_of(tris, v, vslot[v as usize], &mut s.ring) {
                             s.failed.get_or_insert(a);
                             continue;
+                        }
+                        // canonical start: the neighbour of smallest (particle, vertex)
+                        // label, so the row (and every sum over it) does not depend on
+                        // how the triangulation was stored (flips or a fresh build)
+                        if let Some(i0) = (0..s.ring.len())
+                            .filter(|&i| s.ring[i] != GHOST)
+                            .min_by_key(|&i| (origin(s.ring[i]), s.ring[i]))
+                        {
+                            s.ring.rotate_left(i0);
                         }
                         let ring = &s.ring;
                         let m = ring.len();

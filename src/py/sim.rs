@@ -13,7 +13,7 @@ use crate::kernels::Kernel;
 use crate::particles::Domain;
 use crate::sim::{
     lattice_volume, Checkpoint, DensityForm, FrontProbe, Params, SchemeName, SimError, Simulation,
-    ViscousOperator,
+    ViscousOperator, VoronoiViscous,
 };
 
 pyo3::create_exception!(
@@ -77,7 +77,7 @@ impl PySimulation {
         x, v, m, fluid, lo, hi, periodic, *, spacing, h, kernel, skin, rho0, c0, gamma,
         background, clamp, nu, alpha, viscous_operator, body, cfl, visc_cfl, force_cfl,
         dt, min_distance, front, scheme, workers = None, density = "summation", delta = 0.1,
-        rho = None
+        rho = None, eta = 1.0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -113,6 +113,7 @@ impl PySimulation {
         density: &str,
         delta: f64,
         rho: Option<PyReadonlyArray1<'_, f64>>,
+        eta: f64,
     ) -> PyResult<Self> {
         let rho = rho.map(|r| as_slice(&r).map(<[f64]>::to_vec)).transpose()?;
         let x = as_points::<2>(&x)?.to_vec();
@@ -133,7 +134,13 @@ impl PySimulation {
         p.clamp = clamp;
         p.nu = nu;
         p.alpha = alpha;
-        p.viscous = ViscousOperator::from_name(viscous_operator)?;
+        p.scheme = SchemeName::from_name(scheme)?;
+        if p.scheme == SchemeName::Voronoi {
+            p.voronoi_viscous = VoronoiViscous::from_name(viscous_operator)?;
+        } else {
+            p.viscous = ViscousOperator::from_name(viscous_operator)?;
+        }
+        p.eta = eta;
         p.body = body;
         p.time_step.acoustic = cfl;
         p.time_step.viscous = visc_cfl;
@@ -145,7 +152,6 @@ impl PySimulation {
             floor_y,
             band,
         });
-        p.scheme = SchemeName::from_name(scheme)?;
         p.density = DensityForm::from_name(density, delta)?;
         let dom = Domain::new(lo, hi, periodic)?;
         let pool = match workers {

@@ -27,13 +27,12 @@
 //! 5. [`Scheme::forces`]: fluid accelerations from pressure and viscosity (walls
 //!    included as particles), then the body force.
 //!
-//! [`sph::Sph`] is the SPH scheme (`1/V_a = Σ_b W_ab`, eq. 4.17). A Voronoi scheme
-//! implements the same trait: `volumes` = areas of the Voronoi cells (closed at the free
-//! surface and walls as that scheme chooses), `forces` = `Σ_b p_b ∂V_b/∂r_a` from the
-//! exact volume derivatives plus its FEM Laplacian viscosity; it may keep its own
-//! triangulation as scheme state, and it gets the Verlet list and kernel for the wall
-//! extrapolation. It needs no change to the state, integrator, walls, monitors, outputs
-//! or restart.
+//! [`sph::Sph`] is the SPH scheme (`1/V_a = Σ_b W_ab`, eq. 4.17); [`voronoi::Voronoi`]
+//! the document's Voronoi scheme (`V_a` = closed Voronoi cell, `Σ_b p_b ∂V_b/∂r_a` with
+//! the exact volume derivatives, lumped FEM viscosity), keeping its triangulation as
+//! scheme state (repaired by flips every step); the kernel and Verlet list serve it only
+//! for the wall extrapolation. Neither needs a change to the state, integrator, walls,
+//! monitors, outputs or restart.
 //!
 //! # Free surface
 //!
@@ -67,6 +66,7 @@ pub mod integrator;
 pub mod monitors;
 pub mod sph;
 pub mod state;
+pub mod voronoi;
 pub mod walls;
 
 #[cfg(test)]
@@ -79,6 +79,7 @@ pub use integrator::TimeStep;
 pub use monitors::{FrontProbe, Monitors};
 pub use sph::{DensityForm, Sph, ViscousOperator};
 pub use state::{Metric, State};
+pub use voronoi::{Voronoi, VoronoiViscous};
 pub use walls::Walls;
 
 use crate::kernels::{FixedKernel, Kernel};
@@ -139,21 +140,21 @@ pub trait Scheme<const D: usize>: Send + Sync + std::fmt::Debug {
 pub enum SchemeName {
     /// [`sph::Sph`].
     Sph,
+    /// [`voronoi::Voronoi`] (2D).
+    Voronoi,
 }
 
 impl SchemeName {
     /// Parse a scheme name.
     ///
     /// # Errors
-    /// [`Error::InvalidInput`]; `"voronoi"` is named as not implemented yet.
+    /// [`Error::InvalidInput`] naming the accepted names.
     pub fn from_name(name: &str) -> Result<Self> {
         match name {
             "sph" => Ok(Self::Sph),
-            "voronoi" => Err(Error::InvalidInput(
-                "scheme \"voronoi\" is not implemented yet; use scheme=\"sph\"".into(),
-            )),
+            "voronoi" => Ok(Self::Voronoi),
             _ => Err(Error::InvalidInput(format!(
-                "unknown scheme {name:?}; expected \"sph\""
+                "unknown scheme {name:?}; expected \"sph\" or \"voronoi\""
             ))),
         }
     }
@@ -196,14 +197,19 @@ pub struct Params<const D: usize> {
     pub front: Option<FrontProbe>,
     /// Scheme.
     pub scheme: SchemeName,
-    /// SPH density: summation (default) or continuity with δ-SPH.
+    /// Density: summation (default) or continuity (SPH: with δ-SPH; Voronoi: exact,
+    /// `ρ_a V_a` constant).
     pub density: DensityForm,
+    /// Voronoi: disk radius closing the free-surface cells, in units of the spacing.
+    pub eta: f64,
+    /// Voronoi: viscous operator.
+    pub voronoi_viscous: VoronoiViscous,
 }
 
 impl<const D: usize> Params<D> {
     /// Defaults for spacing `dx`: Wendland C2, `h = 1.3 Δx`, skin `0.3 h`, `ρ₀ = 1`,
     /// `c₀ = 10`, `γ = 7`, no background pressure, no clamp, inviscid, Morris operator,
-    /// no body force, overlap below `Δx/2`.
+    /// no body force, overlap below `Δx/2`; Voronoi: `η = 1`, FEM viscosity.
     #[must_use]
     pub fn new(dx: f64) -> Self {
         Self {
@@ -225,6 +231,8 @@ impl<const D: usize> Params<D> {
             front: None,
             scheme: SchemeName::Sph,
             density: DensityForm::Summation,
+            eta: 1.0,
+            voronoi_viscous: VoronoiViscous::Fem,
         }
     }
 
@@ -432,6 +440,14 @@ impl<const D: usize> Simulation<D> {
                 viscous: params.viscous,
                 density: params.density,
             }),
+            SchemeName::Voronoi => Box::new(Voronoi::new(
+                n,
+                params.spacing,
+                params.eta,
+                particles.domain(),
+                params.voronoi_viscous,
+                params.density,
+            )?),
         };
         let walls = Walls::new(&fluid);
         let mut state = State::new(fluid, m, v);

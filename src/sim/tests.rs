@@ -436,10 +436,11 @@ fn bad_input_is_named() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("spacing"), "{e}");
-    assert!(SchemeName::from_name("voronoi")
+    assert_eq!(SchemeName::from_name("voronoi"), Ok(SchemeName::Voronoi));
+    assert!(SchemeName::from_name("nope")
         .unwrap_err()
         .to_string()
-        .contains("not implemented"));
+        .contains("expected \"sph\" or \"voronoi\""));
     assert!(ViscousOperator::from_name("nope").is_err());
     // a kernel support reaching half the period
     let mut p = Params::new(dx);

@@ -1,4 +1,5 @@
-"""Particle hydrodynamics: the SPH scheme of the document (§4.3.2), Adami walls,
+"""Particle hydrodynamics: the SPH scheme of the document (§4.3.2) and its Voronoi scheme
+(§4.3.1, §5.1, §8.1), Adami walls,
 kick–drift–kick time stepping, the scenarios of docs/definitions.md §5, and outputs a
 user can open (npz, VTU + PVD for ParaView, monitors.csv, pressure frames and GIF,
 checkpoints).
@@ -16,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import os
 
-from .config import PLANNED_SCHEMES, SCHEMES, VISCOUS_OPERATORS, SimConfig
+from .config import PLANNED_SCHEMES, SCHEMES, VISCOUS_OPERATORS, VORONOI_H_FACTOR, SimConfig
 from .driver import SimulationError, SimulationResult, run
 from .outputs import load_checkpoint, read_monitors
 from .scenarios import (
@@ -57,7 +58,7 @@ def simulate(
     resolution: int | None = None,
     t_end: float | None = None,
     viscosity: float | None = None,
-    viscous_operator: str = "morris",
+    viscous_operator: str | None = None,
     out: str | None = None,
     max_steps: int | None = None,
     output_every: float | None = None,
@@ -74,6 +75,7 @@ def simulate(
     density: str | None = None,
     delta: float = 0.1,
     keep_snapshots: bool = False,
+    eta: float = 1.0,
     **scenario_options,
 ) -> SimulationResult:
     """Run a particle simulation.
@@ -85,7 +87,9 @@ def simulate(
         ``"periodic-box"``, or a :class:`Setup` (e.g. from :func:`custom`, the user's own
         particles).
     scheme : str
-        ``"sph"``; ``"voronoi"`` is planned and rejected with a ``ValueError`` for now.
+        ``"sph"`` (document §4.3.2) or ``"voronoi"`` (the document's Voronoi particles,
+        §4.3.1, §5.1, §8.1: closed Voronoi cells, exact volume derivatives, lumped FEM
+        viscosity; docs/simulation.md). Every scenario runs with both.
     resolution : int, optional
         Particles across the characteristic width (dam break: the column width a;
         hydrostatic: the depth; Poiseuille: the gap; Taylor–Green, box: the side).
@@ -93,8 +97,9 @@ def simulate(
         End time in seconds (default: the scenario's).
     viscosity : float, optional
         Kinematic viscosity ν in m²/s (0 = inviscid; default: the scenario's).
-    viscous_operator : str
-        ``"morris"`` or ``"monaghan"``.
+    viscous_operator : str, optional
+        SPH: ``"morris"`` (default) or ``"monaghan"``; Voronoi: ``"fem"`` (default) or
+        ``"covolume"``.
     out : str, optional
         Output folder (snapshots, VTU/PVD, monitors.csv, frames, GIF, checkpoint). It is
         created and checked for writing before any step.
@@ -122,6 +127,8 @@ def simulate(
         ``delta``); default: the scenario's.
     keep_snapshots : bool
         Also keep every snapshot in memory (``result.snapshots``).
+    eta : float
+        Voronoi: radius of the disks closing the free-surface cells, in units of Δx.
     **scenario_options
         Passed to the scenario function (e.g. ``a=``, ``g=``, ``rho0=``).
 
@@ -150,7 +157,7 @@ def simulate(
         scheme=scheme, t_end=1.0, viscosity=viscosity, viscous_operator=viscous_operator,
         alpha=alpha, kernel=kernel, h_factor=h_factor, dt=dt, density=density, delta=delta,
         output_every=output_every,
-        monitor_every=monitor_every, max_steps=max_steps, seed=seed, workers=workers,
+        monitor_every=monitor_every, max_steps=max_steps, seed=seed, workers=workers, eta=eta,
     )
     cfg.validate()
     if isinstance(scenario, Setup):
@@ -166,6 +173,8 @@ def simulate(
         opts["kernel"] = kernel
         if h_factor is not None:
             opts["h_factor"] = h_factor
+        elif scheme == "voronoi":
+            opts["h_factor"] = VORONOI_H_FACTOR
         if scenario == "periodic-box":
             opts.setdefault("seed", seed)
         if resolution is not None:

@@ -11,9 +11,15 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-SCHEMES = ("sph",)
-PLANNED_SCHEMES = ("voronoi",)
-VISCOUS_OPERATORS = ("morris", "monaghan")
+SCHEMES = ("sph", "voronoi")
+PLANNED_SCHEMES: tuple = ()
+VISCOUS_OPERATORS = ("morris", "monaghan", "fem", "covolume")
+#: viscous operators of each scheme; the first is the default
+SCHEME_VISCOUS = {"sph": ("morris", "monaghan"), "voronoi": ("fem", "covolume")}
+#: h / Δx of a Voronoi run when none is given: the kernel serves only the wall
+#: extrapolation and the time-step rule there (its support, 2.6 Δx, reaches the fluid
+#: from the second wall layer)
+VORONOI_H_FACTOR = 1.3
 KERNELS = ("wendland", "cubic", "gaussian")
 DENSITIES = ("summation", "continuity")
 
@@ -25,15 +31,18 @@ class SimConfig:
     Parameters
     ----------
     scheme : str
-        ``"sph"`` (kernel-sum volumes, document §4.3.2). ``"voronoi"`` is planned and
-        rejected for now.
+        ``"sph"`` (kernel-sum volumes, document §4.3.2) or ``"voronoi"`` (closed Voronoi
+        cells with exact volume derivatives and a FEM viscosity, document §4.3.1, §5.1,
+        §8.1; docs/simulation.md).
     t_end : float
         Simulated time to reach (seconds).
     viscosity : float or None
         Kinematic viscosity ν (m²/s); 0 is inviscid; None takes the scenario's value.
-    viscous_operator : str
-        ``"morris"`` (Morris et al. 1997 / document eq. 5.5 with Brookshaw's factor 2) or
-        ``"monaghan"`` (Monaghan 2005 / Cleary 1998).
+    viscous_operator : str or None
+        SPH: ``"morris"`` (Morris et al. 1997 / document eq. 5.5 with Brookshaw's factor
+        2) or ``"monaghan"`` (Monaghan 2005 / Cleary 1998). Voronoi: ``"fem"`` (lumped P1
+        Laplacian on the current triangulation) or ``"covolume"``. None: the scheme's
+        first.
     alpha : float or None
         Artificial viscosity α (Monaghan 1992); None: the scenario's value when the run is
         inviscid, 0 when a physical viscosity is given.
@@ -62,12 +71,14 @@ class SimConfig:
         Seed of random initial data (periodic box).
     workers : int or None
         Threads for the Rust core (None: all cores, or RAYON_NUM_THREADS).
+    eta : float
+        Voronoi: radius of the disks closing the free-surface cells, in units of Δx.
     """
 
     scheme: str = "sph"
     t_end: float = 1.0
     viscosity: float | None = None
-    viscous_operator: str = "morris"
+    viscous_operator: str | None = None
     alpha: float | None = None
     kernel: str = "wendland"
     density: str | None = None
@@ -83,21 +94,21 @@ class SimConfig:
     max_steps: int | None = None
     seed: int = 0
     workers: int | None = None
+    eta: float = 1.0
     extra: dict = field(default_factory=dict)
 
     def validate(self) -> SimConfig:
         """Check every option; raise ``ValueError`` naming the first bad one."""
-        if self.scheme in PLANNED_SCHEMES:
-            raise ValueError(
-                f"scheme {self.scheme!r} is not implemented yet; available: {SCHEMES}"
-            )
         if self.scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {self.scheme!r}; expected one of {SCHEMES}")
-        if self.viscous_operator not in VISCOUS_OPERATORS:
+        ops = SCHEME_VISCOUS[self.scheme]
+        if self.viscous_operator is not None and self.viscous_operator not in ops:
             raise ValueError(
-                f"unknown viscous_operator {self.viscous_operator!r}; "
-                f"expected one of {VISCOUS_OPERATORS}"
+                f"unknown viscous_operator {self.viscous_operator!r} for scheme "
+                f"{self.scheme!r}; expected one of {ops}"
             )
+        if not (math.isfinite(float(self.eta)) and self.eta > 0):
+            raise ValueError(f"eta must be finite and > 0, got {self.eta}")
         if self.kernel not in KERNELS:
             raise ValueError(f"unknown kernel {self.kernel!r}; expected one of {KERNELS}")
         if self.density is not None and self.density not in DENSITIES:
@@ -126,6 +137,11 @@ class SimConfig:
         if int(self.seed) != self.seed:
             raise ValueError(f"seed must be an integer, got {self.seed}")
         return self
+
+    @property
+    def viscous(self) -> str:
+        """The viscous operator used: the given one or the scheme's default."""
+        return self.viscous_operator or SCHEME_VISCOUS[self.scheme][0]
 
     def to_dict(self) -> dict:
         """The options as a JSON-able dict."""

@@ -79,23 +79,30 @@ def build(setup: Setup, cfg: SimConfig):
     hf = setup.h_factor
     h = hf * setup.spacing
     density = cfg.density or setup.density
-    # initial densities: what the summation gives a lattice particle of this mass
-    rho = np.ascontiguousarray(
-        setup.m / _core.sim_lattice_volume(setup.kernel, h, setup.spacing), dtype=float
-    )
+    m = np.asarray(setup.m, dtype=float)
+    if cfg.scheme == "voronoi":
+        # a lattice particle's Voronoi cell is Δx²: masses made as ρ·V_lattice(kernel)
+        # become ρ·Δx², so the initial densities are the scenario's
+        vcell = setup.spacing**2
+        if setup.mass_volume is not None:
+            m = m * (vcell / setup.mass_volume)
+    else:
+        # what the summation gives a lattice particle of this mass
+        vcell = _core.sim_lattice_volume(setup.kernel, h, setup.spacing)
+    rho = np.ascontiguousarray(m / vcell, dtype=float)
     kw = {
         "spacing": setup.spacing, "h": h, "kernel": setup.kernel, "skin": cfg.skin_factor * h,
         "rho0": setup.rho0, "c0": setup.c0, "gamma": 7, "background": setup.background,
-        "clamp": setup.clamp, "nu": nu, "alpha": alpha, "viscous_operator": cfg.viscous_operator,
+        "clamp": setup.clamp, "nu": nu, "alpha": alpha, "viscous_operator": cfg.viscous,
         "body": tuple(float(b) for b in setup.body), "cfl": cfg.cfl, "visc_cfl": cfg.visc_cfl,
         "force_cfl": cfg.force_cfl, "dt": cfg.dt, "min_distance": 0.5 * setup.spacing,
         "front": setup.front, "scheme": cfg.scheme, "workers": cfg.workers, "density": density,
-        "delta": float(cfg.delta), "rho": rho,
+        "delta": float(cfg.delta), "rho": rho, "eta": float(cfg.eta),
     }
     sim = _core.Simulation2D(
         np.ascontiguousarray(setup.x, dtype=float),
         np.ascontiguousarray(setup.v, dtype=float),
-        np.ascontiguousarray(setup.m, dtype=float),
+        np.ascontiguousarray(m, dtype=float),
         np.ascontiguousarray(setup.fluid, dtype=bool),
         tuple(float(c) for c in setup.lo),
         tuple(float(c) for c in setup.hi),
@@ -105,12 +112,15 @@ def build(setup: Setup, cfg: SimConfig):
     params = dict(setup.params)
     params.update(
         scenario=setup.name, scheme=cfg.scheme, dx=setup.spacing, h=h, h_factor=hf,
-        kernel=setup.kernel, nu=nu, alpha=alpha, viscous_operator=cfg.viscous_operator,
+        kernel=setup.kernel, nu=nu, alpha=alpha, viscous_operator=cfg.viscous,
         background=setup.background, clamp=setup.clamp, gamma=7, rho0=setup.rho0,
         c0=setup.c0, body=list(setup.body), n_fluid=setup.n_fluid, n_wall=setup.n_wall,
         skin=cfg.skin_factor * h, walls="Adami, Hu & Adams (2012)", density=density,
-        delta=float(cfg.delta) if density == "continuity" else None,
+        delta=float(cfg.delta) if density == "continuity" and cfg.scheme == "sph" else None,
     )
+    if cfg.scheme == "voronoi":
+        params.update(eta=float(cfg.eta), walls="wall particles as Voronoi cells, Adami "
+                      "pressure", volume="closed Voronoi cell")
     return sim, params
 
 
@@ -284,7 +294,7 @@ def run(
         if frames and setup.name == "dam-break":
             files["front_plot"] = plots.front_plot(
                 os.path.join(out, "front.png"),
-                {f"SPH, {setup.params['a'] / setup.spacing:.0f} particles across a": monitors},
+                {f"{cfg.scheme.upper() if cfg.scheme == 'sph' else 'Voronoi'}, {setup.params['a'] / setup.spacing:.0f} particles across a": monitors},
                 setup.params["a"], setup.params["g"],
             )
     st = sim.state()

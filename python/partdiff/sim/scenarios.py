@@ -53,6 +53,10 @@ class Setup:
         Physical parameters reported in ``run.params``.
     t_end : float
         Default end time.
+    mass_volume : float or None
+        The lattice volume the masses were made with (``m = ρ V``), so that another
+        scheme can make them ``ρ`` times its own lattice volume (the Voronoi cell Δx²);
+        None when the caller gave the masses (used as they are).
     """
 
     name: str
@@ -77,6 +81,7 @@ class Setup:
     front: tuple | None = None
     params: dict = field(default_factory=dict)
     t_end: float = 1.0
+    mass_volume: float | None = None
 
     @property
     def n_fluid(self) -> int:
@@ -173,6 +178,7 @@ def _tank_setup(name, fluid, nx_tank, ny_tank, dx, hf, kernel, rho0, c0, g, dept
         clamp=True,
         body=(0.0, -g),
         kernel=kernel,
+        mass_volume=vlat,
         **kw,
     )
 
@@ -293,7 +299,7 @@ def poiseuille(
         name="poiseuille", x=x, v=np.zeros_like(x), m=np.full(len(x), rho0 * vlat),
         fluid=fl, lo=(0.0, -layers * dx), hi=(nx * dx, L + layers * dx), periodic=(True, False),
         spacing=dx, h_factor=h_factor, rho0=rho0, c0=c0, body=(F, 0.0), nu=nu,
-        kernel=kernel,
+        kernel=kernel, mass_volume=vlat,
     )
     s.params = {"L": L, "nu": nu, "F": F, "rho0": rho0, "c0": c0, "v_max": vmax,
                 "t_visc": L**2 / nu}
@@ -341,7 +347,7 @@ def taylor_green(
         name="taylor-green", x=x, v=v, m=np.full(len(x), rho0 * vlat),
         fluid=np.ones(len(x), dtype=bool), lo=(0.0, 0.0), hi=(L, L), periodic=(True, True),
         spacing=dx, h_factor=h_factor, rho0=rho0, c0=10.0 * U, background=pb, nu=nu,
-        kernel=kernel,
+        kernel=kernel, mass_volume=vlat,
     )
     s.params = {"L": L, "U": U, "Re": Re, "nu": nu, "rho0": rho0, "c0": 10.0 * U,
                 "background": pb, "decay_rate": 16 * np.pi**2 * nu / L**2}
@@ -387,7 +393,7 @@ def periodic_box(
     s = Setup(
         name="periodic-box", x=x, v=v, m=np.full(len(x), rho0 * vlat),
         fluid=np.ones(len(x), dtype=bool), lo=(0.0, 0.0), hi=(L, L), periodic=(True, True),
-        spacing=dx, h_factor=h_factor, rho0=rho0, c0=c0, background=pb, kernel=kernel,
+        spacing=dx, h_factor=h_factor, rho0=rho0, c0=c0, background=pb, kernel=kernel, mass_volume=vlat,
     )
     s.params = {"L": L, "U": U, "rho0": rho0, "c0": c0, "background": pb, "seed": seed}
     s.t_end = 0.5
@@ -534,7 +540,7 @@ def custom(
         h_factor=float(h_factor), rho0=float(rho0), c0=float(c0), background=float(background),
         clamp=bool(clamp), body=(float(g[0]), float(g[1])), nu=float(viscosity),
         alpha=(0.1 if viscosity == 0 else 0.0) if alpha is None else float(alpha),
-        kernel=kernel,
+        kernel=kernel, mass_volume=vlat if masses is None else None,
     )
     s.params = {"rho0": float(rho0), "c0": float(c0), "g": g.tolist(), "spacing": dx}
     s.t_end = float(t_end)

@@ -1,0 +1,226 @@
+"""The Voronoi scheme (document §4.3.1, §5.1, §8.1) on the simulation engine: exact
+momentum balance, energy drift that shrinks with the time step, the hydrostatic tank,
+and every scenario running with ``scheme="voronoi"``. The analytic comparisons
+(Poiseuille, Taylor–Green, dam break) are in ``test_sim_validation.py`` (slow)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+import partdiff as pdf
+from partdiff.sim import SimConfig, custom, scenarios
+from partdiff.sim.driver import build
+
+
+def _random_periodic(n=150, seed=0, background=3.0):
+    rng = np.random.default_rng(seed)
+    # random points at least 0.3 spacing apart (the engine refuses overlaps below 0.5 dx)
+    dx = 1.0 / np.sqrt(n)
+    pts = []
+    while len(pts) < n:
+        p = rng.random(2)
+        if all(
+            np.hypot(*((p - q + 0.5) % 1.0 - 0.5)) > 0.55 * dx for q in pts
+        ):
+            pts.append(p)
+    x = np.array(pts)
+    v = rng.uniform(-1, 1, size=x.shape)
+    v -= v.mean(axis=0)
+    return custom(x, velocities=v, spacing=dx, box=(0, 0, 1, 1), periodic=(True, True),
+                  gravity=(0.0, 0.0), rho0=1.0, c0=10.0, background=background, clamp=False)
+
+
+def test_total_pressure_force_is_zero_on_a_random_periodic_set():
+    for seed in (0, 1, 2):
+        setup = _random_periodic(seed=seed)
+        sim, _ = build(setup, SimConfig(scheme="voronoi").validate())
+        st = sim.state()
+        f = st["m"][:, None] * st["acc"]
+        # the densities vary widely, so do the forces: Σ_a F_a = Σ_b p_b Σ_a ∂V_b/∂r_a = 0
+        assert np.abs(f).sum() > 1.0
+        assert np.abs(f.sum(axis=0)).max() <= 1e-13 * np.abs(f).sum(), seed
+
+
+def test_periodic_box_conserves_linear_momentum_over_1000_steps():
+    run = pdf.simulate("periodic-box", scheme="voronoi", resolution=16, max_steps=1000,
+                       t_end=10.0, progress=False, frames=False)
+    mon = run.monitors
+    assert int(mon["step"][-1]) == 1000
+    m, v = run.state["m"], run.state["v"]
+    scale = float((m * np.hypot(v[:, 0], v[:, 1])).sum())
+    drift = max(np.abs(mon["momentum_x"] - mon["momentum_x"][0]).max(),
+                np.abs(mon["momentum_y"] - mon["momentum_y"][0]).max())
+    assert drift <= 1e-12 * scale, (drift, scale)
+
+
+def _energy_drift(dt):
+    run = pdf.simulate("periodic-box", scheme="voronoi", resolution=12, dt=dt, t_end=0.1,
+                       progress=False, frames=False)
+    mon = run.monitors
+    e = mon["kinetic"] + mon["internal"]
+    return float(np.abs(e - e[0]).max() / mon["kinetic"][0]), run
+
+
+def test_periodic_box_energy_drift_shrinks_with_the_time_step():
+    run = pdf.simulate("periodic-box", scheme="voronoi", resolution=12, max_steps=1,
+                       progress=False, frames=False)
+    dt0 = run.params["dt0"]
+    drifts = [_energy_drift(dt0 * f)[0] for f in (1.0, 0.5, 0.25)]
+    # kick-drift-kick is second order: halving dt quarters the energy error (measured:
+    # 0.98 %, 0.24 %, 0.061 % of the initial kinetic energy over t = 0.1, 58 steps at dt0)
+    assert drifts[0] < 0.02, drifts
+    for a, b in itertools.pairwise(drifts):
+        assert b < 0.35 * a, drifts
+
+
+def test_hydrostatic_tank_settles_to_the_hydrostatic_pressure():
+    n, g, H = 16, 9.81, 1.0
+    run = pdf.simulate("hydrostatic", scheme="voronoi", resolution=n, t_end=2.0,
+                       progress=False, frames=False)
+    mon, st = run.monitors, run.state
+    late = mon["t"] > 1.0
+    assert mon["max_speed"][late].max() < 0.01 * np.sqrt(g * H)
+    fl = st["fluid"]
+    y, p = st["x"][fl, 1], st["p"][fl]
+    dx = H / n
+    below = y < H - 2 * dx
+    exact = run.params["rho0"] * g * (H - y[below])
+    err = np.abs(p[below] - exact) / exact
+    assert err.max() < 0.02, err.max()
+
+
+@pytest.mark.parametrize(
+    "scenario, kw",
+    [
+        ("dam-break", {"resolution": 8}),
+        ("poiseuille", {"resolution": 8}),
+        ("taylor-green", {"resolution": 12}),
+        ("periodic-box", {"resolution": 8}),
+        ("hydrostatic", {"resolution": 6, "viscous_operator": "covolume"}),
+    ],
+)
+def test_every_scenario_runs_with_voronoi(scenario, kw, tmp_path):
+    run = pdf.simulate(scenario, scheme="voronoi", max_steps=20, out=str(tmp_path),
+                       progress=False, frames=scenario == "dam-break", **kw)
+    assert run.params["scheme"] == "voronoi" and run.steps == 20
+    assert np.isfinite(run.state["x"]).all() and np.isfinite(run.state["p"]).all()
+    assert (tmp_path / "particles.pvd").exists() and (tmp_path / "checkpoint.npz").exists()
+    if scenario == "dam-break":
+        assert (tmp_path / "pressure.gif").exists()
+
+
+def test_voronoi_restart_continues_bit_for_bit(tmp_path):
+    full = pdf.simulate("dam-break", scheme="voronoi", resolution=6, max_steps=30,
+                        progress=False, frames=False)
+    pdf.simulate("dam-break", scheme="voronoi", resolution=6, max_steps=12,
+                 out=str(tmp_path), progress=False, frames=False)
+    cont = pdf.simulate(restart=str(tmp_path), max_steps=30, progress=False, frames=False)
+    assert np.array_equal(cont.state["x"], full.state["x"])
+    assert np.array_equal(cont.state["v"], full.state["v"])
+
+
+def test_user_geometry_runs_with_voronoi():
+    f = scenarios.lattice(8, 8, 0.1)
+    w = np.vstack([scenarios.lattice(14, 3, 0.1, -0.3, -0.3),
+                   scenarios.lattice(3, 8, 0.1, -0.3, 0.0),
+                   scenarios.lattice(3, 8, 0.1, 0.8, 0.0)])
+    setup = custom(f, w, spacing=0.1, rho0=1000.0)
+    run = pdf.simulate(setup, scheme="voronoi", max_steps=10, progress=False, frames=False)
+    assert run.steps == 10 and np.isfinite(run.state["v"]).all()
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"viscous_operator": "morris"}, "unknown viscous_operator 'morris' for scheme"),
+        ({"eta": 0.0}, "eta must be finite and > 0"),
+        ({"eta": float("nan")}, "eta must be finite and > 0"),
+    ],
+)
+def test_bad_voronoi_options_raise(kw, match):
+    with pytest.raises(ValueError, match=match):
+        pdf.simulate("hydrostatic", scheme="voronoi", resolution=6, max_steps=1,
+                     progress=False, **kw)
+
+
+# ---- validation against analytic solutions and experiment (slow) -------------------
+
+VORONOI_BLOW_UP = (
+    "the plain Voronoi scheme has no mesh regularisation: the Lagrangian motion compresses "
+    "the lattice at the Taylor-Green stagnation points (nearest-neighbour distance 0.29 dx at "
+    "t = 0.22, aspect ratio of the cells > 10) and the run blows up at t = 0.23 (30 x 30); "
+    "the dam break loses a jet particle through the floor at T = 2.06 (20 across a)"
+)
+
+
+@pytest.mark.slow
+def test_voronoi_poiseuille_follows_the_series_and_reaches_the_parabola():
+    from partdiff.sim.validation import poiseuille_errors
+
+    s = pdf.sim.poiseuille(20)
+    tv = s.params["t_visc"]
+    run = pdf.simulate("poiseuille", scheme="voronoi", resolution=20, t_end=tv,
+                       output_every=0.05 * tv, keep_snapshots=True, progress=False,
+                       frames=False)
+    errs = poiseuille_errors(run)
+
+    def at(frac):
+        k = min(errs, key=lambda t: abs(t - frac))
+        assert abs(k - frac) < 0.01
+        return errs[k]
+
+    # measured (relative L2 of v_x against the series): 0.25 %, 0.15 %, 0.07 % at
+    # t = 0.1, 0.2, 0.5 L²/ν and 0.06 % at L²/ν (the lattice stays a lattice, and the
+    # FEM Laplacian of the square lattice is exact on the parabola)
+    for frac in (0.1, 0.2, 0.5):
+        assert at(frac) < 0.005, (frac, errs)
+    assert at(1.0) < 0.0015, errs
+
+
+@pytest.mark.slow
+def test_voronoi_taylor_green_decay_rate_before_the_lattice_collapses():
+    from partdiff.sim.validation import decay_rate
+
+    run = pdf.simulate("taylor-green", scheme="voronoi", resolution=30, t_end=0.15,
+                       progress=False, frames=False)
+    rate = decay_rate(run.monitors) / run.params["decay_rate"]
+    # measured 0.994 over t in [0, 0.15]
+    assert abs(rate - 1) < 0.02, rate
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=VORONOI_BLOW_UP, strict=True, raises=pdf.SimulationError)
+def test_voronoi_taylor_green_runs_to_t_1():
+    pdf.simulate("taylor-green", scheme="voronoi", resolution=30, progress=False,
+                 frames=False)
+
+
+@pytest.mark.slow
+def test_voronoi_dam_break_front_until_t_2():
+    import math
+
+    from partdiff.sim.validation import experiment_lead, front_at
+
+    a, g = 0.05715, 9.81
+    run = pdf.simulate("dam-break", scheme="voronoi", resolution=20,
+                       t_end=2.0 / math.sqrt(2 * g / a), progress=False, frames=False)
+    T = np.linspace(0.0, 2.0, 41)
+    z = front_at(run.monitors, a, g, T)
+    # the front moves out monotonically; not tuned to the experiment. Measured Z/a:
+    # 1.34 at T = 1, 2.17 at T = 2; Z - Z_exp between -0.12 a and +0.05 a
+    assert np.all(np.diff(z) >= -1e-9) and z[-1] > 2.0, z
+    for _tt, dz in experiment_lead(run.monitors, a, g, T_max=2.0).values():
+        assert np.all(np.abs(dz) < 0.2), dz
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=VORONOI_BLOW_UP, strict=True, raises=pdf.SimulationError)
+def test_voronoi_dam_break_runs_to_t_3():
+    import math
+
+    a, g = 0.05715, 9.81
+    pdf.simulate("dam-break", scheme="voronoi", resolution=20,
+                 t_end=3.0 / math.sqrt(2 * g / a), progress=False, frames=False)
