@@ -138,6 +138,7 @@ def test_user_geometry_runs_with_voronoi():
         ({"viscous_operator": "morris"}, "unknown viscous_operator 'morris' for scheme"),
         ({"eta": 0.0}, "eta must be finite and > 0"),
         ({"eta": float("nan")}, "eta must be finite and > 0"),
+        ({"transport": 1.0}, "scheme 'voronoi' has none"),
     ],
 )
 def test_bad_voronoi_options_raise(kw, match):

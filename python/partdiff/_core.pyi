@@ -297,6 +297,7 @@ class Simulation2D:
         density: str = "summation",
         delta: float = 0.1,
         rho: _F64 | None = None,
+        transport: float | None = None,
         eta: float = 1.0,
     ) -> Simulation2D: ...
     def advance(self, max_steps: int, t_end: float) -> int: ...

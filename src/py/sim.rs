@@ -77,7 +77,7 @@ impl PySimulation {
         x, v, m, fluid, lo, hi, periodic, *, spacing, h, kernel, skin, rho0, c0, gamma,
         background, clamp, nu, alpha, viscous_operator, body, cfl, visc_cfl, force_cfl,
         dt, min_distance, front, scheme, workers = None, density = "summation", delta = 0.1,
-        rho = None, eta = 1.0
+        rho = None, transport = None, eta = 1.0
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -113,6 +113,7 @@ impl PySimulation {
         density: &str,
         delta: f64,
         rho: Option<PyReadonlyArray1<'_, f64>>,
+        transport: Option<f64>,
         eta: f64,
     ) -> PyResult<Self> {
         let rho = rho.map(|r| as_slice(&r).map(<[f64]>::to_vec)).transpose()?;
@@ -153,6 +154,7 @@ impl PySimulation {
             band,
         });
         p.density = DensityForm::from_name(density, delta)?;
+        p.transport = transport;
         let dom = Domain::new(lo, hi, periodic)?;
         let pool = match workers {
             Some(0) => return Err(PyValueError::new_err("workers must be >= 1")),

@@ -15,6 +15,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import os
 
 from .config import PLANNED_SCHEMES, SCHEMES, VISCOUS_OPERATORS, VORONOI_H_FACTOR, SimConfig
@@ -74,6 +75,7 @@ def simulate(
     dt: float | None = None,
     density: str | None = None,
     delta: float = 0.1,
+    transport: bool | float | None = None,
     keep_snapshots: bool = False,
     eta: float = 1.0,
     **scenario_options,
@@ -125,6 +127,10 @@ def simulate(
     density, delta
         ``"summation"`` (the document's) or ``"continuity"`` (δ-SPH with coefficient
         ``delta``); default: the scenario's.
+    transport : bool or float, optional
+        The SPH transport-velocity correction (Adami, Hu & Adams 2013) for flows without
+        a free surface: its background pressure in units of ρ₀c₀² (True: 1, the paper's;
+        False: off); default: the scenario's (Taylor–Green: 5, elsewhere off).
     keep_snapshots : bool
         Also keep every snapshot in memory (``result.snapshots``).
     eta : float
@@ -156,6 +162,7 @@ def simulate(
     cfg = SimConfig(
         scheme=scheme, t_end=1.0, viscosity=viscosity, viscous_operator=viscous_operator,
         alpha=alpha, kernel=kernel, h_factor=h_factor, dt=dt, density=density, delta=delta,
+        transport=transport,
         output_every=output_every,
         monitor_every=monitor_every, max_steps=max_steps, seed=seed, workers=workers, eta=eta,
     )
@@ -169,6 +176,10 @@ def simulate(
             raise ValueError(
                 f"unknown scenario {scenario!r}; expected one of {sorted(SCENARIOS)} or a Setup"
             )
+        if scheme == "voronoi" and transport not in (None, False, 0):
+            raise ValueError(
+                "transport is the SPH transport-velocity correction; scheme 'voronoi' has none"
+            )
         opts = dict(scenario_options)
         opts["kernel"] = kernel
         if h_factor is not None:
@@ -179,6 +190,14 @@ def simulate(
             opts.setdefault("seed", seed)
         if resolution is not None:
             opts["resolution"] = resolution
+        if transport is not None and "transport" in inspect.signature(SCENARIOS[scenario]).parameters:
+            # the scenario sets its equation of state for it (e.g. Taylor–Green's background)
+            opts["transport"] = float(transport)
+            cfg.transport = None
+        elif scheme == "voronoi" and "transport" in inspect.signature(SCENARIOS[scenario]).parameters:
+            # no transport velocity in the Voronoi scheme: the scenario keeps its
+            # background pressure in the equation of state (Taylor–Green: ρ₀U²)
+            opts["transport"] = 0.0
         try:
             setup = SCENARIOS[scenario](**opts)
         except TypeError as exc:

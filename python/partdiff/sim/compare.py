@@ -122,6 +122,10 @@ def to_markdown(rows: list) -> str:
          "**noisy timings** (shared machine, whatever build is installed): compare them only "
          "on a quiet machine with a release build."),
         "",
+        ("Taylor–Green is fitted over a short window only: the Voronoi scheme (no mesh "
+         "regularisation) blows up at t ≈ 0.23 at 30 × 30 (docs/simulation.md); the SPH "
+         "rate over the full run t ≤ 1 is in the README."),
+        "",
         ("| case | resolution | fluid particles | measure | SPH | Voronoi | "
          "SPH particle-steps/CPU-s | Voronoi particle-steps/CPU-s |"),
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
