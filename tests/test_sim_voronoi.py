@@ -153,8 +153,8 @@ VORONOI_BLOW_UP = (
     "the plain Voronoi scheme has no mesh regularisation: the Lagrangian motion compresses "
     "the lattice at the Taylor-Green stagnation points (nearest-neighbour distance 0.29 dx at "
     "t = 0.22, aspect ratio of the cells > 10) and the run blows up at t = 0.23 (30 x 30); "
-    "in the dam break (20 across a) a surge particle jumps out of the tank within one step "
-    "at T = 2.06 (a geometry event, not diagnosed)"
+    "in the dam break (20 across a) a particle near the floor is shot downwards (-37 m/s) "
+    "and leaves the tank through the floor's wall layers at T = 2.9 (cause not diagnosed)"
 )
 
 
