@@ -128,14 +128,20 @@ impl ParticleSet<2> {
     pub fn curve_dual(&self) -> Result<&Dual> {
         try_init(&self.cells.dual, || match self.closure()? {
             Closure::Box(rect) => Dual::from_triangulation(self.curve_triangulation()?, rect),
-            Closure::Periodic(rect) => Dual::periodic_with(self.curve_points(), rect, |p| {
-                Ok(Triangulation::new(p)?.triangles)
-            })
-            .map_err(|e| match e {
-                // name the caller's indices for duplicates
-                Error::Duplicate { .. } => Triangulation::new(&self.points).err().unwrap_or(e),
-                e => e,
-            }),
+            // in the exact frame of the points (any scale), partdiff's Delaunay inside
+            Closure::Periodic(rect) => {
+                Dual::periodic(self.curve_points(), rect).map_err(|e| match e {
+                    // name the caller's indices for duplicates (reported on curve labels,
+                    // or as a ghost falling on an original)
+                    Error::Duplicate { .. } | Error::InvalidInput(_) => {
+                        match Triangulation::new(&self.points) {
+                            Err(d @ Error::Duplicate { .. }) => d,
+                            _ => e,
+                        }
+                    }
+                    e => e,
+                })
+            }
         })
     }
 

@@ -215,8 +215,9 @@ impl PyKdTree {
         self.period.clone()
     }
 
-    /// k nearest neighbours: `(d, i)` of shape `(len(x), k)`; missing are `(inf, n)`.
-    /// Minkowski exponent `p`, approximation `eps`.
+    /// k nearest neighbours: `(d, i)` of shape `(len(x), min(k, n))`; missing are
+    /// `(inf, n)` (the Python layer pads the columns beyond `n`). Minkowski exponent `p`,
+    /// approximation `eps`.
     #[pyo3(signature = (x, k, distance_upper_bound, workers, p = 2.0, eps = 0.0))]
     fn query<'py>(
         &self,
@@ -229,8 +230,9 @@ impl PyKdTree {
         eps: f64,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, IdxArray2<'py>)> {
         let m = x.shape()[0];
+        let k = k.min(dispatch!(&self.tree, t, t.len()));
         if m.checked_mul(k).is_none_or(|s| s > isize::MAX as usize / 8) {
-            return Err(PyValueError::new_err(format!(
+            return Err(pyo3::exceptions::PyMemoryError::new_err(format!(
                 "output of {m} x {k} neighbours is too large"
             )));
         }
@@ -277,24 +279,24 @@ impl PyKdTree {
                 let (p, i) = py.detach(|| {
                     with_workers(workers, || {
                         if fast {
-                            t.within_batch::<u32>(q, radii)
+                            t.try_within_batch::<u32>(q, radii)
                         } else {
                             t.within_with::<u32>(q, radii, &metric, eps)
                         }
                     })
-                })?;
+                })??;
                 let i: Vec<i32> = bytemuck::allocation::cast_vec(i);
                 (p, i.into_pyarray(py).into_any())
             } else {
                 let (p, i) = py.detach(|| {
                     with_workers(workers, || {
                         if fast {
-                            t.within_batch::<usize>(q, radii)
+                            t.try_within_batch::<usize>(q, radii)
                         } else {
                             t.within_with::<usize>(q, radii, &metric, eps)
                         }
                     })
-                })?;
+                })??;
                 (p, usize_to_numpy(py, i).into_any())
             }
         });
@@ -359,7 +361,7 @@ impl PyKdTree {
         let out = dispatch2!(&self.tree, &other.tree, t, u, {
             let metric = self.metric::<D>(p)?;
             py.detach(|| with_workers(workers, || t.sparse_distances(u, r, &metric)))
-        })?;
+        })??;
         let mut i = Vec::with_capacity(out.len());
         let mut j = Vec::with_capacity(out.len());
         let mut v = Vec::with_capacity(out.len());
@@ -411,7 +413,7 @@ impl PyKdTree {
                     t.count_pairs(u, rs, &metric, &a, &b)
                 })
             })
-        })?;
+        })??;
         Ok(hist.into_pyarray(py))
     }
 

@@ -73,7 +73,13 @@ use rayon::prelude::*;
 use super::bowyer_watson::Builder;
 use super::hilbert::hilbert_order;
 use super::predicates::{in_circle_perturbed, lex_cmp, orient2d, strictly_between};
-use super::{Triangulation, MAX_COORDINATE, NONE};
+use super::{Triangulation, NONE};
+
+/// Largest coordinate magnitude the kinetic triangulation accepts: its incircle tests
+/// run on the raw coordinates (no rescaling frame), and the exact determinant is a
+/// degree-4 polynomial of coordinate differences, so `(2·2^250)^4` stays below
+/// `f64::MAX` and the exact expansions never overflow.
+pub const MAX_COORDINATE: f64 = 1.809_251_394_333_065_6e75;
 use crate::error::check_finite;
 use crate::{Error, Result};
 

@@ -350,7 +350,12 @@ impl<const D: usize> KdTree<D> {
     /// Every unordered pair `[i, j]` (`i < j`, original indices) of the tree's points
     /// within distance `r` under `metric` (approximation `eps`, module doc), sorted.
     #[must_use]
-    pub fn pairs_within(&self, r: f64, metric: &Metric<D>, eps: f64) -> Vec<[usize; 2]> {
+    pub(crate) fn pairs_within_in_frame(
+        &self,
+        r: f64,
+        metric: &Metric<D>,
+        eps: f64,
+    ) -> Vec<[usize; 2]> {
         if r.is_nan() || r < 0.0 {
             return Vec::new();
         }
@@ -375,7 +380,7 @@ impl<const D: usize> KdTree<D> {
     /// Every `(i, j, d)` with `i` a point of `self`, `j` one of `other` and
     /// `d = dist(i, j) <= r` under `metric`, sorted by `(i, j)`.
     #[must_use]
-    pub fn sparse_distances(
+    pub(crate) fn sparse_distances_in_frame(
         &self,
         other: &KdTree<D>,
         r: f64,
@@ -455,7 +460,7 @@ impl<const D: usize> KdTree<D> {
     /// # Panics
     /// If a weight table does not belong to its tree.
     #[must_use]
-    pub fn count_pairs(
+    pub(crate) fn count_pairs_in_frame(
         &self,
         other: &KdTree<D>,
         radii: &[f64],

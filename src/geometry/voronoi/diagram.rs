@@ -34,6 +34,7 @@ use super::clip::Polygon;
 use super::{coord, validate_triangles, Adjacency, Rect, NONE as ADJ_NONE};
 use crate::error::Result;
 use crate::geometry::delaunay::{Triangulation, NONE};
+use crate::geometry::frame::Frame;
 
 /// The unbounded Voronoi diagram in scipy's layout. Indices are `usize`; `−1` of scipy
 /// is [`NONE`].
@@ -261,7 +262,7 @@ pub fn cell_polygons(
                     continue; // cocircular diagonal: its face is a point
                 }
                 let pb = points[b];
-                poly.clip([pb[0] - pa[0], pb[1] - pa[1]], k);
+                poly.clip_towards(pa, pb, k);
             }
             poly.v
                 .iter()
@@ -285,7 +286,33 @@ pub fn box_cell_polygons(points: &[[f64; 2]], rect: Rect) -> Result<(Vec<usize>,
     rect.validate()?;
     super::check_inside(points, rect)?;
     let tri = Triangulation::new(points)?;
-    cell_polygons(points, &tri.triangles, points.len(), rect)
+    // the clipping and the in-circle tests in the exact frame (any scale)
+    let frame = Frame::for_predicates(points, &[rect.x0, rect.y0, rect.x1, rect.y1], "points")?;
+    let (ptr, verts) = cell_polygons(
+        &frame.points(points),
+        &tri.triangles,
+        points.len(),
+        frame_rect(frame, rect),
+    )?;
+    Ok((ptr, unscale_vertices(frame, verts)))
+}
+
+/// `rect` in `frame`.
+fn frame_rect(frame: Frame, rect: Rect) -> Rect {
+    Rect::new(
+        frame.to_frame(rect.x0),
+        frame.to_frame(rect.y0),
+        frame.to_frame(rect.x1),
+        frame.to_frame(rect.y1),
+    )
+}
+
+/// Polygon vertices from `frame` back to input coordinates.
+fn unscale_vertices(frame: Frame, mut verts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    if !frame.is_identity() {
+        verts.iter_mut().for_each(|v| *v = frame.vector(*v));
+    }
+    verts
 }
 
 /// Periodic cell polygons of `points` in the period `rect`: ghost images within a
@@ -302,25 +329,37 @@ pub fn periodic_cell_polygons(
     rect: Rect,
 ) -> Result<(Vec<usize>, Vec<[f64; 2]>)> {
     rect.validate()?;
+    crate::error::check_finite(points)?;
+    // everything in the exact frame (any scale); margins per axis
+    let frame = Frame::for_predicates(points, &[rect.x0, rect.y0, rect.x1, rect.y1], "points")?;
+    let scaled = frame.points(points);
+    let fr = frame_rect(frame, rect);
     #[allow(clippy::cast_precision_loss)]
-    let mut m = 4.0 * (rect.area() / points.len().max(1) as f64).sqrt();
+    let m0 = 4.0 * (fr.area() / points.len().max(1) as f64).sqrt();
+    let mut m = [m0.min(4.0 * fr.width()), m0.min(4.0 * fr.height())];
     for _ in 0..10 {
-        let ext = super::periodic_extension(points, rect, m)?;
+        let ext = super::periodic_extension_xy(&scaled, fr, m)?;
         let tri = Triangulation::new(&ext.points)?;
-        let needed = ext.margin_needed(&tri.triangles)?;
-        if needed <= ext.margin {
-            let g = 2.0 * ext.margin;
-            let start = Rect::new(rect.x0 - g, rect.y0 - g, rect.x1 + g, rect.y1 + g);
-            return cell_polygons(&ext.points, &tri.triangles, points.len(), start);
+        let needed = ext.margins_needed(&tri.triangles)?;
+        if needed[0] <= ext.margins[0] && needed[1] <= ext.margins[1] {
+            let (gx, gy) = (2.0 * ext.margins[0], 2.0 * ext.margins[1]);
+            let start = Rect::new(fr.x0 - gx, fr.y0 - gy, fr.x1 + gx, fr.y1 + gy);
+            let (ptr, verts) = cell_polygons(&ext.points, &tri.triangles, points.len(), start)?;
+            return Ok((ptr, unscale_vertices(frame, verts)));
         }
-        m = if needed.is_finite() {
-            (2.0 * m).max(1.05 * needed)
-        } else {
-            2.0 * m
-        };
+        for k in 0..2 {
+            if needed[k].is_nan() || needed[k] > m[k] {
+                m[k] = if needed[k].is_finite() {
+                    (2.0 * m[k]).max(1.05 * needed[k])
+                } else {
+                    2.0 * m[k]
+                };
+            }
+        }
     }
+    let m = [frame.length(m[0]), frame.length(m[1])];
     Err(crate::Error::InvalidInput(format!(
-        "periodic cells: no ghost margin up to {m} gives a closed triangulation"
+        "periodic cells: no ghost margins up to {m:?} give a closed triangulation"
     )))
 }
 

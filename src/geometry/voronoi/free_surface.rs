@@ -381,17 +381,16 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
     let (x1, t_right) = side(walls.x1, r, false);
     let (y0, t_bottom) = side(walls.y0, -r, true);
     let (y1, t_top) = side(walls.y1, r, false);
-    poly.v.clear();
+    // the box with its supporting lines, then the edge tags (wall or disk square)
+    poly.reset_rect(x0, y0, x1, y1);
     poly.tag.clear();
-    poly.v
-        .extend_from_slice(&[[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
     poly.tag
         .extend_from_slice(&[t_bottom, t_right, t_top, t_left]);
     for (k, e) in fan.iter().enumerate() {
         if dot(e.d, e.d) > 4.0 * ra2 {
             continue; // its bisector lies outside the disk
         }
-        poly.clip(e.d, k);
+        poly.clip_towards([0.0; 2], e.d, k);
     }
     let nv = poly.v.len();
     if ra2 == f64::INFINITY {
