@@ -1,4 +1,5 @@
-"""Particle hydrodynamics: the SPH scheme of the document (§4.3.2), Adami walls,
+"""Particle hydrodynamics: the SPH scheme of the document (§4.3.2) and its Voronoi scheme
+(§4.3.1, §5.1, §8.1), Adami walls,
 kick–drift–kick time stepping, the scenarios of docs/definitions.md §5, and outputs a
 user can open (npz, VTU + PVD for ParaView, monitors.csv, pressure frames and GIF,
 checkpoints).
@@ -17,7 +18,7 @@ import dataclasses
 import inspect
 import os
 
-from .config import PLANNED_SCHEMES, SCHEMES, VISCOUS_OPERATORS, SimConfig
+from .config import PLANNED_SCHEMES, SCHEMES, VISCOUS_OPERATORS, VORONOI_H_FACTOR, SimConfig
 from .driver import SimulationError, SimulationResult, run
 from .outputs import load_checkpoint, read_monitors
 from .scenarios import (
@@ -58,7 +59,7 @@ def simulate(
     resolution: int | None = None,
     t_end: float | None = None,
     viscosity: float | None = None,
-    viscous_operator: str = "morris",
+    viscous_operator: str | None = None,
     out: str | None = None,
     max_steps: int | None = None,
     output_every: float | None = None,
@@ -76,6 +77,7 @@ def simulate(
     delta: float = 0.1,
     transport: bool | float | None = None,
     keep_snapshots: bool = False,
+    eta: float = 1.0,
     **scenario_options,
 ) -> SimulationResult:
     """Run a particle simulation.
@@ -87,7 +89,9 @@ def simulate(
         ``"periodic-box"``, or a :class:`Setup` (e.g. from :func:`custom`, the user's own
         particles).
     scheme : str
-        ``"sph"``; ``"voronoi"`` is planned and rejected with a ``ValueError`` for now.
+        ``"sph"`` (document §4.3.2) or ``"voronoi"`` (the document's Voronoi particles,
+        §4.3.1, §5.1, §8.1: closed Voronoi cells, exact volume derivatives, lumped FEM
+        viscosity; docs/simulation.md). Every scenario runs with both.
     resolution : int, optional
         Particles across the characteristic width (dam break: the column width a;
         hydrostatic: the depth; Poiseuille: the gap; Taylor–Green, box: the side).
@@ -95,8 +99,9 @@ def simulate(
         End time in seconds (default: the scenario's).
     viscosity : float, optional
         Kinematic viscosity ν in m²/s (0 = inviscid; default: the scenario's).
-    viscous_operator : str
-        ``"morris"`` or ``"monaghan"``.
+    viscous_operator : str, optional
+        SPH: ``"morris"`` (default) or ``"monaghan"``; Voronoi: ``"fem"`` (default) or
+        ``"covolume"``.
     out : str, optional
         Output folder (snapshots, VTU/PVD, monitors.csv, frames, GIF, checkpoint). It is
         created and checked for writing before any step.
@@ -128,6 +133,8 @@ def simulate(
         False: off); default: the scenario's (Taylor–Green: 5, elsewhere off).
     keep_snapshots : bool
         Also keep every snapshot in memory (``result.snapshots``).
+    eta : float
+        Voronoi: radius of the disks closing the free-surface cells, in units of Δx.
     **scenario_options
         Passed to the scenario function (e.g. ``a=``, ``g=``, ``rho0=``).
 
@@ -157,7 +164,7 @@ def simulate(
         alpha=alpha, kernel=kernel, h_factor=h_factor, dt=dt, density=density, delta=delta,
         transport=transport,
         output_every=output_every,
-        monitor_every=monitor_every, max_steps=max_steps, seed=seed, workers=workers,
+        monitor_every=monitor_every, max_steps=max_steps, seed=seed, workers=workers, eta=eta,
     )
     cfg.validate()
     if isinstance(scenario, Setup):
@@ -169,10 +176,16 @@ def simulate(
             raise ValueError(
                 f"unknown scenario {scenario!r}; expected one of {sorted(SCENARIOS)} or a Setup"
             )
+        if scheme == "voronoi" and transport not in (None, False, 0):
+            raise ValueError(
+                "transport is the SPH transport-velocity correction; scheme 'voronoi' has none"
+            )
         opts = dict(scenario_options)
         opts["kernel"] = kernel
         if h_factor is not None:
             opts["h_factor"] = h_factor
+        elif scheme == "voronoi":
+            opts["h_factor"] = VORONOI_H_FACTOR
         if scenario == "periodic-box":
             opts.setdefault("seed", seed)
         if resolution is not None:
@@ -181,6 +194,10 @@ def simulate(
             # the scenario sets its equation of state for it (e.g. Taylor–Green's background)
             opts["transport"] = float(transport)
             cfg.transport = None
+        elif scheme == "voronoi" and "transport" in inspect.signature(SCENARIOS[scenario]).parameters:
+            # no transport velocity in the Voronoi scheme: the scenario keeps its
+            # background pressure in the equation of state (Taylor–Green: ρ₀U²)
+            opts["transport"] = 0.0
         try:
             setup = SCENARIOS[scenario](**opts)
         except TypeError as exc:

@@ -73,6 +73,7 @@
 pub(crate) mod clip;
 pub mod diagram;
 mod faces;
+pub mod free_surface;
 pub mod periodic;
 pub(crate) mod stencil;
 
