@@ -21,10 +21,13 @@
 
 use rayon::prelude::*;
 
+use crate::linalg::reduce::det_sum;
 use crate::linalg::sparse::Csr;
 
+/// `a · b` summed in a fixed order ([`det_sum`]): the iterates, and so the operator's
+/// results, do not depend on the number of threads.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.par_iter().zip(b).map(|(x, y)| x * y).sum()
+    det_sum::<1>(a.len(), |i| [a[i] * b[i]])[0]
 }
 
 fn norm(a: &[f64]) -> f64 {
@@ -244,6 +247,40 @@ mod tests {
         let (got, it) = pcg(&a, &d, &b, 1e-14, 200).unwrap();
         assert!(it < 100);
         assert!(max_diff(&got, &x) < 1e-12);
+    }
+
+    #[test]
+    fn solutions_do_not_depend_on_the_thread_count() {
+        // several chunks of the fixed-order sums: the same bits on 1, 2 and 3 threads
+        for symmetric in [true, false] {
+            let (a, _, b) = system(20_000, symmetric);
+            let d = inverse_diagonal(&a).unwrap();
+            let solve = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| {
+                    if symmetric {
+                        pcg(&a, &d, &b, 1e-14, 200).unwrap()
+                    } else {
+                        bicgstab(&a, &d, &b, 1e-14, 200).unwrap()
+                    }
+                })
+            };
+            let one = solve(1);
+            for threads in [2, 3] {
+                let other = solve(threads);
+                assert_eq!(one.1, other.1, "iterations, {threads} threads");
+                assert!(
+                    one.0
+                        .iter()
+                        .zip(&other.0)
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "symmetric {symmetric}: {threads} threads differ from 1"
+                );
+            }
+        }
     }
 
     #[test]
