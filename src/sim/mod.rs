@@ -712,17 +712,7 @@ impl<const D: usize> Simulation<D> {
                 drho,
                 ..
             } = &mut self.state;
-            v.par_iter_mut()
-                .zip(acc.par_iter())
-                .zip(fluid.par_iter())
-                .with_min_len(1024)
-                .for_each(|((v, a), &f)| {
-                    if f {
-                        for i in 0..D {
-                            v[i] += half * a[i];
-                        }
-                    }
-                });
+            integrator::kick(v, acc, fluid, half);
             if cont {
                 // ρ_{n+½} = ρ_n + ½Δt ρ̇_n; the forces at x_{n+1} see ρ_{n+½} + ½Δt ρ̇_n
                 self.rho_half.clear();
@@ -815,17 +805,7 @@ impl<const D: usize> Simulation<D> {
                 p,
                 ..
             } = &mut self.state;
-            v.par_iter_mut()
-                .zip(acc.par_iter())
-                .zip(fluid.par_iter())
-                .with_min_len(1024)
-                .for_each(|((v, a), &f)| {
-                    if f {
-                        for i in 0..D {
-                            v[i] += half * a[i];
-                        }
-                    }
-                });
+            integrator::kick(v, acc, fluid, half);
             if cont {
                 let eos = self.phys.eos;
                 rho.par_iter_mut()
