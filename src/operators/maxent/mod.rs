@@ -186,7 +186,7 @@
 //! ## Neighbourhoods from a particle set
 //!
 //! [`from_particles`] and [`laplacian_from_particles`] take a
-//! [`ParticleSet`](crate::particles::ParticleSet): its one kd-tree gives `h` (2D: the
+//! [`ParticleSet`]: its one kd-tree gives `h` (2D: the
 //! distance to the 6th nearest other particle, [`H_NEIGHBOUR`]; 1D: [`h_1d_rule`]), the
 //! neighbour lists within `cutoff·h` (CSR with `u32` indices, used in place) and the
 //! wider neighbourhoods of the retries. The evaluation nodes are solved in the
