@@ -1,6 +1,8 @@
 //! Robustness suite: the delaunator point sets (inputs that broke other
 //! triangulators; several hold duplicates, merged here), `robust1.json` rescaled,
 //! and large regular / perturbed grids (1000 × 1000) with the diagonal check.
+//! The `issueN` / `issueNjs` names are delaunator's own file names (inputs from its
+//! bug reports), kept so that `tests/fixtures/delaunator/` matches the upstream files.
 
 use _core::geometry::delaunay::hilbert::hilbert_order;
 use _core::geometry::delaunay::{DuplicatePolicy, Triangulation};

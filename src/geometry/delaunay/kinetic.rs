@@ -73,14 +73,13 @@ use rayon::prelude::*;
 use super::bowyer_watson::Builder;
 use super::hilbert::hilbert_order;
 use super::predicates::{in_circle_perturbed, lex_cmp, orient2d, strictly_between};
-use super::{Triangulation, NONE};
+use super::{check_count_and_finite, Triangulation, NONE};
 
 /// Largest coordinate magnitude the kinetic triangulation accepts: its incircle tests
 /// run on the raw coordinates (no rescaling frame), and the exact determinant is a
 /// degree-4 polynomial of coordinate differences, so `(2·2^250)^4` stays below
 /// `f64::MAX` and the exact expansions never overflow.
 pub const MAX_COORDINATE: f64 = 1.809_251_394_333_065_6e75;
-use crate::error::check_finite;
 use crate::{Error, Result};
 
 /// The ghost vertex "at infinity" in [`Tri::v`].
@@ -255,20 +254,7 @@ fn quadrant(d: [f64; 2]) -> u32 {
 
 /// Check a point array for the triangulation: length, finiteness, range.
 fn check_points(points: &[[f64; 2]]) -> Result<()> {
-    let n = points.len();
-    if n < 3 {
-        return Err(Error::TooFewPoints {
-            what: "Delaunay triangulation",
-            n,
-            need: 3,
-        });
-    }
-    if n >= 1 << 31 {
-        return Err(Error::InvalidInput(format!(
-            "Delaunay triangulation supports fewer than 2^31 points, got {n}"
-        )));
-    }
-    check_finite(points)?;
+    check_count_and_finite(points)?;
     if let Some(i) = points
         .iter()
         .position(|p| p[0].abs() > MAX_COORDINATE || p[1].abs() > MAX_COORDINATE)

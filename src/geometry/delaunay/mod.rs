@@ -97,6 +97,28 @@ pub struct Triangulation {
     pub merged: Vec<usize>,
 }
 
+/// The checks every triangulation input passes: at least 3 and fewer than 2³¹ points,
+/// all coordinates finite.
+///
+/// # Errors
+/// [`Error::TooFewPoints`], [`Error::InvalidInput`] naming the count or the point.
+pub(crate) fn check_count_and_finite(points: &[[f64; 2]]) -> Result<()> {
+    let n = points.len();
+    if n < 3 {
+        return Err(Error::TooFewPoints {
+            what: "Delaunay triangulation",
+            n,
+            need: 3,
+        });
+    }
+    if n >= 1 << 31 {
+        return Err(Error::InvalidInput(format!(
+            "Delaunay triangulation supports fewer than 2^31 points, got {n}"
+        )));
+    }
+    check_finite(points)
+}
+
 impl Triangulation {
     /// Delaunay triangulation of `points`; duplicates are an error.
     ///
@@ -141,20 +163,7 @@ impl Triangulation {
         points: &[[f64; 2]],
         policy: DuplicatePolicy,
     ) -> Result<(Vec<u32>, Vec<usize>, Vec<Slot>)> {
-        let n = points.len();
-        if n < 3 {
-            return Err(Error::TooFewPoints {
-                what: "Delaunay triangulation",
-                n,
-                need: 3,
-            });
-        }
-        if n >= 1 << 31 {
-            return Err(Error::InvalidInput(format!(
-                "Delaunay triangulation supports fewer than 2^31 points, got {n}"
-            )));
-        }
-        check_finite(points)?;
+        check_count_and_finite(points)?;
         // Exact power-of-two rescaling: every predicate sign (and the lexicographic order
         // of the perturbation) is the same as for the input, and nothing underflows.
         let frame = Frame::for_predicates(points, &[], "points")?;
