@@ -1,9 +1,8 @@
 //! The repaired triangulation equals a fresh Bowyer–Watson build of the same positions,
 //! step after step, for random walks, shear flows and lattices with exact cocircular
 //! ties; failures are detected and rebuilt.
-//!
-//! The long runs (≥ 1000 steps each) are `#[ignore]`d slow tests:
-//! `cargo test --release kinetic -- --ignored`.
+//! The long runs (2000 steps of each motion) take a few seconds in the optimised dev
+//! profile and run with the rest.
 
 use super::*;
 use crate::geometry::delaunay::Triangulation;
@@ -204,7 +203,6 @@ fn lattice_with_cocircular_ties_repairs_to_the_fresh_build() {
 }
 
 #[test]
-#[ignore = "slow (about a minute in the dev profile): 2000 steps of each motion"]
 fn long_runs_repair_to_the_fresh_build() {
     let t = random_walk(300, 2000, 0.01, 11);
     eprintln!("random walk: {t:?}");
