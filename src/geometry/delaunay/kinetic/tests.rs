@@ -1,6 +1,7 @@
 //! The repaired triangulation equals a fresh Bowyer–Watson build of the same positions,
 //! step after step, for random walks, shear flows and lattices with exact cocircular
 //! ties; failures are detected and rebuilt.
+//!
 //! The long runs (2000 steps of each motion) take a few seconds in the optimised dev
 //! profile and run with the rest.
 
