@@ -121,6 +121,34 @@ def test_fem_and_covolume_below_the_double_range_raise():
         pdf.laplacian(pts, "covolume", box=(0.0, 0.0, 1e-160, 1e-160))
 
 
+@pytest.mark.parametrize("op", ["gradient", "divergence"])
+def test_fem_gradient_below_1e_154_raises_the_range_error_not_a_collinear_claim(op):
+    """Was (long fuzz, seeds 1203 and 1361): "all 11 points are collinear" for random
+    points at 1e-235: the collinearity pre-check of the FEM mesh took its orientations
+    on the raw coordinates, whose products underflow. The orientations are now exact at
+    every scale; where the triangle areas themselves leave the double range the error
+    says so and names the triangle."""
+    pts = np.random.default_rng(7).random((40, 2))
+    build = getattr(pdf, op)
+    unit = [m.toarray() for m in build(pts, "fem")]
+    small = [m.toarray() for m in build(pts * 2.0**-500, "fem")]
+    for u, t in zip(unit, small, strict=True):
+        np.testing.assert_allclose(t * 2.0**-500, u, rtol=1e-13, atol=1e-13 * np.abs(u).max())
+    with pytest.raises(ValueError, match=r"triangle \d+ .* leave the range") as err:
+        build(pts * 2.0**-780, "fem")
+    assert "collinear" not in str(err.value)
+
+
+def test_3d_hull_of_a_flat_set_is_a_named_geometry_error():
+    """Was (long fuzz, seed 975): scipy's ``QhullError`` ("initial simplex is flat")
+    from the default boundary of a 3D SPH operator on coplanar points."""
+    t = np.linspace(0.0, 1.0, 35)
+    flat = np.c_[t, 2.0 * t, np.random.default_rng(0).random(35)]  # the plane y = 2x
+    with pytest.raises(pdf.GeometryError, match="points: the 35 points span no volume"):
+        pdf.laplacian(flat, "sph")
+    assert pdf.laplacian(flat, "sph", boundary="none").shape == (35, 35)
+
+
 def test_subnormal_coordinate_is_rejected_naming_the_point():
     """Was: a collinear "triangle" returned without an error (its own sanity check
     failed)."""

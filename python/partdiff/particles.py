@@ -164,9 +164,20 @@ class Particles:
         are one-sided: the operators leave them empty by default."""
         if "hull" not in self._cache:
             if self.dim == 3 and self.closure != "periodic":
-                from scipy.spatial import ConvexHull
+                from scipy.spatial import ConvexHull, QhullError
 
-                q = ConvexHull(self._points, qhull_options="Qc")
+                try:
+                    q = ConvexHull(self._points, qhull_options="Qc")
+                except QhullError as exc:
+                    # flat (coplanar, collinear) sets and too few points: Qhull's own
+                    # message names no argument and tells nothing of the way out
+                    n = len(self._points)
+                    raise _core.GeometryError(
+                        f"points: the {n} points span no volume (they lie in one plane, "
+                        "on one line, or are fewer than 4), so their 3D convex hull, "
+                        "which the default boundary='hull' leaves out, does not exist; "
+                        "pass boundary='none' or the boundary indices yourself"
+                    ) from exc
                 h = np.union1d(q.vertices, q.coplanar[:, 0]).astype(np.intp)
             else:
                 h = self._set.hull()

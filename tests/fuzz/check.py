@@ -93,7 +93,10 @@ def _check_error(case, exc):
 
 
 def _check_delaunay(case, tri):
-    tri.sanity_check()
+    try:
+        tri.sanity_check()
+    except Exception as exc:
+        raise Invalid(f"sanity_check: {type(exc).__name__}: {exc}") from exc
     pts = np.asarray(tri.points)
     if len(pts) <= 80:
         check_delaunay(pts, tri.simplices)
@@ -134,10 +137,17 @@ def _check_voronoi(case, vor, periodic):
             )
 
 
-def _check_kdtree(case, tree, data):
+def _kdtree_queries(case, tree):
+    """The API calls of a kd-tree case: ``(data, queries, (d, i), (indptr, idx))``."""
     q = np.atleast_2d(np.asarray(case["opts"]["queries"], dtype=np.float64))
+    knn = tree.query(q, k=case["opts"]["k"])
+    ball = tree.query_radius(q, case["opts"]["r"])
+    return np.asarray(tree.data), q, knn, ball
+
+
+def _check_kdtree(case, results):
+    data, q, (d, i), (indptr, idx) = results
     k = case["opts"]["k"]
-    d, i = tree.query(q, k=k)
     d, i = np.atleast_2d(d), np.atleast_2d(i)
     if k == 1:
         d, i = d.reshape(-1, 1), i.reshape(-1, 1)
@@ -147,6 +157,8 @@ def _check_kdtree(case, tree, data):
         dd, ii = knn_oracle(data, q[row], kk)
         got = i[row, :kk]
         _require((i[row, kk:] == n).all() and np.isinf(d[row, kk:]).all(), "bad padding")
+        if kk == 0:  # an empty tree: padding only
+            continue
         _require(len(set(got.tolist())) == kk, "repeated neighbour")
         mine = [math.hypot(*(q[row] - data[j])) for j in got]
         _require(
@@ -161,7 +173,6 @@ def _check_kdtree(case, tree, data):
         _require(must <= set(got.tolist()), f"missing neighbours {must - set(got.tolist())}")
         _require(max(mine) <= kth + band, f"k-th distance {max(mine)} > brute force {kth}")
     r = case["opts"]["r"]
-    indptr, idx = tree.query_radius(q, r)
     for row in range(len(q)):
         got = set(idx[indptr[row] : indptr[row + 1]].tolist())
         dist = [math.hypot(*(q[row] - p)) for p in data]
@@ -188,12 +199,15 @@ def _check_op(case, out, n):
     # configurations) are judged against it rather than against their own noise
     pts = np.asarray(case["points"], dtype=np.float64).reshape(n, -1)
     box = case["opts"].get("box")
+    # side lengths multiplied and divided in logarithms: at scales near 1e200 their
+    # product overflows although h itself is representable
     if box is not None:
-        extent = (box[2] - box[0]) * (box[3] - box[1])
+        sides = [float(box[2]) - float(box[0]), float(box[3]) - float(box[1])]
     else:
-        extent = float(np.prod(np.maximum(np.ptp(pts, axis=0), 1e-300)))
-    h = math.sqrt(extent / n) if pts.shape[1] == 2 else extent / n
-    floor = 1e-6 / (h * h if case["op"] == "laplacian" else h)
+        sides = [max(float(s), 1e-300) for s in np.ptp(pts, axis=0)]
+    logh = (sum(math.log(s) for s in sides) - math.log(n)) / len(sides)
+    h = math.exp(min(max(logh, -700.0), 700.0))
+    floor = 1e-6 / h / h if case["op"] == "laplacian" else 1e-6 / h
     for m in mats:
         _require(m.shape == (n, n), f"operator shape {m.shape}, expected ({n}, {n})")
         if sp.issparse(m):
@@ -208,38 +222,49 @@ def _check_op(case, out, n):
             _require(not bad.any(), f"constants not annihilated at rows {np.flatnonzero(bad)[:5]}")
 
 
-def run_case(case: dict) -> str:
-    """Execute ``case`` through the public API; return the outcome or raise Invalid."""
+def _call(case: dict):
+    """The public API call of ``case``: its result (a tuple kind, object)."""
     import partdiff as pdf
 
     kind, opts, pts = case["kind"], case["opts"], case["points"]
+    if kind == "delaunay":
+        return pdf.Delaunay(pts, duplicates=opts["duplicates"])
+    if kind in ("voronoi-box", "voronoi-periodic"):
+        periodic = kind == "voronoi-periodic"
+        return pdf.Voronoi(pts, closure="periodic" if periodic else "box", box=opts["box"])
+    if kind == "kdtree":
+        return pdf.KDTree(pts, leafsize=opts["leafsize"])
+    if kind == "local_h":
+        return pdf.local_h(pts, k=opts["k"])
+    build = {"laplacian": pdf.laplacian, "gradient": pdf.gradient, "divergence": pdf.divergence}
+    kw = dict(opts)
+    if "boundary" in kw and case["op"] != "laplacian":
+        kw.pop("boundary")
+    return build[case["op"]](pts, case["method"], **kw)
+
+
+def run_case(case: dict) -> str:
+    """Execute ``case`` through the public API; return the outcome or raise Invalid.
+
+    Only the exceptions of the API call itself are judged as errors; the checks that
+    follow run outside that ``try``, so a failing check (or a bug of the checker) is a
+    find of its own and never passes for an allowed error of the library.
+    """
+    kind, pts = case["kind"], case["points"]
     try:
-        if kind == "delaunay":
-            tri = pdf.Delaunay(pts, duplicates=opts["duplicates"])
-            _check_delaunay(case, tri)
-        elif kind in ("voronoi-box", "voronoi-periodic"):
-            periodic = kind == "voronoi-periodic"
-            vor = pdf.Voronoi(pts, closure="periodic" if periodic else "box", box=opts["box"])
-            _check_voronoi(case, vor, periodic)
-        elif kind == "kdtree":
-            tree = pdf.KDTree(pts, leafsize=opts["leafsize"])
-            _check_kdtree(case, tree, np.asarray(tree.data))
-        elif kind == "local_h":
-            h = pdf.local_h(pts, k=opts["k"])
-            _check_local_h(case, h, np.asarray(pts, dtype=np.float64).reshape(len(h), -1))
-        elif kind == "op":
-            build = {
-                "laplacian": pdf.laplacian,
-                "gradient": pdf.gradient,
-                "divergence": pdf.divergence,
-            }[case["op"]]
-            kw = dict(opts)
-            if "boundary" in kw and case["op"] != "laplacian":
-                kw.pop("boundary")
-            out = build(pts, case["method"], **kw)
-            _check_op(case, out, len(np.asarray(pts)))
-    except Invalid:
-        raise
-    except Exception as exc:  # noqa: BLE001 - every exception is judged
+        out = _call(case)
+        if kind == "kdtree":  # the queries are API calls too: their errors are judged
+            out = _kdtree_queries(case, out)
+    except Exception as exc:  # noqa: BLE001 - every exception of the API is judged
         return _check_error(case, exc)
+    if kind == "delaunay":
+        _check_delaunay(case, out)
+    elif kind in ("voronoi-box", "voronoi-periodic"):
+        _check_voronoi(case, out, kind == "voronoi-periodic")
+    elif kind == "kdtree":
+        _check_kdtree(case, out)
+    elif kind == "local_h":
+        _check_local_h(case, out, np.asarray(pts, dtype=np.float64).reshape(len(out), -1))
+    elif kind == "op":
+        _check_op(case, out, len(np.asarray(pts)))
     return "ok"

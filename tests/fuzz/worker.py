@@ -17,7 +17,12 @@ from fuzz.check import Invalid, run_case
 
 
 def main() -> None:
+    import partdiff as pdf
+
     warnings.simplefilter("error")  # a NumPy cast warning is a find too
+    # ... but not partdiff's documented warning for particles closer than a small
+    # fraction of h: the call goes on, and its result is checked like any other
+    warnings.filterwarnings("ignore", category=pdf.NearDuplicateWarning)
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     while True:
         head = inp.read(8)

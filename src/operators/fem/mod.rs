@@ -167,11 +167,18 @@ type AlongCurve = (Vec<u32>, Vec<[f64; 2]>, Vec<[usize; 3]>);
 /// See [`AlongCurve`].
 fn delaunay_along_curve(points: &[[f64; 2]]) -> Result<AlongCurve> {
     crate::error::check_finite(points)?;
+    // every orientation below is taken in the exact power-of-two frame: on the raw
+    // coordinates the products of the predicate underflow at tiny scales (around 1e-160
+    // and below), and points that are not collinear would test as collinear
+    let frame = Frame::for_predicates(points, &[], "points")?;
     // collinear input: the same error as the triangulation's (the shear below could round
     // a line into a sliver of flattened triangles, which the re-orientation then drops)
     if let Some(&p0) = points.first() {
         if let Some(&p1) = points.iter().find(|&&p| p != p0) {
-            let c = |p: [f64; 2]| robust::Coord { x: p[0], y: p[1] };
+            let c = |p: [f64; 2]| {
+                let q = frame.point(p);
+                robust::Coord { x: q[0], y: q[1] }
+            };
             if points
                 .iter()
                 .all(|&p| robust::orient2d(c(p0), c(p1), c(p)) == 0.0)
@@ -192,7 +199,6 @@ fn delaunay_along_curve(points: &[[f64; 2]]) -> Result<AlongCurve> {
     drop(sheared);
     let inner: Vec<[f64; 2]> = order.par_iter().map(|&i| points[i as usize]).collect();
     // exact orientation in the exact frame (no underflow at any scale)
-    let frame = Frame::for_predicates(points, &[], "points")?;
     let c = |v: usize| frame.point(inner[v]);
     let triangles = triangles
         .into_par_iter()
