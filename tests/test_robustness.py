@@ -94,6 +94,21 @@ def test_voronoi_at_extreme_scales_matches_clipping(scale):
     assert_faces_match_clipping(vor, pts, box)
 
 
+@pytest.mark.parametrize("e", [-400, -300, 300, 400])
+def test_unbounded_voronoi_diagram_commutes_with_power_of_two_scaling(e):
+    """Was: at 2^-300 and 2^-400 the scipy-form diagram had one vertex (every incircle
+    test underflowed to "cocircular", so all triangles merged), at 2^400 its vertices
+    were NaN and inf (the circumcentres overflowed), while the cells were right."""
+    pts = np.random.default_rng(4).random((40, 2))
+    s = 2.0**e
+    unit = pdf.Voronoi(pts, box=(0.0, 0.0, 1.0, 1.0))
+    scaled = pdf.Voronoi(pts * s, box=(0.0, 0.0, s, s))
+    np.testing.assert_allclose(scaled.vertices / s, unit.vertices, rtol=1e-14, atol=1e-15)
+    np.testing.assert_array_equal(scaled.ridge_points, unit.ridge_points)
+    np.testing.assert_array_equal(scaled.ridge_vertices, unit.ridge_vertices)
+    assert scaled.regions == unit.regions
+
+
 def test_voronoi_cells_below_the_double_range_raise():
     """At 1e-160 the cell areas (~1e-322) are subnormal: a clear error naming a cell."""
     pts = np.random.default_rng(4).random((80, 2)) * 1e-160
@@ -402,17 +417,21 @@ def test_far_and_tiny_queries_are_answered_exactly():
     assert idx.tolist() == list(range(50))
 
 
-@pytest.mark.parametrize("e", [-700, 700])
+@pytest.mark.parametrize("e", [-700, -400, 400, 700])
 def test_minkowski_periodic_and_pair_searches_commute_with_power_of_two_scaling(e):
     """The Minkowski, periodic and pair searches (scipy parity) run in the tree's exact
     frame (stored points at 2^-700 are rescaled, queries and radii must be too). A
-    power-of-two scale is exact: every answer must be the unit-scale one, scaled."""
+    power-of-two scale is exact: every answer must be the unit-scale one, scaled.
+
+    Was, for p = 3 and 7.5 at 2^±400 (inside the band where the frame is the identity):
+    ``|t|^p`` overflowed to inf or underflowed to 0, so every distance tied; the reduced
+    distances of a general p now carry a unit taken from the data's extent."""
     rng = np.random.default_rng(4)
     data = rng.random((80, 2))
     q = rng.random((15, 2))
     s = 2.0**e
     unit, big = pdf.KDTree(data), pdf.KDTree(data * s)
-    for p in (1.0, 3.0, np.inf):
+    for p in (1.0, 3.0, 7.5, np.inf):
         d0, i0 = unit.query(q, k=4, p=p)
         d1, i1 = big.query(q * s, k=4, p=p)
         assert i1.tolist() == i0.tolist(), p

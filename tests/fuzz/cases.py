@@ -47,6 +47,13 @@ LAYOUTS = (
 )
 
 
+def _pow10(x) -> float:
+    """``10**x`` as a float: ``inf`` or ``0`` beyond the double range (Python's float
+    power raises ``OverflowError`` there, and such values are fuzz inputs too)."""
+    with np.errstate(over="ignore", under="ignore"):
+        return float(np.power(10.0, float(x)))
+
+
 def make_points(rng: np.random.Generator, layout: str, n: int) -> np.ndarray:
     """``n`` points (about) of one layout in about the unit square."""
     n = max(int(n), 1)
@@ -247,7 +254,7 @@ def random_case(seed: int, max_n: int = 200) -> dict:
         if rng.random() < 0.2:
             q[0] = q[0] * 10.0 ** float(rng.uniform(-300, 300))
         case["opts"]["queries"] = q
-        case["opts"]["r"] = float(10.0 ** (scale_exp + rng.uniform(-3, 1))) * float(
+        case["opts"]["r"] = _pow10(scale_exp + rng.uniform(-3, 1)) * float(
             rng.choice([0, 1, 1, 1])
         )
         case["opts"]["leafsize"] = int(rng.choice([1, 2, 16, 10**6]))
@@ -267,9 +274,9 @@ def random_case(seed: int, max_n: int = 200) -> dict:
         if case["method"].startswith("sph") or case["method"] == "sph":
             r = rng.random()
             if r < 0.2:
-                case["opts"]["h"] = float(10.0 ** rng.uniform(-310, 310))
+                case["opts"]["h"] = _pow10(rng.uniform(-310, 310))
             elif r < 0.35:
-                case["opts"]["eta"] = float(10.0 ** rng.uniform(-310, 310))
+                case["opts"]["eta"] = _pow10(rng.uniform(-310, 310))
         if rng.random() < 0.3 and np.ndim(case["points"]) == 2 and len(case["points"]) > 0:
             m = len(case["points"])
             case["opts"]["boundary"] = rng.random(m) < 0.3

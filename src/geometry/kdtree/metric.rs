@@ -2,8 +2,14 @@
 //! optional periodic axes (the minimum image along each, `periodic.rs`).
 //!
 //! Searches compare *reduced* distances, a monotone function of the distance that needs
-//! no root: `Σ|t_i|` (p = 1), `Σ t_i²` (p = 2), `max |t_i|` (p = ∞), `Σ|t_i|^p`
-//! otherwise; they are summed in dimension order. A reported distance is the root of
+//! no root: `Σ|t_i|` (p = 1), `Σ t_i²` (p = 2), `max |t_i|` (p = ∞), `Σ|t_i / u|^p`
+//! otherwise; they are summed in dimension order. The unit `u` of a general `p` is the
+//! power of two just above every coordinate the search meets (the tree's box, the
+//! queries and the periods, in the tree's frame), so each term is at most 1 and the sum
+//! never overflows, whatever `p` and the scale of the data; a term underflows only for
+//! `|t_i| < u · 2^(-1074/p)`, which for `p <= 20` is below the spacing of doubles near
+//! `u` (distances that small compare as equal, as the coordinates cannot resolve them
+//! either). A reported distance is the root of
 //! the reduced one, and a radius test is `dist <= r` on that root, so the decisions are
 //! those of a brute-force scan computing the same sums.
 //!
@@ -29,8 +35,12 @@ pub enum Minkowski {
     L2,
     /// `p = ∞`: Chebyshev.
     LInf,
-    /// Any other finite `p > 1`.
-    P(f64),
+    /// Any other finite `p > 1`, and the reciprocal `inv` (a power of two, `1` from
+    /// [`Minkowski::new`]) of the unit of its reduced distances `Σ (|t_i| · inv)^p`:
+    /// the searches set the unit from the extent of the data (see the module doc), so
+    /// that the powers neither overflow nor, for distances the coordinates resolve,
+    /// underflow.
+    P(f64, f64),
 }
 
 impl Minkowski {
@@ -51,7 +61,7 @@ impl Minkowski {
         } else if p == f64::INFINITY {
             Self::LInf
         } else {
-            Self::P(p)
+            Self::P(p, 1.0)
         })
     }
 
@@ -62,7 +72,7 @@ impl Minkowski {
             Self::L1 => s + a,
             Self::L2 => s + a * a,
             Self::LInf => s.max(a),
-            Self::P(p) => s + a.powf(p),
+            Self::P(p, inv) => s + (a * inv).powf(p),
         }
     }
 
@@ -72,7 +82,7 @@ impl Minkowski {
         match self {
             Self::L1 | Self::LInf => red,
             Self::L2 => red.sqrt(),
-            Self::P(p) => red.powf(1.0 / p),
+            Self::P(p, inv) => red.powf(1.0 / p) / inv,
         }
     }
 
@@ -82,7 +92,27 @@ impl Minkowski {
         match self {
             Self::L1 | Self::LInf => d,
             Self::L2 => d * d,
-            Self::P(p) => d.powf(p),
+            Self::P(p, inv) => (d * inv).powf(p),
+        }
+    }
+
+    /// A ratio `x` of distances as the ratio of their reduced distances (no unit).
+    #[inline]
+    pub(crate) fn ratio_to_red(self, x: f64) -> f64 {
+        match self {
+            Self::L1 | Self::LInf => x,
+            Self::L2 => x * x,
+            Self::P(p, _) => x.powf(p),
+        }
+    }
+
+    /// This exponent with the unit of reduced distances `2^e` (general `p` only; the
+    /// others need none: the tree's frame keeps their sums in range).
+    #[must_use]
+    pub(crate) fn with_unit_exponent(self, e: i32) -> Self {
+        match self {
+            Self::P(p, _) => Self::P(p, crate::geometry::frame::ldexp(1.0, -e)),
+            other => other,
         }
     }
 }

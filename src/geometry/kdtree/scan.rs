@@ -20,7 +20,7 @@ use std::borrow::Cow;
 use rayon::prelude::*;
 
 use super::batch::{try_filled, NeighbourIndex};
-use super::metric::Metric;
+use super::metric::{Metric, Minkowski};
 use super::pairs::NodeWeights;
 use super::periodic::wrap_diff;
 use super::{KdTree, Neighbour};
@@ -267,11 +267,35 @@ pub(crate) fn splice_rows<I: NeighbourIndex>(
 /// queries outside the frame's band are answered by a scan with
 /// `metric_distance` (exact search, which meets every `eps` guarantee).
 impl<const D: usize> KdTree<D> {
-    /// `metric` with its periods in the tree's frame.
-    fn frame_metric(&self, metric: &Metric<D>) -> Metric<D> {
+    /// `metric` in the tree's frame: its periods mapped, and for a general exponent the
+    /// unit of reduced distances set above every coordinate of the search (this tree's
+    /// box, `other`'s, the frame `queries` and the periods; see the `metric` module doc).
+    fn frame_metric(
+        &self,
+        metric: &Metric<D>,
+        queries: &[[f64; D]],
+        other: Option<&KdTree<D>>,
+    ) -> Metric<D> {
         let mut m = *metric;
         for l in &mut m.period {
             *l = self.frame.to_frame(*l);
+        }
+        if let Minkowski::P(..) = m.kind {
+            let finite = |x: &f64| x.is_finite();
+            let boxes = std::iter::once(self)
+                .chain(other)
+                .filter_map(|t| t.boxes.first());
+            let big = boxes
+                .flatten()
+                .flatten()
+                .chain(queries.iter().flatten())
+                .chain(m.period.iter())
+                .copied()
+                .filter(finite)
+                .fold(0.0f64, |a, x| a.max(x.abs()));
+            // |t_i| <= 2 big < 2^(E + 1): every term of the reduced sum is at most 1
+            let e = if big > 0.0 { exponent(big) + 1 } else { 0 };
+            m.kind = m.kind.with_unit_exponent(e);
         }
         m
     }
@@ -315,7 +339,7 @@ impl<const D: usize> KdTree<D> {
     ) -> (Vec<f64>, Vec<usize>) {
         let w = Self::wrapped(queries, metric);
         let (q, far) = self.frame_queries(&w);
-        let fm = self.frame_metric(metric);
+        let fm = self.frame_metric(metric, &q, None);
         let (mut dist, mut ind) =
             self.knn_with_in_frame(&q, k, self.frame_bound(max_distance), &fm, eps);
         drop(q);
@@ -362,7 +386,7 @@ impl<const D: usize> KdTree<D> {
             r[qi] = f64::NAN; // no tree candidates; the scan fills the row
         }
         let (indptr, indices) =
-            self.within_with_in_frame::<I>(&q, &r, &self.frame_metric(metric), eps)?;
+            self.within_with_in_frame::<I>(&q, &r, &self.frame_metric(metric, &q, None), eps)?;
         drop(q);
         if far.is_empty() {
             return Ok((indptr, indices));
@@ -400,7 +424,8 @@ impl<const D: usize> KdTree<D> {
         for &qi in &far {
             r[qi] = f64::NAN;
         }
-        let mut c = self.count_within_in_frame(&q, &r, &self.frame_metric(metric), eps);
+        let fm = self.frame_metric(metric, &q, None);
+        let mut c = self.count_within_in_frame(&q, &r, &fm, eps);
         for &qi in &far {
             c[qi] = if radii[qi] >= 0.0 {
                 self.within_scan_by(&w[qi], radii[qi], |a, b| metric_distance(metric, a, b))
@@ -417,7 +442,11 @@ impl<const D: usize> KdTree<D> {
     /// sorted.
     #[must_use]
     pub fn pairs_within(&self, r: f64, metric: &Metric<D>, eps: f64) -> Vec<[usize; 2]> {
-        self.pairs_within_in_frame(self.frame_bound(r), &self.frame_metric(metric), eps)
+        self.pairs_within_in_frame(
+            self.frame_bound(r),
+            &self.frame_metric(metric, &[], None),
+            eps,
+        )
     }
 
     /// Every `(i, j, d)` with `i` a point of `self`, `j` one of `other` and
@@ -433,8 +462,8 @@ impl<const D: usize> KdTree<D> {
         metric: &Metric<D>,
     ) -> Result<Vec<(usize, usize, f64)>> {
         self.same_frame(other)?;
-        let mut out =
-            self.sparse_distances_in_frame(other, self.frame_bound(r), &self.frame_metric(metric));
+        let fm = self.frame_metric(metric, &[], Some(other));
+        let mut out = self.sparse_distances_in_frame(other, self.frame_bound(r), &fm);
         if !self.frame.is_identity() {
             for e in &mut out {
                 e.2 = self.frame.length(e.2);
@@ -463,7 +492,8 @@ impl<const D: usize> KdTree<D> {
     ) -> Result<Vec<f64>> {
         self.same_frame(other)?;
         let r: Vec<f64> = radii.iter().map(|&x| self.frame_bound(x)).collect();
-        Ok(self.count_pairs_in_frame(other, &r, &self.frame_metric(metric), w_self, w_other))
+        let fm = self.frame_metric(metric, &[], Some(other));
+        Ok(self.count_pairs_in_frame(other, &r, &fm, w_self, w_other))
     }
 }
 

@@ -49,7 +49,7 @@ impl Ball {
 
 /// `(1 + eps)` in reduced units: the factor on a lower bound in the kNN pruning test.
 fn eps_factor(kind: Minkowski, eps: f64) -> f64 {
-    kind.to_red(1.0 + eps)
+    kind.ratio_to_red(1.0 + eps)
 }
 
 impl<const D: usize> KdTree<D> {

@@ -75,7 +75,13 @@ impl Diagram {
     /// The diagram of a Delaunay triangulation (merged duplicates get empty regions).
     #[must_use]
     pub fn new(tri: &Triangulation) -> Self {
-        let pts = &tri.points;
+        // the incircle tests and circumcentres in the exact power-of-two frame of the
+        // points (degree-4 products underflow at 1e-80 and overflow at 1e75 on the raw
+        // coordinates); the vertices are mapped back at the end. The triangulation was
+        // built in the same frame, so it exists.
+        let frame = Frame::for_predicates(&tri.points, &[], "points").unwrap_or(Frame::IDENTITY);
+        let framed = frame.points(&tri.points);
+        let pts = &framed;
         let (tris, nbrs) = (&tri.triangles, &tri.neighbors);
         let nt = tris.len();
         // clusters of exactly cocircular neighbouring triangles
@@ -138,7 +144,7 @@ impl Diagram {
         let (ridge_points, ridge_vertices) = ridge.into_iter().unzip();
         let (region_ptr, region_vertices) = regions(tri, &vertex_of);
         Self {
-            vertices,
+            vertices: unscale_vertices(frame, vertices),
             ridge_points,
             ridge_vertices,
             region_ptr,
