@@ -164,6 +164,18 @@ def test_3d_hull_of_a_flat_set_is_a_named_geometry_error():
     assert pdf.laplacian(flat, "sph", boundary="none").shape == (35, 35)
 
 
+def test_covolume_laplacian_at_1e_112_is_the_rescaled_unit_operator():
+    """Was (long fuzz, seed 113007): every entry inf at 1e-112, though the weights
+    (~1e224) are representable: ``A_ab / (r_ab V_a)`` formed the product ``r_ab V_a``
+    (~1e-340), which underflows."""
+    pts = np.random.default_rng(5).random((60, 2))
+    s = 2.0**-372
+    unit = pdf.laplacian(pts, "covolume", box=(0.0, 0.0, 1.0, 1.0)).toarray()
+    tiny = pdf.laplacian(pts * s, "covolume", box=(0.0, 0.0, s, s)).toarray()
+    assert np.isfinite(tiny).all()
+    np.testing.assert_allclose(tiny * s * s, unit, rtol=1e-12, atol=1e-12 * np.abs(unit).max())
+
+
 def test_subnormal_coordinate_is_rejected_naming_the_point():
     """Was: a collinear "triangle" returned without an error (its own sanity check
     failed)."""

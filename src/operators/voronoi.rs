@@ -78,7 +78,10 @@ pub fn divgrad(dual: &Dual) -> Csr {
 /// The covolume Laplacian `(1/V_a) Σ_b (A_ab/r_ab)(f_b − f_a)` (docs/definitions.md §3 item 2, §9 sign).
 #[must_use]
 pub fn covolume_laplacian(dual: &Dual) -> Csr {
-    Stencil::new(dual).difference(dual, |a, f| f.length / (f.r * dual.areas[a]))
+    // divided in two steps: A_ab/r_ab is scale-free (no overflow for any points the dual
+    // accepts), while the product r_ab V_a underflows for cells near 1e-110 whose
+    // weights are still far inside the double range
+    Stencil::new(dual).difference(dual, |a, f| f.length / f.r / dual.areas[a])
 }
 
 /// Which Voronoi operator to build ([`from_particles`]).

@@ -42,6 +42,12 @@ ZERO_ROW_SUM = {("laplacian", m) for m in ("fem-lumped", "fem-full", "covolume",
 }
 
 
+#: a distance below 2^-1022 is subnormal: its relative precision is lost, and two
+#: correct roundings (the tree maps its frame distance back, the oracle rounds
+#: ``math.hypot``) may differ by an ulp of the subnormal grid, 2^-1074
+SUBNORMAL_ULPS = 2.0 * 2.0**-1074
+
+
 class Invalid(AssertionError):
     """A wrong result, or a failure that is not an allowed, clear error."""
 
@@ -104,11 +110,18 @@ def _check_delaunay(case, tri):
 
 def _check_voronoi(case, vor, periodic):
     box = vor.box
-    area = (box[2] - box[0]) * (box[3] - box[1])
     _require(np.isfinite(vor.areas).all() and (vor.areas >= 0).all(), "bad cell areas")
     _require(np.isfinite(vor.face_lengths).all() and (vor.face_lengths >= 0).all(), "bad faces")
-    total = float(vor.areas.sum())
-    _require(abs(total - area) <= 1e-12 * area, f"sum V_a = {total!r} != box area {area!r}")
+    # the sums in units of a power of two of the box's size: near 1e154 every cell area
+    # is representable while the box's area and the sum of the cells' overflow
+    unit = 2.0 ** math.frexp(max(abs(float(x)) for x in box))[1]
+    w, hgt = (box[2] - box[0]) / unit, (box[3] - box[1]) / unit
+    area_u = w * hgt
+    total = float((vor.areas / unit / unit).sum())
+    _require(
+        abs(total - area_u) <= 1e-12 * area_u,
+        f"sum V_a = {total!r} != box area {area_u!r} (in units of {unit!r}^2)",
+    )
     # closure of every cell: sum_b A_ab u_ab + wall = 0
     n = vor.n
     s = np.zeros((n, 2))
@@ -117,14 +130,15 @@ def _check_voronoi(case, vor, periodic):
     np.add.at(s, e[:, 0], w)
     np.add.at(s, e[:, 1], -w)
     s += vor.wall_vectors
-    scale = math.sqrt(area)
+    scale = math.sqrt(area_u) * unit
     # periodic: both cells of a face agree to 1e-9 (else the dual refuses), a few faces
     tol = (1e-8 if periodic else 1e-9) * scale
     _require(np.abs(s).max(initial=0.0) <= tol, f"cells not closed: {np.abs(s).max()}")
     if not periodic and n <= 20:
         areas, faces = voronoi_oracle(vor.points, box, exact_arith=True)
-        err = np.abs(vor.areas - areas).max()
-        _require(err <= 1e-8 * area + 1e-12 * np.abs(areas).max(), f"areas vs clipping: {err}")
+        err = np.abs(vor.areas / unit - areas / unit).max() / unit
+        tol = 1e-8 * area_u + 1e-12 * np.abs(areas / unit).max() / unit
+        _require(err <= tol, f"areas vs clipping: {err} (in units of {unit!r}^2)")
         idx = {(int(a), int(b)): k for k, (a, b) in enumerate(e)}
         for key, length in faces.items():
             if length > 1e-9 * scale:
@@ -162,7 +176,7 @@ def _check_kdtree(case, results):
         _require(len(set(got.tolist())) == kk, "repeated neighbour")
         mine = [math.hypot(*(q[row] - data[j])) for j in got]
         _require(
-            np.allclose(d[row, :kk], mine, rtol=4e-16 * 8, atol=0),
+            np.allclose(d[row, :kk], mine, rtol=4e-16 * 8, atol=SUBNORMAL_ULPS),
             f"distances {d[row, :kk]} vs hypot {mine}",
         )
         _require(np.all(np.diff(d[row, :kk]) >= 0), "not sorted")
@@ -185,7 +199,10 @@ def _check_local_h(case, h, data):
     k = case["opts"]["k"]
     for a in range(len(data)):
         dd, _ = knn_oracle(data, data[a], k + 1)
-        _require(abs(h[a] - dd[k]) <= 1e-14 * dd[k], f"local_h[{a}] = {h[a]} vs {dd[k]}")
+        _require(
+            abs(h[a] - dd[k]) <= max(1e-14 * dd[k], SUBNORMAL_ULPS),
+            f"local_h[{a}] = {h[a]} vs {dd[k]}",
+        )
 
 
 def _check_op(case, out, n):
