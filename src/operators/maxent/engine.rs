@@ -100,6 +100,7 @@ struct Thread<const D: usize, const M: usize> {
     c0: [Option<Option<[[f64; D]; D]>>; 1 + WIDEN.len()],
     found: Vec<usize>,
     plan: Vec<(usize, f64, f64)>,
+    warm: Option<[f64; M]>,
 }
 
 /// Shared, read-only state of a run.
@@ -155,6 +156,7 @@ where
         xb: &[f64; D],
         hb: f64,
         gap: &[[f64; D]; D],
+        warm: Option<&mut [f64; M]>,
     ) -> (SolveInfo, Option<f64>)
     where
         F: FeatureMap<D, M>,
@@ -166,10 +168,14 @@ where
             let xa = pts[nbrs[k] as usize];
             std::array::from_fn(|i| (xa[i] - xb[i]) * inv_h)
         });
-        let (info, sol) = newton::solve_node(sc, self.params.tol, self.params.max_iter);
+        let (info, sol) =
+            newton::solve_node(sc, self.params.tol, self.params.max_iter, warm.as_deref());
         let Some(sol) = sol else {
             return (info, None);
         };
+        if let Some(w) = warm {
+            *w = sol.theta.data.0[0];
+        }
         derivatives::derivatives(&fm, sc, &sol, hb, self.compute);
         let k = if self.sme && self.compute.laplacian {
             kappa(&sc.y, &sc.out[self.compute.lap(D)], hb)
@@ -196,7 +202,7 @@ where
             let xa = pts[nbrs[k] as usize];
             std::array::from_fn(|i| (xa[i] - xb[i]) * inv_h)
         });
-        match newton::solve_node(sc, self.params.tol, self.params.max_iter) {
+        match newton::solve_node(sc, self.params.tol, self.params.max_iter, None) {
             (_, Some(_)) => Some(second_moment(&sc.y, &sc.e)),
             _ => None,
         }
@@ -264,7 +270,13 @@ where
                 kappa,
                 surround: Surround::Unknown,
             };
-        let (first, k0) = self.attempt(&mut th.sc, nb0, &xb, hb, &base);
+        let (first, k0) = match th.warm.as_mut() {
+            Some(w) => match self.attempt(&mut th.sc, nb0, &xb, hb, &base, Some(w)) {
+                (_, None) => self.attempt(&mut th.sc, nb0, &xb, hb, &base, None),
+                ok => ok,
+            },
+            None => self.attempt(&mut th.sc, nb0, &xb, hb, &base, None),
+        };
         let ill = |k: f64| self.check && k > self.params.kappa_max;
         match k0 {
             Some(k) if !ill(k) || !self.adaptive => {
@@ -387,7 +399,7 @@ where
                     std::array::from_fn(|l| c0[k][l] + t * (target[k][l] - c0[k][l]))
                 })
             };
-            let (info, kr) = self.attempt(&mut th.sc, nbrs, &xb, hb, &gap);
+            let (info, kr) = self.attempt(&mut th.sc, nbrs, &xb, hb, &gap, None);
             let Some(k) = kr else {
                 continue;
             };
@@ -413,7 +425,7 @@ where
             // solutions exist, but none passes the bound: keep the row of the smallest κ
             // (that attempt solved again), flagged (module doc)
             let nbrs: &[u32] = if nb == 0 { nb0 } else { &th.wide[nb - 1] };
-            let (info, kr) = self.attempt(&mut th.sc, nbrs, &xb, hb, &rec.gap);
+            let (info, kr) = self.attempt(&mut th.sc, nbrs, &xb, hb, &rec.gap, None);
             if let Some(k) = kr {
                 rec.iterations = info.iterations;
                 rec.residual = info.residual;
@@ -533,6 +545,7 @@ where
                 c0: [None; 1 + WIDEN.len()],
                 found: Vec::new(),
                 plan: Vec::new(),
+                warm: Some([0.0; M]),
             };
             let guess = (rows.indptr[hi.min(m)] - rows.indptr[lo]).max(hi - lo) + 64;
             let mut out = ChunkOut {

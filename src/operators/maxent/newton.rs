@@ -231,15 +231,32 @@ fn eval_exp<const M: usize>(
 ) -> f64 {
     // plain arrays in the loops: constant bounds, no per-element index checks
     let th: [f64; M] = theta.data.0[0];
-    let mut fmax = f64::NEG_INFINITY;
-    for ((o, p), &qa) in out.iter_mut().zip(phi).zip(q) {
+    let f_of = |p: &[f64; M], qa: f64| {
         let mut f = qa;
         for k in 0..M {
             f += th[k] * p[k];
         }
-        *o = f;
-        fmax = fmax.max(f);
+        f
+    };
+    // the maximum in four independent chains (a maximum is exact in any order, so the
+    // result is that of one chain, without its latency on every neighbour)
+    let n4 = out.len() / 4 * 4;
+    let mut lane = [f64::NEG_INFINITY; 4];
+    for ((o, p), qs) in out[..n4]
+        .chunks_exact_mut(4)
+        .zip(phi.chunks_exact(4))
+        .zip(q.chunks_exact(4))
+    {
+        for j in 0..4 {
+            o[j] = f_of(&p[j], qs[j]);
+            lane[j] = lane[j].max(o[j]);
+        }
     }
+    for ((o, p), &qa) in out[n4..].iter_mut().zip(&phi[n4..]).zip(&q[n4..]) {
+        *o = f_of(p, qa);
+        lane[0] = lane[0].max(*o);
+    }
+    let fmax = lane[0].max(lane[1]).max(lane[2].max(lane[3]));
     let mut sum = 0.0;
     for o in out.iter_mut() {
         *o = (*o - fmax).exp();
@@ -310,6 +327,7 @@ pub(crate) fn solve_node<const D: usize, const M: usize>(
     sc: &mut Scratch<D, M>,
     tol: f64,
     max_iter: usize,
+    start: Option<&[f64; M]>,
 ) -> (SolveInfo, Option<NodeSolution<M>>) {
     let n = sc.phi.len();
     if n < M + 1 {
@@ -323,7 +341,7 @@ pub(crate) fn solve_node<const D: usize, const M: usize>(
     let qmin = sc.q.iter().copied().fold(f64::INFINITY, f64::min);
     // 1e-12 relative slack for round-off in log Z itself
     let certificate = |logz: f64| logz < qmin - 1e-12 * qmin.abs().max(1.0);
-    let mut theta = SVector::<f64, M>::zeros();
+    let mut theta = start.map_or_else(SVector::<f64, M>::zeros, |t| SVector::from(*t));
     let mut logz = eval_exp(&theta, &sc.phi, &sc.q, &mut sc.e);
     let mut info = SolveInfo {
         status: Status::NotConverged,
