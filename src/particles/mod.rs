@@ -20,6 +20,8 @@ pub mod relabel;
 
 use std::sync::{Arc, OnceLock};
 
+use rayon::prelude::*;
+
 pub use domain::Domain;
 pub use neighbours::{NeighbourLists, VerletList};
 
@@ -429,7 +431,10 @@ impl<const D: usize> ParticleSet<D> {
         f(&mut self.points);
         if let Some(d) = &self.domain {
             if d.any_periodic() {
-                self.points.iter_mut().for_each(|p| d.wrap(p));
+                self.points
+                    .par_iter_mut()
+                    .with_min_len(1024)
+                    .for_each(|p| d.wrap(p));
             }
         }
         self.invalidate();

@@ -16,24 +16,15 @@
 //! (the shear viscosity of the artificial viscosity). A fixed `Δt` may be given instead
 //! (energy-drift studies: a fixed step keeps the scheme symplectic).
 
-use rayon::prelude::*;
-
 use crate::{Error, Result};
 
-/// The half kick `v += ½Δt a` of the fluid particles (walls stay at rest); `half` is
+/// The half kick `v += ½Δt a` of one fluid particle (walls stay at rest); `half` is
 /// `½Δt`.
-pub fn kick<const D: usize>(v: &mut [[f64; D]], acc: &[[f64; D]], fluid: &[bool], half: f64) {
-    v.par_iter_mut()
-        .zip(acc.par_iter())
-        .zip(fluid.par_iter())
-        .with_min_len(1024)
-        .for_each(|((v, a), &f)| {
-            if f {
-                for i in 0..D {
-                    v[i] += half * a[i];
-                }
-            }
-        });
+#[inline]
+pub fn kick_one<const D: usize>(v: &mut [f64; D], acc: &[f64; D], half: f64) {
+    for i in 0..D {
+        v[i] += half * acc[i];
+    }
 }
 
 /// The time-step rule.

@@ -633,21 +633,22 @@ impl<const D: usize> Simulation<D> {
         self.phys.nu + av
     }
 
-    fn max_fluid(&self, of: &[[f64; D]]) -> f64 {
-        (0..of.len())
+    /// The largest fluid speed and acceleration (one pass).
+    fn fluid_maxima(&self) -> (f64, f64) {
+        let State { fluid, v, acc, .. } = &self.state;
+        let (v2, a2) = (0..v.len())
             .into_par_iter()
             .with_min_len(1024)
-            .filter(|&a| self.state.fluid[a])
-            .map(|a| state::norm2(&of[a]))
-            .reduce(|| 0.0, f64::max)
-            .sqrt()
+            .filter(|&a| fluid[a])
+            .map(|a| (state::norm2(&v[a]), state::norm2(&acc[a])))
+            .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
+        (v2.sqrt(), a2.sqrt())
     }
 
     /// The step the next step will take.
     #[must_use]
     pub fn next_dt(&self) -> f64 {
-        let vmax = self.max_fluid(&self.state.v);
-        let amax = self.max_fluid(&self.state.acc);
+        let (vmax, amax) = self.fluid_maxima();
         self.params
             .time_step
             .dt(self.kernel.h(), self.phys.eos.c0, self.nu_eff(), vmax, amax)
@@ -664,12 +665,144 @@ impl<const D: usize> Simulation<D> {
         e
     }
 
-    /// First fluid particle (lowest index) whose entry of `of` is not finite.
-    fn first_non_finite(&self, of: &[[f64; D]]) -> Option<usize> {
-        (0..of.len())
+    /// The first half of a step in one pass over the particles (each fluid particle's
+    /// updates are independent of the others', so one pass gives the bits of the
+    /// separate passes it replaces): the half kick `v_{n+½} = v_n + ½Δt a_n`; with a
+    /// continuity density `ρ_{n+½} = ρ_n + ½Δt ρ̇_n` (kept for the second half) and
+    /// `ρ ← ρ_n + Δt ρ̇_n` (what the forces at `x_{n+1}` see); with transport velocities
+    /// `ṽ_{n+½} = v_{n+½} + ½Δt ã_n` (Adami, Hu & Adams 2013, eq. 13); and the drift
+    /// `x_{n+1} = x_n + Δt v_{n+½}` (or `ṽ_{n+½}`).
+    fn first_half(&mut self, dt: f64) {
+        let half = 0.5 * dt;
+        let cont = self.scheme.evolves_density();
+        let transport = self.scheme.transports();
+        let n = self.state.len();
+        self.rho_half.resize(n, 0.0);
+        let State {
+            fluid,
+            v,
+            acc,
+            rho,
+            drho,
+            v_adv,
+            acc_shift,
+            ..
+        } = &mut self.state;
+        let (fluid, acc, drho, acc_shift) = (&*fluid, &*acc, &*drho, &*acc_shift);
+        let rho_half = &mut self.rho_half;
+        self.particles.positions_mut(|x| {
+            x.par_iter_mut()
+                .zip(v.par_iter_mut())
+                .zip(v_adv.par_iter_mut())
+                .zip(rho.par_iter_mut().zip(rho_half.par_iter_mut()))
+                .enumerate()
+                .with_min_len(1024)
+                .for_each(|(a, (((x, v), w), (r, rh)))| {
+                    if cont {
+                        *rh = *r + half * drho[a];
+                    }
+                    if !fluid[a] {
+                        return;
+                    }
+                    integrator::kick_one(v, &acc[a], half);
+                    if cont {
+                        *r += dt * drho[a];
+                    }
+                    let drift = if transport {
+                        for i in 0..D {
+                            w[i] = v[i] + half * acc_shift[a][i];
+                        }
+                        &*w
+                    } else {
+                        &*v
+                    };
+                    for i in 0..D {
+                        x[i] += dt * drift[i];
+                    }
+                });
+        });
+    }
+
+    /// After the drift: the first fluid particle with a non-finite position, else the
+    /// first particle outside the domain (one pass; `None` if all are fine).
+    fn check_positions(&self) -> Option<(usize, String)> {
+        let pts = self.particles.points();
+        let fluid = &self.state.fluid;
+        let dom = self.particles.domain().copied();
+        let (nan, out) = (0..pts.len())
             .into_par_iter()
             .with_min_len(1024)
-            .find_first(|&a| self.state.fluid[a] && of[a].iter().any(|c| !c.is_finite()))
+            .map(|a| {
+                let nan = fluid[a] && pts[a].iter().any(|c| !c.is_finite());
+                let out = dom.is_some_and(|d| !d.contains(&pts[a]));
+                (
+                    if nan { a } else { usize::MAX },
+                    if out { a } else { usize::MAX },
+                )
+            })
+            .reduce(
+                || (usize::MAX, usize::MAX),
+                |x, y| (x.0.min(y.0), x.1.min(y.1)),
+            );
+        if nan != usize::MAX {
+            return Some((nan, format!("non-finite position {:?}", pts[nan])));
+        }
+        let d = dom?;
+        (out != usize::MAX).then(|| {
+            let reason = format!(
+                "it left the domain lo = {:?}, hi = {:?} at {:?}",
+                d.lo, d.hi, pts[out]
+            );
+            (out, reason)
+        })
+    }
+
+    /// The second half of a step in one pass: `v_{n+1} = v_{n+½} + ½Δt a_{n+1}` and,
+    /// with a continuity density, `ρ_{n+1} = ρ_{n+½} + ½Δt ρ̇_{n+1}`, `p = p(ρ_{n+1})`.
+    /// Returns the first fluid particle with a non-finite acceleration (its velocity is
+    /// left as it was; the others are kicked, but the step fails and the simulation
+    /// cannot continue) and the first whose new density is not positive.
+    fn second_half(&mut self, half: f64) -> (Option<usize>, Option<usize>) {
+        let cont = self.scheme.evolves_density();
+        let eos = self.phys.eos;
+        let State {
+            fluid,
+            v,
+            acc,
+            rho,
+            drho,
+            p,
+            ..
+        } = &mut self.state;
+        let (fluid, acc, drho, rho_half) = (&*fluid, &*acc, &*drho, &self.rho_half);
+        let (bad_acc, bad_rho) = v
+            .par_iter_mut()
+            .zip(rho.par_iter_mut().zip(p.par_iter_mut()))
+            .enumerate()
+            .with_min_len(1024)
+            .map(|(a, (v, (r, pr)))| {
+                if !fluid[a] {
+                    return (usize::MAX, usize::MAX);
+                }
+                if acc[a].iter().any(|c| !c.is_finite()) {
+                    return (a, usize::MAX);
+                }
+                integrator::kick_one(v, &acc[a], half);
+                if cont {
+                    *r = rho_half[a] + half * drho[a];
+                    *pr = eos.pressure(*r);
+                    if r.is_nan() || *r <= 0.0 {
+                        return (usize::MAX, a);
+                    }
+                }
+                (usize::MAX, usize::MAX)
+            })
+            .reduce(
+                || (usize::MAX, usize::MAX),
+                |x, y| (x.0.min(y.0), x.1.min(y.1)),
+            );
+        let some = |a: usize| (a != usize::MAX).then_some(a);
+        (some(bad_acc), some(bad_rho))
     }
 
     /// Take one kick–drift–kick step.
@@ -702,132 +835,21 @@ impl<const D: usize> Simulation<D> {
             return Err(self.blow_up(amax, reason));
         }
         let half = 0.5 * dt;
-        let cont = self.scheme.evolves_density();
-        {
-            let State {
-                fluid,
-                v,
-                acc,
-                rho,
-                drho,
-                ..
-            } = &mut self.state;
-            integrator::kick(v, acc, fluid, half);
-            if cont {
-                // ρ_{n+½} = ρ_n + ½Δt ρ̇_n; the forces at x_{n+1} see ρ_{n+½} + ½Δt ρ̇_n
-                self.rho_half.clear();
-                self.rho_half
-                    .extend(rho.iter().zip(drho.iter()).map(|(r, d)| r + half * d));
-                rho.par_iter_mut()
-                    .zip(drho.par_iter())
-                    .zip(fluid.par_iter())
-                    .with_min_len(1024)
-                    .for_each(|((r, d), &f)| {
-                        if f {
-                            *r += dt * d;
-                        }
-                    });
-            }
-        }
-        if self.scheme.transports() {
-            // ṽ_{n+½} = v_{n+½} + ½Δt ã_n (Adami, Hu & Adams 2013, eq. 13)
-            let State {
-                fluid,
-                v,
-                v_adv,
-                acc_shift,
-                ..
-            } = &mut self.state;
-            v_adv
-                .par_iter_mut()
-                .zip(v.par_iter().zip(acc_shift.par_iter()))
-                .zip(fluid.par_iter())
-                .with_min_len(1024)
-                .for_each(|((w, (v, s)), &f)| {
-                    if f {
-                        for i in 0..D {
-                            w[i] = v[i] + half * s[i];
-                        }
-                    }
-                });
-        }
-        {
-            let State {
-                fluid, v, v_adv, ..
-            } = &self.state;
-            let drift = if self.scheme.transports() { v_adv } else { v };
-            self.particles.positions_mut(|x| {
-                x.par_iter_mut()
-                    .zip(drift.par_iter())
-                    .zip(fluid.par_iter())
-                    .with_min_len(1024)
-                    .for_each(|((x, v), &f)| {
-                        if f {
-                            for i in 0..D {
-                                x[i] += dt * v[i];
-                            }
-                        }
-                    });
-            });
-        }
-        if let Some(a) = self.first_non_finite(self.particles.points()) {
-            let reason = format!("non-finite position {:?}", self.particles.points()[a]);
+        self.first_half(dt);
+        if let Some((a, reason)) = self.check_positions() {
             return Err(self.blow_up(a, reason));
-        }
-        if let Some(dom) = self.particles.domain().copied() {
-            let pts = self.particles.points();
-            if let Some(a) = (0..pts.len())
-                .into_par_iter()
-                .with_min_len(1024)
-                .find_first(|&a| !dom.contains(&pts[a]))
-            {
-                let reason = format!(
-                    "it left the domain lo = {:?}, hi = {:?} at {:?}",
-                    dom.lo, dom.hi, pts[a]
-                );
-                return Err(self.blow_up(a, reason));
-            }
         }
         if let Err(e) = self.accelerations() {
             return Err(self.blow_up(0, format!("force evaluation failed: {e}")));
         }
-        if let Some(a) = self.first_non_finite(&self.state.acc) {
+        let (bad_acc, bad_rho) = self.second_half(half);
+        if let Some(a) = bad_acc {
             let reason = format!("non-finite acceleration {:?}", self.state.acc[a]);
             return Err(self.blow_up(a, reason));
         }
-        {
-            let State {
-                fluid,
-                v,
-                acc,
-                rho,
-                drho,
-                p,
-                ..
-            } = &mut self.state;
-            integrator::kick(v, acc, fluid, half);
-            if cont {
-                let eos = self.phys.eos;
-                rho.par_iter_mut()
-                    .zip(p.par_iter_mut())
-                    .zip(self.rho_half.par_iter().zip(drho.par_iter()))
-                    .zip(fluid.par_iter())
-                    .with_min_len(1024)
-                    .for_each(|(((r, pr), (rh, d)), &f)| {
-                        if f {
-                            *r = rh + half * d;
-                            *pr = eos.pressure(*r);
-                        }
-                    });
-            }
-        }
-        if cont {
-            if let Some(a) = (0..self.state.len()).find(|&a| {
-                self.state.fluid[a] && (self.state.rho[a].is_nan() || self.state.rho[a] <= 0.0)
-            }) {
-                let reason = format!("density {} is not positive", self.state.rho[a]);
-                return Err(self.blow_up(a, reason));
-            }
+        if let Some(a) = bad_rho {
+            let reason = format!("density {} is not positive", self.state.rho[a]);
+            return Err(self.blow_up(a, reason));
         }
         self.t += dt;
         self.step += 1;
