@@ -25,9 +25,10 @@ outcome carries the ``KilledWorker`` error). Outcomes arrive at the client, whic
 records them (:class:`CaseStore`: one JSON file per task, written atomically as it
 completes), so a rerun loads what is finished and runs only the rest.
 
-Dask and tqdm are imported here only, and only when a scheduler other than ``None`` is
-used: ``import partdiff`` never imports them (they are the optional ``distributed``
-extra).
+Dask is imported here only, and only when a scheduler other than ``None`` is used:
+``import partdiff`` never imports it (it is the optional ``distributed`` extra). The
+progress bar of either kind of run is tqdm's (a dependency), imported only when a run
+shows progress.
 """
 
 from __future__ import annotations
@@ -360,38 +361,48 @@ def client_for(scheduler, *, progress: bool = True):
         client.close()
 
 
-def _bar(done, total, label, t0, stream) -> None:
-    """The in-process progress bar (no tqdm needed)."""
-    if stream is None:
-        return
-    width = 30
-    k = int(width * done / total) if total else width
-    el = time.perf_counter() - t0
-    stream.write(f"\r[{'#' * k}{'.' * (width - k)}] {done}/{total} {el:6.1f}s {label[:40]:<40}")
-    if done == total:
-        stream.write("\n")
-    stream.flush()
+class _NoBar:
+    """What a run without progress reports to (tqdm is not even imported)."""
+
+    def set_postfix_str(self, *args, **kwargs) -> None:
+        pass
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
 
 
-def _run_threads(tasks, on_done, workers, progress) -> None:
-    stream = sys.stderr if progress else None
-    t0 = time.perf_counter()
+def _progress_bar(total: int, desc: str, progress: bool):
+    """The tqdm bar of a run on stderr (count, rate, elapsed and ETA); silent when
+    ``progress`` is off or stderr is not a terminal."""
+    if not progress:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="task", disable=None, file=sys.stderr)
+
+
+def _run_threads(tasks, on_done, workers, progress, desc) -> None:
+    bar = _progress_bar(len(tasks), desc, progress)
     pool = ThreadPoolExecutor(max_workers=workers)
     try:
         futs = {pool.submit(execute, t.fn, t.args, t.kwargs): t for t in tasks}
-        for done, fut in enumerate(as_completed(futs), 1):
+        for fut in as_completed(futs):
             t = futs[fut]
             on_done(t, fut.result())
-            _bar(done, len(tasks), t.label, t0, stream)
+            bar.set_postfix_str(t.label[:40], refresh=False)
+            bar.update()
     finally:
         # on an exception (KeyboardInterrupt, or raised by on_done): drop what has not
         # started; what runs finishes (threads cannot be stopped) and is discarded
         pool.shutdown(wait=True, cancel_futures=True)
+        bar.close()
 
 
 def _run_dask(client, tasks, on_done, progress, desc) -> None:
     from distributed import as_completed as dask_completed
-    from tqdm import tqdm
 
     token = uuid.uuid4().hex[:8]  # fresh keys: never collide with a cancelled earlier run
     by_key, futures = {}, []
@@ -399,13 +410,7 @@ def _run_dask(client, tasks, on_done, progress, desc) -> None:
         fut = client.submit(_Call(t.fn, t.args, t.kwargs), key=f"{t.key}-{token}", pure=False)
         by_key[fut.key] = t
         futures.append(fut)
-    bar = tqdm(
-        total=len(tasks),
-        desc=desc,
-        unit="task",
-        disable=None if progress else True,
-        file=sys.stderr,
-    )
+    bar = _progress_bar(len(tasks), desc, progress)
     try:
         for fut in dask_completed(futures):
             t = by_key[fut.key]
@@ -442,7 +447,7 @@ def run_tasks(
     workers : int
         Threads when ``scheduler`` is None (ignored otherwise).
     progress : bool
-        A progress bar on stderr (tqdm for Dask, shown only on a terminal).
+        A tqdm progress bar on stderr with the ETA (shown only on a terminal).
     desc : str
         The progress bar's label.
     """
@@ -456,7 +461,7 @@ def run_tasks(
     if not tasks:
         return
     if kind == "threads":
-        _run_threads(tasks, on_done, workers, progress)
+        _run_threads(tasks, on_done, workers, progress, desc)
         return
     with client_for(scheduler, progress=progress) as client:
         _run_dask(client, tasks, on_done, progress, desc)
