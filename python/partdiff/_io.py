@@ -49,3 +49,25 @@ def atomic_write(path, write) -> None:
 def atomic_write_json(path, doc) -> None:
     """Write ``doc`` as indented JSON, atomically (NaN is written as ``NaN``)."""
     atomic_write(path, lambda f: json.dump(doc, f, indent=1, default=json_default))
+
+
+def provenance(seeds=None) -> dict:
+    """What produced a result file: the partdiff, numpy, scipy and Python versions, the
+    command line (``sys.argv``) and the seeds of its random clouds (``None``: none)."""
+    import platform
+    import sys
+
+    import scipy
+
+    from . import __version__
+
+    return {
+        "partdiff": __version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "python": platform.python_version(),
+        "argv": list(sys.argv),
+        "seeds": None
+        if seeds is None
+        else [int(s) if isinstance(s, int | np.integer) else s for s in seeds],
+    }

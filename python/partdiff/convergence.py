@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ._io import atomic_write, atomic_write_json, write_csv
+from ._io import atomic_write, atomic_write_json, provenance, write_csv
 from .operators import LAPLACIANS
 
 logger = logging.getLogger(__name__)
@@ -345,11 +345,14 @@ class ConvergenceResult:
         atomic_write(path, lambda f: write_csv(f, self.COLUMNS, self.table))
 
     def to_json(self, path) -> None:
-        """Write study definition, table and exponents as JSON (atomically)."""
+        """Write study definition, table and exponents as JSON (atomically), with the
+        ``provenance`` of the file: partdiff, numpy, scipy and Python versions, the
+        command line and the seeds."""
         doc = {
             "study": {k: v for k, v in self.study.__dict__.items()},
             "table": self.table,
             "exponents": self.exponents,
+            "provenance": provenance(self.study.seeds),
         }
         atomic_write_json(path, doc)
 
@@ -777,6 +780,7 @@ def convergence(
                     "error": outcome["error"],
                     "traceback": outcome["traceback"],
                     "run": outcome["run"],
+                    "provenance": provenance([case[3]]),
                 },
             )
 

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._io import atomic_write, atomic_write_json, json_default, write_csv
+from ._io import atomic_write, atomic_write_json, json_default, provenance, write_csv
 
 __all__ = ["SWEEPABLE", "SweepResult", "Sweepable", "register", "sweep"]
 
@@ -264,6 +264,7 @@ class SweepResult:
                 "grid": self.grid,
                 "columns": self.columns,
                 "rows": self.rows,
+                "provenance": provenance(self.grid.get("seed")),
             },
         )
 
@@ -414,6 +415,7 @@ def sweep(
                 "error": outcome["error"],
                 "traceback": outcome["traceback"],
                 "run": run,
+                "provenance": provenance([params["seed"]] if "seed" in params else None),
             },
         )
         failed += outcome["error"] is not None
