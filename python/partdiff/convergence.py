@@ -35,6 +35,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, field, replace
+from fractions import Fraction
 
 import numpy as np
 
@@ -54,6 +55,9 @@ __all__ = [
 ]
 
 METRICS = ("L2_all", "L2_deep", "L1", "med", "p99", "max")
+
+#: Exponents p of the reference lines N^p that :meth:`ConvergenceResult.plot` draws.
+REFERENCE_SLOPES = (-0.5, -1.0, -2.0)
 
 
 @dataclass(frozen=True)
@@ -220,6 +224,32 @@ def fit_exponent(n, err) -> float:
     return float(np.polyfit(np.log(sizes), logm, 1)[0])
 
 
+def _slope_text(p: float) -> str:
+    """``-0.5`` as ``"-1/2"``, ``-1.0`` as ``"-1"``: a reference exponent for a label."""
+    frac = Fraction(p).limit_denominator(8)
+    return f"{frac.numerator}/{frac.denominator}" if frac.denominator > 1 else f"{frac.numerator}"
+
+
+def _coincide(rows_a, rows_b, metric, rtol=1e-12) -> bool:
+    """Whether two curves have the same (N, seed) cases and equal values of ``metric``
+    (within ``rtol`` relative; NaN equals NaN) at every one, with at least one finite."""
+    a = {(r["N"], r["seed"]): float(r[metric]) for r in rows_a}
+    b = {(r["N"], r["seed"]): float(r[metric]) for r in rows_b}
+    if a.keys() != b.keys():
+        return False
+    finite = False
+    for k, x in a.items():
+        y = b[k]
+        if math.isnan(x) and math.isnan(y):
+            continue
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return False
+        if abs(x - y) > rtol * max(abs(x), abs(y)):
+            return False
+        finite = True
+    return finite
+
+
 class ConvergenceResult:
     """Result of :func:`convergence`.
 
@@ -370,11 +400,21 @@ class ConvergenceResult:
                 )
         return "\n".join(lines)
 
-    def plot(self, ax=None, metric="L2_all", quantity=None, function=None):
+    def plot(
+        self, ax=None, metric="L2_all", quantity=None, function=None, references=REFERENCE_SLOPES
+    ):
         """Log–log error vs N in the document's style, one curve per method and layout.
 
-        Points are individual seeds; lines are the fitted power laws (exponent in
-        the legend). Returns the matplotlib figure.
+        Points are individual seeds; solid, dotted or dashed lines (by layout) are the
+        fitted power laws (exponent in the legend); with more than one seed a shaded
+        band spans the smallest to the largest seed's error at each N. Thin grey dashed
+        lines are reference slopes (``references``: exponents p of N^p, default
+        −1/2, −1, −2), drawn over the data's N range from the geometric mean of the
+        errors at the smallest N. Curves equal to an earlier one (same N and seeds,
+        values within 1e-12 relative everywhere) are not drawn again: the legend entry of
+        the first names them (``"fem-full regular (-2.00) = fem-lumped regular"``).
+
+        Returns the matplotlib figure.
         """
         import matplotlib.pyplot as plt
 
@@ -385,8 +425,13 @@ class ConvergenceResult:
         # colour per method, marker and line style per layout, filled/open per function
         methods = list(dict.fromkeys(k[2] for k, _ in self.curves()))
         functions = list(dict.fromkeys(k[1] for k, _ in self.curves()))
-        colours = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20")
+        # the greys of tab10/tab20 are left to the reference lines
+        if len(methods) <= 9:
+            colours = [c for i, c in enumerate(plt.get_cmap("tab10").colors) if i != 7]
+        else:
+            colours = [c for i, c in enumerate(plt.get_cmap("tab20").colors) if i not in (14, 15)]
         style = {"regular": ("o", "-"), "perturbed": ("^", ":"), "random": ("s", "--")}
+        curves = []  # (key, label, rows, n, e, ok) of the curves with something to draw
         for (q, fn, method, layout), rows in self.curves():
             if (quantity is not None and q != quantity) or (
                 function is not None and fn != function
@@ -397,14 +442,25 @@ class ConvergenceResult:
             ok = np.isfinite(e) & (e > 0)
             if not ok.any():
                 continue
-            p = fit_exponent(n, e)
             label = f"{method} {layout}"
             if quantity is None and self.study.quantity == "graddiv":
                 label += f" {q}"
             if function is None and len(functions) > 1:
                 label += f" [{fn}]"
-            colour = colours(methods.index(method) % colours.N)
+            curves.append(((q, fn, method, layout), label, rows, n, e, ok))
+        same = {i: [] for i in range(len(curves))}
+        for j in range(len(curves)):
+            for i in range(j):
+                if i in same and _coincide(curves[i][2], curves[j][2], metric):
+                    same[i].append(j)
+                    del same[j]
+                    break
+        for i, twins in same.items():
+            (q, fn, method, layout), label, rows, n, e, ok = curves[i]
+            p = fit_exponent(n, e)
+            colour = colours[methods.index(method) % len(colours)]
             marker, ls = style.get(layout, ("D", "-."))
+            equal = "".join(f" = {curves[j][1]}" for j in twins)
             ax.loglog(
                 n[ok],
                 e[ok],
@@ -413,13 +469,39 @@ class ConvergenceResult:
                 alpha=0.75,
                 color=colour,
                 mfc=colour if functions.index(fn) == 0 else "none",
-                label=f"{label} ({p:+.2f})",
+                label=f"{label} ({p:+.2f}){equal}",
             )
+            sizes = np.unique(n[ok])
+            if len({r["seed"] for r in rows}) > 1:
+                lo = np.array([e[ok & (n == s)].min() for s in sizes])
+                hi = np.array([e[ok & (n == s)].max() for s in sizes])
+                band = ax.fill_between(sizes, lo, hi, color=colour, alpha=0.15, lw=0)
+                band.set_gid(f"seed spread {label}")
             if np.isfinite(p):
-                sizes = np.unique(n[ok])
                 logm = np.array([np.log(e[ok & (n == s)]).mean() for s in sizes])
                 a = np.polyfit(np.log(sizes), logm, 1)[1]
                 ax.loglog(sizes, np.exp(a) * sizes**p, ls, color=colour, lw=1)
+        if curves:
+            n_all = np.concatenate([c[3][c[5]] for c in curves])
+            e_all = np.concatenate([c[4][c[5]] for c in curves])
+            n0, n1 = n_all.min(), n_all.max()
+            if n1 > n0:
+                y0 = float(np.exp(np.log(e_all[n_all == n0]).mean()))
+                x = np.geomspace(n0, n1, 2)
+                dashes = [(0, (7, 3)), (0, (4, 2.5)), (0, (2, 2))]
+                for k, slope in enumerate(references):
+                    (line,) = ax.loglog(
+                        x,
+                        y0 * (x / n0) ** slope,
+                        color="0.55",
+                        lw=0.7,
+                        ls=dashes[k % len(dashes)],
+                        label=f"reference N^{_slope_text(slope)}",
+                        zorder=1,
+                    )
+                    line.set_gid(f"reference {slope:g}")
+                # the references may leave the data's range: the axes show the data
+                ax.set_ylim(e_all.min() / 2, e_all.max() * 2)
         ax.set_xlabel("N (interior particles)")
         ax.set_ylabel(
             {
