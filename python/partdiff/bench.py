@@ -230,9 +230,16 @@ def _memory(part: str, n: int) -> int:
 
 
 def _spawn(args, threads: int):
+    """Run a worker process; its JSON answer, or a RuntimeError with its last error line."""
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
     cmd = [sys.executable, "-m", "partdiff.bench", *args]
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    if r.returncode != 0:
+        last = (r.stderr.strip().splitlines() or ["no message"])[-1]
+        raise RuntimeError(
+            f"the benchmark worker ({' '.join(args)}, {threads} thread(s)) exited with "
+            f"status {r.returncode}: {last}"
+        )
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -240,11 +247,11 @@ def _ratio(a, b):
     return f"{b / a:6.1f}x" if a and b and np.isfinite(a) and np.isfinite(b) else "     -"
 
 
-def main(
-    sizes=None,
-    repeat: int = 3,
-    parts=("kdtree", "delaunay", "fem", "sme", "operators", "sweep"),
-) -> int:
+#: The parts of the benchmark, in the order they run.
+PARTS = ("kdtree", "delaunay", "fem", "sme", "operators", "sweep")
+
+
+def main(sizes=None, repeat: int = 3, parts=PARTS) -> int:
     """Run every benchmark and print the tables (see the module docstring)."""
     sizes = list(sizes or [10_000, 100_000, 1_000_000])
     s = ",".join(map(str, sizes))
@@ -347,22 +354,48 @@ def main(
 
 
 def _cli(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m partdiff.bench")
-    ap.add_argument("--sizes", default="10000,100000,1000000")
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--parts", default="kdtree,delaunay,fem,sme,operators,sweep")
+    from .cli import _choice_list, _int_arg, _int_list
+
+    ap = argparse.ArgumentParser(
+        prog="python -m partdiff.bench",
+        description="Time partdiff against scipy and NumPy (what partdiff bench runs).",
+    )
+    ap.add_argument(
+        "--sizes",
+        type=_int_list(3),
+        default=[10_000, 100_000, 1_000_000],
+        metavar="N,N,...",
+        help="comma-separated point counts, each >= 3 (default: 10000,100000,1000000)",
+    )
+    ap.add_argument(
+        "--repeat",
+        type=_int_arg(1),
+        default=3,
+        metavar="R",
+        help="timings per task; the best is kept (default: 3)",
+    )
+    ap.add_argument(
+        "--parts",
+        type=_choice_list(PARTS, "part"),
+        default=list(PARTS),
+        metavar="P,P,...",
+        help=f"comma-separated parts: {', '.join(PARTS)} (default: all)",
+    )
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--memory", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
-    sizes = [int(float(x)) for x in a.sizes.split(",")]
-    parts = tuple(a.parts.split(","))
+    sizes, parts = a.sizes, tuple(a.parts)
     if a.worker:
         print(json.dumps(_worker(sizes, a.repeat, parts)))
         return 0
     if a.memory:
         print(json.dumps(_memory(a.memory, sizes[0])))
         return 0
-    return main(sizes, a.repeat, parts)
+    try:
+        return main(sizes, a.repeat, parts)
+    except RuntimeError as exc:
+        print(f"{ap.prog}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
