@@ -220,3 +220,12 @@ def test_plot_names_coincident_curves_in_one_legend_entry():
     assert "fem-lumped random (-2.00)" in legend
     assert not any(t.startswith("fem-lumped regular") for t in legend)
     plt.close(fig)
+
+
+def test_module_examples():
+    import doctest
+
+    from partdiff import figures
+
+    res = doctest.testmod(figures, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)
+    assert res.attempted > 0 and res.failed == 0
