@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
+from . import figures
 from ._core import ConvergenceError, GeometryError
 from .convergence import ConvergenceResult, convergence
 from .diagnostics import consistency_residuals, max_symmetric_eigenvalue, symmetry_defect
@@ -50,6 +51,7 @@ __all__ = [
     "consistency_residuals",
     "convergence",
     "divergence",
+    "figures",
     "gradient",
     "laplacian",
     "layout",

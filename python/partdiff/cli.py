@@ -185,12 +185,12 @@ def _grid_item(text: str):
 
 
 def _case_size(text: str):
-    from .sim.scenarios import SCENARIOS
+    from .sim.compare import DEFAULT_SIZES
 
     case, sep, value = text.partition("=")
-    if not sep or case.strip() not in SCENARIOS:
+    if not sep or case.strip() not in DEFAULT_SIZES:
         raise argparse.ArgumentTypeError(
-            f"expected CASE=N with CASE one of {', '.join(sorted(SCENARIOS))}, got {text!r}"
+            f"expected CASE=N with CASE one of {', '.join(DEFAULT_SIZES)}, got {text!r}"
         )
     return case.strip(), _integer(value, 1)
 

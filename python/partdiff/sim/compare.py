@@ -71,6 +71,10 @@ def _box(scheme, n, t_end):
     return float(np.max(np.abs(e - e[0])) / m["kinetic"][0]), run, rate
 
 
+#: the cases of :func:`compare` and their default resolutions
+DEFAULT_SIZES = {"hydrostatic": 16, "taylor-green": 30, "poiseuille": 20, "periodic-box": 12}
+
+
 def compare(sizes: dict | None = None, tg_t_end: float = 0.15, box_t_end: float = 0.1) -> list:
     """Run every case with both schemes; a list of row dicts (case, n_fluid, measure,
     then per scheme the error and particle-steps per CPU-second).
@@ -83,7 +87,12 @@ def compare(sizes: dict | None = None, tg_t_end: float = 0.15, box_t_end: float 
     >>> [r["case"] for r in rows]
     ['hydrostatic', 'taylor-green', 'poiseuille', 'periodic-box']
     """
-    sz = {"hydrostatic": 16, "taylor-green": 30, "poiseuille": 20, "periodic-box": 12}
+    unknown = sorted(set(sizes or {}) - set(DEFAULT_SIZES))
+    if unknown:
+        raise ValueError(
+            f"sizes: unknown case(s) {unknown}; the cases are {', '.join(DEFAULT_SIZES)}"
+        )
+    sz = dict(DEFAULT_SIZES)
     sz.update(sizes or {})
     cases = [
         ("hydrostatic", "largest relative error of p vs ρ₀g(H−y) below the top two layers, t = 2 s",
