@@ -52,6 +52,16 @@ pub enum Error {
         /// The explanation.
         message: String,
     },
+    /// The geometry at one point (its cell) cannot be computed; `template` is the
+    /// message with `{}` where the point's index stands, so that a builder working on
+    /// internal labels can report the caller's ([`Error::relabel_point`]).
+    #[error("{}", .template.replacen("{}", &.index.to_string(), 1))]
+    AtPoint {
+        /// Index of the point.
+        index: usize,
+        /// The message, `{}` standing for the index.
+        template: String,
+    },
     /// A sparse or dense factorisation failed.
     #[error("matrix is singular: {0}")]
     Singular(String),
@@ -63,6 +73,21 @@ pub enum Error {
         /// Bytes requested.
         bytes: usize,
     },
+}
+
+impl Error {
+    /// This error with the index of an [`Error::AtPoint`] translated by `user` (internal
+    /// label → caller's); other variants unchanged.
+    #[must_use]
+    pub fn relabel_point(self, user: impl Fn(usize) -> usize) -> Self {
+        match self {
+            Error::AtPoint { index, template } => Error::AtPoint {
+                index: user(index),
+                template,
+            },
+            e => e,
+        }
+    }
 }
 
 /// `Result` with the crate's [`Error`].

@@ -126,8 +126,11 @@ impl ParticleSet<2> {
     /// As [`ParticleSet::closure`], [`Dual::from_triangulation`] and
     /// [`Dual::periodic_with`].
     pub fn curve_dual(&self) -> Result<&Dual> {
+        let user = |e: Error| e.relabel_point(|k| self.curve().user(k));
         try_init(&self.cells.dual, || match self.closure()? {
-            Closure::Box(rect) => Dual::from_triangulation(self.curve_triangulation()?, rect),
+            Closure::Box(rect) => {
+                Dual::from_triangulation(self.curve_triangulation()?, rect).map_err(user)
+            }
             // in the exact frame of the points (any scale), partdiff's Delaunay inside
             Closure::Periodic(rect) => {
                 Dual::periodic(self.curve_points(), rect).map_err(|e| match e {
@@ -139,7 +142,7 @@ impl ParticleSet<2> {
                             _ => e,
                         }
                     }
-                    e => e,
+                    e => user(e),
                 })
             }
         })

@@ -24,9 +24,10 @@ impl From<Error> for PyErr {
         let msg = e.to_string();
         match e {
             // exhaustive on purpose: a new variant forces a decision here
-            Error::InvalidInput(_) | Error::NonFinite { .. } | Error::TooFewPoints { .. } => {
-                PyValueError::new_err(msg)
-            }
+            Error::InvalidInput(_)
+            | Error::NonFinite { .. }
+            | Error::TooFewPoints { .. }
+            | Error::AtPoint { .. } => PyValueError::new_err(msg),
             Error::Collinear { .. } | Error::Duplicate { .. } => GeometryError::new_err(msg),
             Error::Infeasible { nodes, status, .. } => {
                 let err = ConvergenceError::new_err(msg);

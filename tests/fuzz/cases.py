@@ -254,9 +254,7 @@ def random_case(seed: int, max_n: int = 200) -> dict:
         if rng.random() < 0.2:
             q[0] = q[0] * 10.0 ** float(rng.uniform(-300, 300))
         case["opts"]["queries"] = q
-        case["opts"]["r"] = _pow10(scale_exp + rng.uniform(-3, 1)) * float(
-            rng.choice([0, 1, 1, 1])
-        )
+        case["opts"]["r"] = _pow10(scale_exp + rng.uniform(-3, 1)) * float(rng.choice([0, 1, 1, 1]))
         case["opts"]["leafsize"] = int(rng.choice([1, 2, 16, 10**6]))
     elif kind == "local_h":
         case["opts"]["k"] = int(rng.choice([1, 2, 6, 12]))

@@ -232,6 +232,27 @@ pub(crate) fn check_inside(points: &[[f64; 2]], rect: Rect) -> Result<()> {
 }
 
 /// A cell area or face length that is not a normal floating-point number in input units.
+/// Error for a clipped cell whose computed area is negative: the box dual clips each
+/// cell along the box out of the box's rectangle, so a vertex carries an error of about
+/// `ε` times the box's size; a sliver cell thinner than that (a cluster of points
+/// `1e-26` wide in a unit box) has no correct digit, and a negative area is the one case
+/// that proves it.
+fn check_clipped_areas(dual: &Dual) -> Result<()> {
+    match dual.areas.iter().position(|&v| v < 0.0) {
+        None => Ok(()),
+        Some(a) => Err(Error::AtPoint {
+            index: a,
+            template: format!(
+                "the clipped Voronoi cell of point {{}} has a computed area {:e} < 0: it is \
+                 thinner than the round-off of clipping it out of the box (about 1e-16 \
+                 times the box's size), so the points are clustered far below the scale of \
+                 the box; use a box of the size of the cloud, or rescale the cluster",
+                dual.areas[a]
+            ),
+        }),
+    }
+}
+
 fn unrepresentable(what: &str, value: f64) -> Error {
     Error::InvalidInput(format!(
         "{what} would be {value:e}, outside the range of normal double-precision \
@@ -613,6 +634,7 @@ impl Dual {
             )));
         }
         let mut dual = faces::box_dual(pts, faces::EdgeList::from_adjacency(pts, &adj), r);
+        check_clipped_areas(&dual)?;
         dual.closure = Closure::Box(rect);
         dual.unscale(frame)?;
         Ok(dual)
@@ -638,6 +660,7 @@ impl Dual {
         let pts = scaled.as_deref().unwrap_or(points);
         let el = faces::EdgeList::from_neighbors(pts, &tri.triangles, &tri.neighbors);
         let mut dual = faces::box_dual(pts, el, r);
+        check_clipped_areas(&dual)?;
         dual.closure = Closure::Box(rect);
         dual.unscale(frame)?;
         Ok(dual)
@@ -657,7 +680,10 @@ impl Dual {
         for (a, v) in self.areas.iter_mut().enumerate() {
             let x = frame.area(*v);
             if !ok(*v, x) {
-                return Err(unrepresentable(&format!("the area of cell {a}"), x));
+                return Err(Error::AtPoint {
+                    index: a,
+                    template: unrepresentable("the area of cell {}", x).to_string(),
+                });
             }
             *v = x;
         }

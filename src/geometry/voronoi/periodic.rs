@@ -506,14 +506,37 @@ impl Dual {
         rect.validate()?;
         check_finite(points)?;
         let frame = Frame::for_predicates(points, &[rect.x0, rect.y0, rect.x1, rect.y1], "points")?;
-        let scaled = frame.points(points);
-        let r = Rect::new(
-            frame.to_frame(rect.x0),
-            frame.to_frame(rect.y0),
-            frame.to_frame(rect.x1),
-            frame.to_frame(rect.y1),
+        let f = |x: f64| frame.to_frame(x);
+        // positions relative to the period's corner: the ghost images `q + k L` are then
+        // formed from numbers of the size of the period, and the cells tile it to
+        // round-off of the period (a period of 1e-6 at x ≈ 1 would otherwise be resolved
+        // only to ulp(1) / 1e-6 ≈ 1e-10). `x − x0` is exact for the points of a period
+        // that does not straddle far across the origin (Sterbenz), and as accurate as
+        // `x` itself otherwise; a point that rounds onto the far side is its own image
+        // on the near side.
+        let (o, size) = (
+            [f(rect.x0), f(rect.y0)],
+            [f(rect.x1) - f(rect.x0), f(rect.y1) - f(rect.y0)],
         );
-        let mut dual = Dual::periodic_with(&scaled, r, |p| Ok(Triangulation::new(p)?.triangles))?;
+        let local: Vec<[f64; 2]> = points
+            .iter()
+            .map(|&p| {
+                let q = frame.point(p);
+                std::array::from_fn(|k| {
+                    let t = q[k] - o[k];
+                    if t >= size[k] {
+                        t - size[k]
+                    } else {
+                        t
+                    }
+                })
+            })
+            .collect();
+        let r = Rect::new(0.0, 0.0, size[0], size[1]);
+        let mut dual = Dual::periodic_with(&local, r, |p| Ok(Triangulation::new(p)?.triangles))?;
+        for m in &mut dual.face_midpoints {
+            *m = [m[0] + o[0], m[1] + o[1]];
+        }
         dual.closure = Closure::Periodic(rect);
         dual.unscale(frame)?;
         Ok(dual)
