@@ -15,6 +15,7 @@ import math
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,6 +175,54 @@ def test_covolume_laplacian_at_1e_112_is_the_rescaled_unit_operator():
     tiny = pdf.laplacian(pts * s, "covolume", box=(0.0, 0.0, s, s)).toarray()
     assert np.isfinite(tiny).all()
     np.testing.assert_allclose(tiny * s * s, unit, rtol=1e-12, atol=1e-12 * np.abs(unit).max())
+
+
+FIXTURES = Path(__file__).parent / "fixtures"
+
+
+def test_periodic_cells_of_a_small_period_far_from_the_origin_tile_it():
+    """Was (long fuzz, seed 119881): a 4 x 4 grid in a period 2e-6 wide at x = 1 gave
+    sum V_a off by 5.6e-11 of the period's area: the ghost images q + L were formed at
+    the size of the coordinates (ulp(1) / 2e-6 ~ 1e-10 of the period). The dual is now
+    built relative to the period's corner."""
+    f = np.load(FIXTURES / "fuzz_periodic_offset_box.npz")
+    box = tuple(f["box"])
+    vor = pdf.Voronoi(f["points"], closure="periodic", box=box)
+    area = (box[2] - box[0]) * (box[3] - box[1])
+    assert vor.areas.sum() == pytest.approx(area, rel=1e-12, abs=0)
+    # face midpoints are back in the caller's coordinates, inside or next to the period
+    lo, hi = np.array(box[:2]), np.array(box[2:])
+    assert ((vor.face_midpoints > lo - (hi - lo)) & (vor.face_midpoints < hi + (hi - lo))).all()
+
+
+def test_a_sliver_cell_below_the_clipping_round_off_is_an_error_not_a_negative_area():
+    """Was (long fuzz, seed 130923): a rotated 9 x 9 grid 1e-26 wide in the corner of a
+    unit box; cell 77 is a sliver of area 2.1e-44 (exact clipping), computed -4.3e-53:
+    its vertices carry the round-off of clipping it out of a box 1e26 times larger."""
+    f = np.load(FIXTURES / "fuzz_voronoi_sliver.npz")
+    with pytest.raises(ValueError, match=r"cell of point 77 has a computed area .* < 0"):
+        pdf.Voronoi(f["points"], box=tuple(f["box"]))
+    # the same cloud in a box of its own size is fine
+    p = f["points"]
+    own = (0.0, 0.0, 2.0 * p.max(), 2.0 * p.max())
+    vor = pdf.Voronoi(p, box=own)
+    assert (vor.areas > 0).all()
+    assert vor.areas.sum() == pytest.approx(own[2] * own[3], rel=1e-12)
+
+
+def test_maxent_derivatives_outside_the_double_range_raise_naming_the_particle():
+    """Was (long fuzz, seed 139174): the SME Laplacian of a cloud at 1e-158 returned
+    inf entries (they scale as 1/h^2 ~ 1e316)."""
+    pts = pdf.layout("random", 200, 2, seed=3)
+    s = 2.0**-525  # ~1.4e-158, exact: the scaled offsets y/h are the same bits
+    small = pts.points * s
+    with pytest.raises(ValueError, match=r"particle \d+ has h = .*1/h\^2"):
+        pdf.laplacian(small, "sme", boundary=pts.boundary, on_failure="drop")
+    # first derivatives (1/h ~ 1e159) are representable, and are the rescaled ones
+    g_unit = pdf.gradient(pts.points, "sme", boundary=pts.boundary, on_failure="drop")
+    g = pdf.gradient(small, "sme", boundary=pts.boundary, on_failure="drop")
+    for u, t in zip(g_unit, g, strict=True):
+        np.testing.assert_allclose(t.toarray() * s, u.toarray(), rtol=1e-13, atol=0)
 
 
 def test_subnormal_coordinate_is_rejected_naming_the_point():

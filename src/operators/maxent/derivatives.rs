@@ -137,6 +137,10 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
         return;
     }
     let (h0, lap) = (what.hess0(D), what.lap(D));
+    if what.laplacian {
+        sc.lap_xi.clear();
+        sc.lap_xi.resize(n, 0.0);
+    }
     // ---- second derivatives, pair (i, j): same H, new right-hand side
     let inv_h2 = inv_h * inv_h;
     // the line-search buffer is free after the solve: it holds w̃_a, then t_a
@@ -171,13 +175,16 @@ pub(crate) fn derivatives<const D: usize, const M: usize, F: FeatureMap<D, M>>(
             let vbar = theta_ij_v.dot(&sol.grad); // = Σ s_a θ_ij·φ_a
             let theta_ij = arr(&theta_ij_v);
             for a in 0..n {
-                let d2 = s[a] * (tbuf[a] + dot(&theta_ij, &sc.phi[a]) - vbar) * inv_h2;
+                // ∂²s_a/∂ξ_i∂ξ_j, then in x (the same product as one expression)
+                let d2_xi = s[a] * (tbuf[a] + dot(&theta_ij, &sc.phi[a]) - vbar);
+                let d2 = d2_xi * inv_h2;
                 if what.hessian {
                     sc.out[h0 + i * D + j][a] = d2;
                     sc.out[h0 + j * D + i][a] = d2;
                 }
                 if what.laplacian && i == j {
                     sc.out[lap][a] += d2;
+                    sc.lap_xi[a] += d2_xi;
                 }
             }
         }

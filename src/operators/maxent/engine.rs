@@ -133,14 +133,14 @@ fn second_moment<const D: usize>(y: &[[f64; D]], s: &[f64]) -> [[f64; D]; D] {
     c
 }
 
-/// `κ = Σ_a |h² L_a| |ŷ_a|³` from the Laplacian stream `lap` (module doc).
-fn kappa<const D: usize>(y: &[[f64; D]], lap: &[f64], h: f64) -> f64 {
+/// `κ = Σ_a |h² L_a| |ŷ_a|³` from the scaled Laplacian `h² L` (`Scratch::lap_xi`; module doc).
+fn kappa<const D: usize>(y: &[[f64; D]], lap_xi: &[f64]) -> f64 {
     let mut k = 0.0;
-    for (ya, &la) in y.iter().zip(lap) {
+    for (ya, &la) in y.iter().zip(lap_xi) {
         let r2: f64 = ya.iter().map(|v| v * v).sum();
         k += la.abs() * r2 * r2.sqrt();
     }
-    k * h * h
+    k
 }
 
 impl<const D: usize, F, Mk> Ctx<'_, D, Mk>
@@ -178,7 +178,7 @@ where
         }
         derivatives::derivatives(&fm, sc, &sol, hb, self.compute);
         let k = if self.sme && self.compute.laplacian {
-            kappa(&sc.y, &sc.out[self.compute.lap(D)], hb)
+            kappa(&sc.y, &sc.lap_xi)
         } else {
             f64::NAN
         };
@@ -712,6 +712,7 @@ pub(crate) fn from_lists<const D: usize>(
             h[b]
         )));
     }
+    check_scales(h, None, want)?;
     // rows sorted (the summation order), u32 like the particle-set lists
     let mut idx: Vec<u32> = nbr_indices.iter().map(|&j| j as u32).collect();
     for b in 0..at.len() {
@@ -790,6 +791,33 @@ pub(crate) fn length_scales<const D: usize>(
     Ok(h)
 }
 
+/// The derivatives of a shape function scale as `1/h` (gradient) and `1/h²` (Hessian,
+/// Laplacian): an error naming the first node where the requested ones leave the range
+/// of normal doubles (they would be inf, or subnormal and imprecise), instead of
+/// operators with infinite or flushed entries.
+fn check_scales(h: &[f64], at: Option<&[usize]>, want: Output) -> Result<()> {
+    let second = want.hessian || want.laplacian;
+    if !(second || want.gradient) {
+        return Ok(());
+    }
+    let bad = |v: f64| {
+        let s = if second { 1.0 / v / v } else { 1.0 / v };
+        !(s.is_normal() && (s * v).is_normal())
+    };
+    match h.iter().position(|&v| bad(v)) {
+        None => Ok(()),
+        Some(r) => {
+            let (b, v) = (at.map_or(r, |a| a[r]), h[r]);
+            let what = if second { "1/h^2" } else { "1/h" };
+            Err(Error::InvalidInput(format!(
+                "particle {b} has h = {v:e}: its shape-function derivatives scale as {what}, \
+                 outside the range of double-precision numbers; rescale the points (the \
+                 operators of the rescaled points follow by the same power of the scale)"
+            )))
+        }
+    }
+}
+
 /// The error for a particle `b` whose `h` is zero.
 fn zero_h(b: usize) -> Error {
     Error::InvalidInput(format!(
@@ -822,6 +850,7 @@ pub(crate) fn from_set<const D: usize>(
     }
     let points = set.points();
     let h = length_scales(set, at)?;
+    check_scales(&h, at, want)?;
     let tree = set.tree()?;
     let radii: Vec<f64> = h.par_iter().map(|v| params.cutoff * v).collect();
     let gathered: Vec<[f64; D]>;

@@ -168,6 +168,9 @@ pub(crate) struct Scratch<const D: usize, const M: usize> {
     pub dphi: Vec<[[f64; M]; D]>,
     /// Output streams, one value per neighbour each (values, gradient, hessian …).
     pub out: Vec<Vec<f64>>,
+    /// The Laplacian in the scaled variable, `h² L_ba` (scale-free: the indicator `κ`
+    /// is formed from it, so it stays finite where `1/h²` overflows).
+    pub lap_xi: Vec<f64>,
 }
 
 impl<const D: usize, const M: usize> Scratch<D, M> {
@@ -181,6 +184,7 @@ impl<const D: usize, const M: usize> Scratch<D, M> {
             u: Vec::new(),
             dphi: Vec::new(),
             out: vec![Vec::new(); nout],
+            lap_xi: Vec::new(),
         }
     }
 
