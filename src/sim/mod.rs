@@ -133,6 +133,14 @@ impl<const D: usize> Ctx<'_, D> {
     }
 }
 
+/// The most particles in one task of a neighbour-sum pass. Without a bound rayon cuts a
+/// pass into a few pieces per thread and splits further only when a piece is stolen;
+/// the particles of one pass cost unequally (walls return at once, fluid particles at
+/// the free surface have fewer neighbours), so the last piece left one thread idle for
+/// up to a quarter of the pass (a dam-break step at 80 across ran 1.54x faster on two
+/// threads than on one; 1.77x with this bound).
+pub(crate) const PAIR_CHUNK: usize = 128;
+
 /// A particle scheme: how volumes and forces follow from the positions.
 pub trait Scheme<const D: usize>: Send + Sync + std::fmt::Debug {
     /// Name (`"sph"`, `"voronoi"`).

@@ -58,7 +58,7 @@
 use rayon::prelude::*;
 
 use super::state::{dot, norm2, State};
-use super::{Ctx, Scheme};
+use super::{Ctx, Scheme, PAIR_CHUNK};
 use crate::{Error, Result};
 
 /// The viscous operator of the SPH scheme.
@@ -178,6 +178,7 @@ impl<const D: usize> Scheme<D> for Sph {
             .par_iter_mut()
             .enumerate()
             .with_min_len(128)
+            .with_max_len(PAIR_CHUNK)
             .for_each(|(a, out)| {
                 *out = [0.0; D];
                 if fluid[a] {
@@ -215,7 +216,8 @@ impl<const D: usize> Scheme<D> for Sph {
         vol.par_iter_mut()
             .zip(rho.par_iter_mut())
             .enumerate()
-            .with_min_len(256)
+            .with_min_len(128)
+            .with_max_len(PAIR_CHUNK)
             .for_each(|(a, (va, ra))| {
                 if !fluid[a] {
                     return;
@@ -272,6 +274,7 @@ impl<const D: usize> Scheme<D> for Sph {
             .zip(acc_shift.par_iter_mut())
             .enumerate()
             .with_min_len(128)
+            .with_max_len(PAIR_CHUNK)
             .for_each(|(a, ((out, dr), shift))| {
                 if !fluid[a] {
                     *out = [0.0; D];

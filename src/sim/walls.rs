@@ -90,6 +90,7 @@ impl<const D: usize> Walls<D> {
                 .par_iter_mut()
                 .zip(self.idx.par_iter())
                 .with_min_len(128)
+                .with_max_len(super::PAIR_CHUNK)
                 .for_each(|(out, &w)| {
                     let w = w as usize;
                     let xw = pts[w];
