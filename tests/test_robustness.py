@@ -225,6 +225,20 @@ def test_maxent_derivatives_outside_the_double_range_raise_naming_the_particle()
         np.testing.assert_allclose(t.toarray() * s, u.toarray(), rtol=1e-13, atol=0)
 
 
+@pytest.mark.parametrize("scale", [1e-160, 1e-299])
+def test_fem_full_below_the_double_range_raises_at_build_like_fem_lumped(scale):
+    """Was (long fuzz, seed 223970): 1D fem-full at 1e-299 was built and raised "matrix
+    is singular" only at ``L @ f``; at 1e-160 ``L @ 1`` returned 1e306 instead of 0."""
+    x = np.sort(np.random.default_rng(1).random(8)) * scale
+    with pytest.raises(ValueError, match="too flat"):
+        pdf.laplacian(x, "fem-lumped")
+    with pytest.raises(ValueError, match=r"fem-full Laplacian's scale at node \d+ .* too flat"):
+        pdf.laplacian(x, "fem-full")
+    # where the scale is representable the two agree on constants (annihilated)
+    L = pdf.laplacian(np.sort(np.random.default_rng(1).random(8)) * 1e-150, "fem-full")
+    assert np.abs(L @ np.ones(8)).max() <= 1e-12 * np.abs(L.toarray()).max()
+
+
 def test_subnormal_coordinate_is_rejected_naming_the_point():
     """Was: a collinear "triangle" returned without an error (its own sanity check
     failed)."""

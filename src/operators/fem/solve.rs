@@ -470,6 +470,19 @@ impl Mesh {
                  mark it as a boundary node"
             )));
         }
+        // the operator's scale at a node is that of the lumped one, Λ_ab / m_a (~1/h²):
+        // where it is not a finite number the mass solves return overflowed rows (at
+        // 1e-160 in 1D, `L @ 1` was 1e306 instead of 0) or fail at the first product
+        if let Some(&a) = split.interior.iter().find(|&&a| {
+            let (_, vals) = stiffness.row(a);
+            vals.iter().any(|&v| !(v / m0[a]).is_finite())
+        }) {
+            return Err(Error::InvalidInput(format!(
+                "the fem-full Laplacian's scale at node {a} (stiffness / mass, ~1/h²) is not \
+                 a finite double: the elements at node {a} are too flat (or too small) for \
+                 double precision; rescale the points"
+            )));
+        }
         let factor = match (rule, boundary) {
             (MassBoundaryRule::Lump, Some(b)) => {
                 let extra: Vec<f64> = split
