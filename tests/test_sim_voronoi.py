@@ -226,3 +226,30 @@ def test_voronoi_dam_break_runs_to_t_3():
     a, g = 0.05715, 9.81
     pdf.simulate("dam-break", scheme="voronoi", resolution=20,
                  t_end=3.0 / math.sqrt(2 * g / a), progress=False, frames=False)
+
+
+@pytest.mark.slow
+def test_voronoi_dam_break_with_continuity_density_runs_to_t_3_and_its_front_converges():
+    """The continuity density (ρ_a V_a constant) does not give a squeezed cell the jump
+    in ρ = m/V of the summation form: the dam break runs to T = 3 at 20 and 40 across.
+    The front is compared between the resolutions (not tuned to the experiment)."""
+    import math
+
+    from partdiff.sim.validation import experiment_lead, front_at
+
+    a, g = 0.05715, 9.81
+    runs = {
+        n: pdf.simulate("dam-break", scheme="voronoi", density="continuity", resolution=n,
+                        t_end=3.0 / math.sqrt(2 * g / a), progress=False, frames=False)
+        for n in (20, 40)
+    }
+    T = np.linspace(0.0, 2.5, 51)
+    z = {n: front_at(r.monitors, a, g, T) for n, r in runs.items()}
+    for n, run in runs.items():
+        assert np.all(np.diff(z[n]) >= -1e-9), n
+        # measured Z/a at T = 3: 3.354 (20), 3.566 (40)
+        assert front_at(run.monitors, a, g, 3.0) > 3.0, n
+        for _tt, dz in experiment_lead(run.monitors, a, g, T_max=2.5).values():
+            assert np.all(np.abs(dz) < 0.2), (n, dz)
+    # measured max |Z(20) - Z(40)| = 0.106 a over T <= 2.5 (0.096 a between 40 and 80)
+    assert np.abs(z[20] - z[40]).max() < 0.15
