@@ -218,6 +218,9 @@ def test_maxent_derivatives_outside_the_double_range_raise_naming_the_particle()
     small = pts.points * s
     with pytest.raises(ValueError, match=r"particle \d+ has h = .*1/h\^2"):
         pdf.laplacian(small, "sme", boundary=pts.boundary, on_failure="drop")
+    with pytest.raises(ValueError, match=r"particle \d+ has h = .*1/h\^2"):
+        # (long fuzz, seed 240165: its Galerkin form, K/m ~ 1/h^2, returned inf entries)
+        pdf.laplacian(small, "sme-galerkin", boundary=pts.boundary, on_failure="drop")
     # first derivatives (1/h ~ 1e159) are representable, and are the rescaled ones
     g_unit = pdf.gradient(pts.points, "sme", boundary=pts.boundary, on_failure="drop")
     g = pdf.gradient(small, "sme", boundary=pts.boundary, on_failure="drop")

@@ -795,7 +795,7 @@ pub(crate) fn length_scales<const D: usize>(
 /// Laplacian): an error naming the first node where the requested ones leave the range
 /// of normal doubles (they would be inf, or subnormal and imprecise), instead of
 /// operators with infinite or flushed entries.
-fn check_scales(h: &[f64], at: Option<&[usize]>, want: Output) -> Result<()> {
+pub(crate) fn check_scales(h: &[f64], at: Option<&[usize]>, want: Output) -> Result<()> {
     let second = want.hessian || want.laplacian;
     if !(second || want.gradient) {
         return Ok(());

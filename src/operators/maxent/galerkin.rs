@@ -139,6 +139,8 @@ pub fn galerkin_laplacian<const D: usize>(
         ..params.clone()
     };
     let sf = from_particles(set, None, &params, Derivs::Gradient)?;
+    // K_ab / m_a = Σ_q w_q ∇s_a·∇s_b / m_a scales as 1/h², as a Laplacian does
+    super::engine::check_scales(&sf.h, None, super::engine::LAPLACIAN_ONLY)?;
     let owned;
     let w: &[f64] = match weights {
         Some(w) => w,
