@@ -248,12 +248,15 @@ def _ratio(a, b):
 
 
 #: The parts of the benchmark, in the order they run.
+#: the point counts of a run without ``--sizes``
+DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
+
 PARTS = ("kdtree", "delaunay", "fem", "sme", "operators", "sweep")
 
 
 def main(sizes=None, repeat: int = 3, parts=PARTS) -> int:
     """Run every benchmark and print the tables (see the module docstring)."""
-    sizes = list(sizes or [10_000, 100_000, 1_000_000])
+    sizes = list(sizes or DEFAULT_SIZES)
     s = ",".join(map(str, sizes))
     p = ",".join(parts)
     one = _spawn(["--worker", "--sizes", s, "--repeat", str(repeat), "--parts", p], 1)
@@ -353,19 +356,19 @@ def main(sizes=None, repeat: int = 3, parts=PARTS) -> int:
     return 0
 
 
-def _cli(argv=None) -> int:
+def add_arguments(ap, *, parts: bool) -> None:
+    """The options of ``partdiff bench`` and of ``python -m partdiff.bench`` (declared
+    once for both; ``parts``: also ``--parts``)."""
     from .cli import _choice_list, _int_arg, _int_list
 
-    ap = argparse.ArgumentParser(
-        prog="python -m partdiff.bench",
-        description="Time partdiff against scipy and NumPy (what partdiff bench runs).",
-    )
     ap.add_argument(
         "--sizes",
         type=_int_list(3),
-        default=[10_000, 100_000, 1_000_000],
+        default=None,
         metavar="N,N,...",
-        help="comma-separated point counts, each >= 3 (default: 10000,100000,1000000)",
+        help="comma-separated point counts, each >= 3 (default: "
+        + ",".join(map(str, DEFAULT_SIZES))
+        + ")",
     )
     ap.add_argument(
         "--repeat",
@@ -374,17 +377,26 @@ def _cli(argv=None) -> int:
         metavar="R",
         help="timings per task; the best is kept (default: 3)",
     )
-    ap.add_argument(
-        "--parts",
-        type=_choice_list(PARTS, "part"),
-        default=list(PARTS),
-        metavar="P,P,...",
-        help=f"comma-separated parts: {', '.join(PARTS)} (default: all)",
+    if parts:
+        ap.add_argument(
+            "--parts",
+            type=_choice_list(PARTS, "part"),
+            default=list(PARTS),
+            metavar="P,P,...",
+            help=f"comma-separated parts: {', '.join(PARTS)} (default: all)",
+        )
+
+
+def _cli(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m partdiff.bench",
+        description="Time partdiff against scipy and NumPy (what partdiff bench runs).",
     )
+    add_arguments(ap, parts=True)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--memory", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
-    sizes, parts = a.sizes, tuple(a.parts)
+    sizes, parts = list(a.sizes or DEFAULT_SIZES), tuple(a.parts)
     if a.worker:
         print(json.dumps(_worker(sizes, a.repeat, parts)))
         return 0

@@ -1036,20 +1036,9 @@ def build_parser() -> argparse.ArgumentParser:
         "SME, every Laplacian, the laplacians2d sweep) in worker processes with 1 and 2 "
         "threads, and print the ratios.",
     )
-    b.add_argument(
-        "--sizes",
-        type=_int_list(3),
-        default=None,
-        metavar="N,N,...",
-        help="comma-separated point counts, each >= 3 (default: 10000,100000,1000000)",
-    )
-    b.add_argument(
-        "--repeat",
-        type=_int_arg(1),
-        default=3,
-        metavar="R",
-        help="timings per task; the best is kept (default: 3)",
-    )
+    from .bench import add_arguments as bench_arguments
+
+    bench_arguments(b, parts=False)
     b.set_defaults(func=cmd_bench, _check=None, _parser=b)
     return p
 
