@@ -209,14 +209,14 @@ def test_plot_names_coincident_curves_in_one_legend_entry():
     res = _result(
         {
             ("fem-full", "regular"): lambda n, s: 2.0 * n**-2.0,
-            ("fem-lumped", "regular"): lambda n, s: 2.0 * n**-2.0 * (1 + 1e-14),
-            ("fem-lumped", "random"): lambda n, s: 2.0 * n**-2.0 * (1 + 1e-9),
+            ("fem-lumped", "regular"): lambda n, s: 2.0 * n**-2.0 * (1 + 1e-4),
+            ("fem-lumped", "random"): lambda n, s: 2.0 * n**-2.0 * (1 + 1e-2),
         }
     )
     fig = res.plot()
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "fem-full regular (-2.00) = fem-lumped regular" in legend
-    # within 1e-12 relative: one curve; 1e-9 apart: its own entry
+    # within 0.1 % relative (the lines overlay): one curve; 1 % apart: its own entry
     assert "fem-lumped random (-2.00)" in legend
     assert not any(t.startswith("fem-lumped regular") for t in legend)
     plt.close(fig)

@@ -230,7 +230,12 @@ def _slope_text(p: float) -> str:
     return f"{frac.numerator}/{frac.denominator}" if frac.denominator > 1 else f"{frac.numerator}"
 
 
-def _coincide(rows_a, rows_b, metric, rtol=1e-12) -> bool:
+#: curves closer than this (relative, at every case) overlay on a log-log plot (0.1 % is
+#: far below a line's width): they are drawn once and named together
+COINCIDE_RTOL = 1e-3
+
+
+def _coincide(rows_a, rows_b, metric, rtol=COINCIDE_RTOL) -> bool:
     """Whether two curves have the same (N, seed) cases and equal values of ``metric``
     (within ``rtol`` relative; NaN equals NaN) at every one, with at least one finite."""
     a = {(r["N"], r["seed"]): float(r[metric]) for r in rows_a}
@@ -411,8 +416,9 @@ class ConvergenceResult:
         lines are reference slopes (``references``: exponents p of N^p, default
         −1/2, −1, −2), drawn over the data's N range from the geometric mean of the
         errors at the smallest N. Curves equal to an earlier one (same N and seeds,
-        values within 1e-12 relative everywhere) are not drawn again: the legend entry of
-        the first names them (``"fem-full regular (-2.00) = fem-lumped regular"``).
+        values within 0.1 % relative everywhere, where one line would hide the other;
+        covolume and lumped FEM agree to 1e-11 on regular layouts) are not drawn again:
+        the legend entry of the first names them (``"fem-full regular (-2.00) = fem-lumped regular"``).
 
         Returns the matplotlib figure.
         """
