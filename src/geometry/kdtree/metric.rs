@@ -3,13 +3,14 @@
 //!
 //! Searches compare *reduced* distances, a monotone function of the distance that needs
 //! no root: `Σ|t_i|` (p = 1), `Σ t_i²` (p = 2), `max |t_i|` (p = ∞), `Σ|t_i / u|^p`
-//! otherwise; they are summed in dimension order. The unit `u` of a general `p` is the
-//! power of two just above every coordinate the search meets (the tree's box, the
-//! queries and the periods, in the tree's frame), so each term is at most 1 and the sum
-//! never overflows, whatever `p` and the scale of the data; a term underflows only for
-//! `|t_i| < u · 2^(-1074/p)`, which for `p <= 20` is below the spacing of doubles near
-//! `u` (distances that small compare as equal, as the coordinates cannot resolve them
-//! either). A reported distance is the root of
+//! otherwise; they are summed in dimension order. The unit `u` of a general `p` is 1
+//! where every power the search forms stays normal (`p (|E| + 53) <= 1000`, `2^E` the
+//! largest coordinate it meets: the tree's box, the queries and the periods, in the
+//! tree's frame), so the sums are those of a plain scan; otherwise it is `2^(E + 1)`, so
+//! each term is at most 1 and the sum never overflows, whatever `p` and the scale of the
+//! data; a term then underflows only for `|t_i| < u · 2^(-1074/p)`, which for `p <= 20`
+//! is below the spacing of doubles near `u` (distances that small compare as equal, as
+//! the coordinates cannot resolve them either). A reported distance is the root of
 //! the reduced one, and a radius test is `dist <= r` on that root, so the decisions are
 //! those of a brute-force scan computing the same sums.
 //!

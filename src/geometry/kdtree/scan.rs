@@ -293,9 +293,15 @@ impl<const D: usize> KdTree<D> {
                 .copied()
                 .filter(finite)
                 .fold(0.0f64, |a, x| a.max(x.abs()));
-            // |t_i| <= 2 big < 2^(E + 1): every term of the reduced sum is at most 1
-            let e = if big > 0.0 { exponent(big) + 1 } else { 0 };
-            m.kind = m.kind.with_unit_exponent(e);
+            // unit 1 where every power the search forms stays normal (coordinates up to
+            // 2^E, distances they resolve down to 2^(E - 53)): the sums are then those
+            // of a plain scan; else 2^(E + 1) > |t_i|, every term at most 1
+            let e = if big > 0.0 { exponent(big) } else { 0 };
+            let Minkowski::P(p, _) = m.kind else {
+                unreachable!("matched above")
+            };
+            let plain = f64::from(e.abs() + 53) * p <= 1000.0;
+            m.kind = m.kind.with_unit_exponent(if plain { 0 } else { e + 1 });
         }
         m
     }

@@ -979,8 +979,10 @@ fn dense_row_at(m: &Csr, r: usize) -> Vec<f64> {
 
 #[test]
 fn from_particles_with_the_fixed_gap_equals_brute_force_neighbour_lists() {
-    // h, the neighbour lists and the rows from one kd-tree, bit for bit the solve on
-    // brute-force lists (rows sorted by index: the same summation order)
+    // h and the neighbour lists from one kd-tree equal brute force exactly; the rows
+    // equal the solve on brute-force lists to the Newton tolerance (each solve starts
+    // from the previous node's multipliers, and the two routes visit the nodes in
+    // different orders, so the last bits of a converged row may differ)
     let pr = problem_2d(300, SEED + 11);
     let set = ParticleSet::new(pr.points.clone(), None).unwrap();
     let sf = from_particles(&set, None, &FIXED, Derivs::Hessian).unwrap();
@@ -995,9 +997,15 @@ fn from_particles_with_the_fixed_gap_equals_brute_force_neighbour_lists() {
     )
     .unwrap();
     assert_eq!(sf.h, pr.h);
-    assert_eq!(sf.values, rf.values);
-    assert_eq!(sf.gradient, rf.gradient);
-    assert_eq!(sf.hessian, rf.hessian);
+    rows_close(&sf.values, &rf.values, "values");
+    let pairs = |x: &[Csr], y: &[Csr], what: &str| {
+        assert_eq!(x.len(), y.len());
+        for (k, (a, b)) in x.iter().zip(y).enumerate() {
+            rows_close(a, b, &format!("{what} {k}"));
+        }
+    };
+    pairs(&sf.gradient.unwrap(), &rf.gradient.unwrap(), "gradient");
+    pairs(&sf.hessian.unwrap(), &rf.hessian.unwrap(), "hessian");
     assert_eq!(sf.report.status, rf.report.status);
     assert_eq!(sf.report.nodes, (0..pr.points.len()).collect::<Vec<_>>());
     assert!(sf.report.cutoff.iter().all(|&c| c == 3.0));
@@ -1007,7 +1015,11 @@ fn from_particles_with_the_fixed_gap_equals_brute_force_neighbour_lists() {
     let all = laplacian_from_particles(&set, None, &FIXED).unwrap();
     assert_eq!(sub.report.nodes, at.to_vec());
     for (r, &b) in at.iter().enumerate() {
-        assert_eq!(sub.matrix.row(r), all.matrix.row(b));
+        row_close(
+            sub.matrix.row(r),
+            all.matrix.row(b),
+            &format!("at[{r}] = {b}"),
+        );
         assert_eq!(sub.h[r], all.h[b]);
         assert_eq!(sub.report.status[r], all.report.status[b]);
     }
@@ -1025,7 +1037,26 @@ fn from_particles_with_the_fixed_gap_equals_brute_force_neighbour_lists() {
     )
     .unwrap();
     assert_eq!(l1.h, pr1.h);
-    assert_eq!(l1.matrix, r1.matrix);
+    rows_close(&l1.matrix, &r1.matrix, "1D Laplacian");
+}
+
+/// Rows equal in pattern and to 1e-11 of the row's largest entry (two routes to one
+/// max-ent row: the same neighbourhood and Newton tolerance, the solves warm-started
+/// from different previous nodes).
+fn row_close(x: (&[usize], &[f64]), y: (&[usize], &[f64]), what: &str) {
+    assert_eq!(x.0, y.0, "{what}: pattern");
+    let scale = x.1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (u, v) in x.1.iter().zip(y.1) {
+        assert!((u - v).abs() <= 1e-11 * scale, "{what}: {u} vs {v}");
+    }
+}
+
+/// [`row_close`] for every row of two matrices of one shape.
+fn rows_close(a: &Csr, b: &Csr, what: &str) {
+    assert_eq!((a.nrows, a.ncols), (b.nrows, b.ncols), "{what}: shape");
+    for r in 0..a.nrows {
+        row_close(a.row(r), b.row(r), &format!("{what} row {r}"));
+    }
 }
 
 #[test]
