@@ -440,6 +440,33 @@ impl<const D: usize> ParticleSet<D> {
         self.invalidate();
     }
 
+    /// Move the particles in place with `f`, which is given the domain and must itself
+    /// wrap the periodic axes ([`Domain::wrap`]) in the same pass (one pass over the
+    /// particles instead of two), and the reference positions of the Verlet list (if one
+    /// was built for these particles), so that the same pass can measure the largest
+    /// displacement for [`ParticleSet::verlet_after`]; returns what `f` returns.
+    pub fn positions_mut_wrapping<R>(
+        &mut self,
+        f: impl FnOnce(&mut [[f64; D]], Option<&Domain<D>>, Option<&[[f64; D]]>) -> R,
+    ) -> R {
+        let reference = self
+            .verlet
+            .as_ref()
+            .filter(|v| v.builds() > 0 && v.reference().len() == self.points.len())
+            .map(VerletList::reference);
+        let r = f(&mut self.points, self.domain.as_ref(), reference);
+        debug_assert!(self
+            .domain
+            .as_ref()
+            .is_none_or(|d| self.points.iter().all(|p| {
+                let mut q = *p;
+                d.wrap(&mut q);
+                q.iter().zip(p).all(|(x, y)| x == y || x.is_nan())
+            })));
+        self.invalidate();
+        r
+    }
+
     /// Check that every position is finite and inside the domain.
     ///
     /// # Errors
@@ -470,6 +497,36 @@ impl<const D: usize> ParticleSet<D> {
             unreachable!("set above")
         };
         v.update(&self.points, self.domain.as_ref())?;
+        Ok(v)
+    }
+
+    /// [`ParticleSet::verlet`] when the largest displacement since the list's build is
+    /// already known (`max_displacement`, measured by the pass that moved the particles
+    /// against the reference [`ParticleSet::positions_mut_wrapping`] gave it; `None`:
+    /// measure it here).
+    ///
+    /// # Errors
+    /// As [`ParticleSet::verlet`].
+    pub fn verlet_after(
+        &mut self,
+        cutoff: f64,
+        skin: f64,
+        max_displacement: Option<f64>,
+    ) -> Result<&VerletList<D>> {
+        let keep = self
+            .verlet
+            .as_ref()
+            .is_some_and(|v| v.cutoff() == cutoff && v.skin() == skin);
+        if !keep {
+            return self.verlet(cutoff, skin);
+        }
+        let Some(v) = self.verlet.as_mut() else {
+            unreachable!("kept above")
+        };
+        match max_displacement {
+            Some(d) => v.update_moved(d, &self.points, self.domain.as_ref())?,
+            None => v.update(&self.points, self.domain.as_ref())?,
+        };
         Ok(v)
     }
 

@@ -275,8 +275,22 @@ impl<const D: usize> VerletList<D> {
     /// # Errors
     /// As [`within`], and [`Error::NonFinite`] for a bad coordinate.
     pub fn update(&mut self, points: &[[f64; D]], domain: Option<&Domain<D>>) -> Result<bool> {
+        self.update_moved(self.max_displacement(points, domain), points, domain)
+    }
+
+    /// [`VerletList::update`] with the largest displacement since the last build already
+    /// measured (as [`VerletList::max_displacement`] computes it).
+    ///
+    /// # Errors
+    /// As [`VerletList::update`].
+    pub fn update_moved(
+        &mut self,
+        max_displacement: f64,
+        points: &[[f64; D]],
+        domain: Option<&Domain<D>>,
+    ) -> Result<bool> {
         // NaN displacements compare false: a NaN position forces a rebuild, which reports it
-        if self.max_displacement(points, domain) <= 0.5 * self.skin {
+        if max_displacement <= 0.5 * self.skin {
             return Ok(false);
         }
         self.rebuild(points, domain)?;

@@ -149,13 +149,14 @@ pub trait Scheme<const D: usize>: Send + Sync + std::fmt::Debug {
     fn evolves_density(&self) -> bool {
         false
     }
-    /// Fluid volumes `V_a` and densities `ρ_a` (wall entries are the walls').
+    /// Fluid volumes `V_a`, densities `ρ_a` and pressures `p_a` from the equation of
+    /// state `ctx.phys.eos` (wall entries are the walls'), in one pass.
     ///
     /// # Errors
     /// Scheme-specific (e.g. a geometry that admits no cells).
     fn volumes(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()>;
-    /// Fluid accelerations from pressure and viscosity into `st.acc` (walls: zero),
-    /// without the body force. Fluid `p`, `ρ`, `V` and the wall values are current.
+    /// Fluid accelerations from pressure, viscosity and the body force `ctx.phys.body`
+    /// into `st.acc` (walls: zero). Fluid `p`, `ρ`, `V` and the wall values are current.
     ///
     /// # Errors
     /// Scheme-specific.
@@ -404,6 +405,12 @@ pub struct Simulation<const D: usize> {
     dt0: f64,
     failed: Option<String>,
     rho_half: Vec<f64>,
+    /// Largest fluid `|v|²` and `|a|²` of the current state, from the pass that made it
+    /// (`None`: not known, computed on demand).
+    maxima: Option<(f64, f64)>,
+    /// Largest displacement since the Verlet build, measured by the drift (`None`: not
+    /// measured).
+    moved: Option<f64>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -545,6 +552,8 @@ impl<const D: usize> Simulation<D> {
             dt0: 0.0,
             failed: None,
             rho_half: Vec::new(),
+            maxima: None,
+            moved: None,
         };
         sim.check_overlaps()?;
         sim.accelerations()?;
@@ -592,7 +601,7 @@ impl<const D: usize> Simulation<D> {
     /// positions and velocities.
     fn accelerations(&mut self) -> Result<()> {
         let (rc, skin) = (self.kernel.radius(), self.params.skin);
-        self.particles.verlet(rc, skin)?;
+        self.particles.verlet_after(rc, skin, self.moved.take())?;
         let Some(vl) = self.particles.verlet_list() else {
             unreachable!("made above")
         };
@@ -604,34 +613,8 @@ impl<const D: usize> Simulation<D> {
             phys: &self.phys,
         };
         self.scheme.volumes(&ctx, &mut self.state)?;
-        let eos = self.phys.eos;
-        {
-            let State { fluid, rho, p, .. } = &mut self.state;
-            p.par_iter_mut()
-                .zip(rho.par_iter())
-                .zip(fluid.par_iter())
-                .with_min_len(1024)
-                .for_each(|((p, &r), &f)| {
-                    if f {
-                        *p = eos.pressure(r);
-                    }
-                });
-        }
         self.walls.update(&ctx, &mut self.state);
-        self.scheme.forces(&ctx, &mut self.state)?;
-        let g = self.phys.body;
-        let State { fluid, acc, .. } = &mut self.state;
-        acc.par_iter_mut()
-            .zip(fluid.par_iter())
-            .with_min_len(1024)
-            .for_each(|(a, &f)| {
-                if f {
-                    for i in 0..D {
-                        a[i] += g[i];
-                    }
-                }
-            });
-        Ok(())
+        self.scheme.forces(&ctx, &mut self.state)
     }
 
     /// Effective kinematic viscosity for the time-step limit.
@@ -641,15 +624,18 @@ impl<const D: usize> Simulation<D> {
         self.phys.nu + av
     }
 
-    /// The largest fluid speed and acceleration (one pass).
+    /// The largest fluid speed and acceleration (kept from the last half kick, else one
+    /// pass).
     fn fluid_maxima(&self) -> (f64, f64) {
-        let State { fluid, v, acc, .. } = &self.state;
-        let (v2, a2) = (0..v.len())
-            .into_par_iter()
-            .with_min_len(1024)
-            .filter(|&a| fluid[a])
-            .map(|a| (state::norm2(&v[a]), state::norm2(&acc[a])))
-            .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
+        let (v2, a2) = self.maxima.unwrap_or_else(|| {
+            let State { fluid, v, acc, .. } = &self.state;
+            (0..v.len())
+                .into_par_iter()
+                .with_min_len(1024)
+                .filter(|&a| fluid[a])
+                .map(|a| (state::norm2(&v[a]), state::norm2(&acc[a])))
+                .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)))
+        });
         (v2.sqrt(), a2.sqrt())
     }
 
@@ -678,14 +664,17 @@ impl<const D: usize> Simulation<D> {
     /// separate passes it replaces): the half kick `v_{n+½} = v_n + ½Δt a_n`; with a
     /// continuity density `ρ_{n+½} = ρ_n + ½Δt ρ̇_n` (kept for the second half) and
     /// `ρ ← ρ_n + Δt ρ̇_n` (what the forces at `x_{n+1}` see); with transport velocities
-    /// `ṽ_{n+½} = v_{n+½} + ½Δt ã_n` (Adami, Hu & Adams 2013, eq. 13); and the drift
-    /// `x_{n+1} = x_n + Δt v_{n+½}` (or `ṽ_{n+½}`).
-    fn first_half(&mut self, dt: f64) {
+    /// `ṽ_{n+½} = v_{n+½} + ½Δt ã_n` (Adami, Hu & Adams 2013, eq. 13); the drift
+    /// `x_{n+1} = x_n + Δt v_{n+½}` (or `ṽ_{n+½}`), wrapped into the periodic axes; and
+    /// the check of the new positions: the first fluid particle with a non-finite
+    /// position, else the first particle outside the domain (`None` if all are fine).
+    fn first_half(&mut self, dt: f64) -> Option<(usize, String)> {
         let half = 0.5 * dt;
         let cont = self.scheme.evolves_density();
         let transport = self.scheme.transports();
         let n = self.state.len();
         self.rho_half.resize(n, 0.0);
+        self.maxima = None;
         let State {
             fluid,
             v,
@@ -698,60 +687,65 @@ impl<const D: usize> Simulation<D> {
         } = &mut self.state;
         let (fluid, acc, drho, acc_shift) = (&*fluid, &*acc, &*drho, &*acc_shift);
         let rho_half = &mut self.rho_half;
-        self.particles.positions_mut(|x| {
-            x.par_iter_mut()
+        let (nan, out, dom, moved) = self.particles.positions_mut_wrapping(|x, dom, refx| {
+            let (nan, out, moved) = x
+                .par_iter_mut()
                 .zip(v.par_iter_mut())
                 .zip(v_adv.par_iter_mut())
                 .zip(rho.par_iter_mut().zip(rho_half.par_iter_mut()))
                 .enumerate()
                 .with_min_len(1024)
-                .for_each(|(a, (((x, v), w), (r, rh)))| {
+                .map(|(a, (((x, v), w), (r, rh)))| {
                     if cont {
                         *rh = *r + half * drho[a];
                     }
-                    if !fluid[a] {
-                        return;
-                    }
-                    integrator::kick_one(v, &acc[a], half);
-                    if cont {
-                        *r += dt * drho[a];
-                    }
-                    let drift = if transport {
-                        for i in 0..D {
-                            w[i] = v[i] + half * acc_shift[a][i];
+                    if fluid[a] {
+                        integrator::kick_one(v, &acc[a], half);
+                        if cont {
+                            *r += dt * drho[a];
                         }
-                        &*w
-                    } else {
-                        &*v
-                    };
-                    for i in 0..D {
-                        x[i] += dt * drift[i];
+                        let drift = if transport {
+                            for i in 0..D {
+                                w[i] = v[i] + half * acc_shift[a][i];
+                            }
+                            &*w
+                        } else {
+                            &*v
+                        };
+                        for i in 0..D {
+                            x[i] += dt * drift[i];
+                        }
                     }
-                });
+                    let nan = fluid[a] && x.iter().any(|c| !c.is_finite());
+                    if let Some(d) = dom {
+                        d.wrap(x);
+                    }
+                    let out = dom.is_some_and(|d| !d.contains(x));
+                    // displacement since the Verlet build (as `VerletList::max_displacement`)
+                    let moved = refx.map_or(0.0, |q| {
+                        let mut dx = [0.0; D];
+                        for i in 0..D {
+                            dx[i] = x[i] - q[a][i];
+                        }
+                        if let Some(d) = dom {
+                            d.min_image(&mut dx);
+                        }
+                        dx.iter().map(|c| c * c).sum::<f64>()
+                    });
+                    (
+                        if nan { a } else { usize::MAX },
+                        if out { a } else { usize::MAX },
+                        moved,
+                    )
+                })
+                .reduce(
+                    || (usize::MAX, usize::MAX, 0.0),
+                    |x, y| (x.0.min(y.0), x.1.min(y.1), x.2.max(y.2)),
+                );
+            (nan, out, dom.copied(), refx.map(|_| moved.sqrt()))
         });
-    }
-
-    /// After the drift: the first fluid particle with a non-finite position, else the
-    /// first particle outside the domain (one pass; `None` if all are fine).
-    fn check_positions(&self) -> Option<(usize, String)> {
+        self.moved = moved;
         let pts = self.particles.points();
-        let fluid = &self.state.fluid;
-        let dom = self.particles.domain().copied();
-        let (nan, out) = (0..pts.len())
-            .into_par_iter()
-            .with_min_len(1024)
-            .map(|a| {
-                let nan = fluid[a] && pts[a].iter().any(|c| !c.is_finite());
-                let out = dom.is_some_and(|d| !d.contains(&pts[a]));
-                (
-                    if nan { a } else { usize::MAX },
-                    if out { a } else { usize::MAX },
-                )
-            })
-            .reduce(
-                || (usize::MAX, usize::MAX),
-                |x, y| (x.0.min(y.0), x.1.min(y.1)),
-            );
         if nan != usize::MAX {
             return Some((nan, format!("non-finite position {:?}", pts[nan])));
         }
@@ -769,7 +763,8 @@ impl<const D: usize> Simulation<D> {
     /// with a continuity density, `ρ_{n+1} = ρ_{n+½} + ½Δt ρ̇_{n+1}`, `p = p(ρ_{n+1})`.
     /// Returns the first fluid particle with a non-finite acceleration (its velocity is
     /// left as it was; the others are kicked, but the step fails and the simulation
-    /// cannot continue) and the first whose new density is not positive.
+    /// cannot continue) and the first whose new density is not positive. Keeps the largest
+    /// fluid `|v|²` and `|a|²` for the next step's Δt (no separate pass).
     fn second_half(&mut self, half: f64) -> (Option<usize>, Option<usize>) {
         let cont = self.scheme.evolves_density();
         let eos = self.phys.eos;
@@ -783,32 +778,35 @@ impl<const D: usize> Simulation<D> {
             ..
         } = &mut self.state;
         let (fluid, acc, drho, rho_half) = (&*fluid, &*acc, &*drho, &self.rho_half);
-        let (bad_acc, bad_rho) = v
+        let (bad_acc, bad_rho, v2, a2) = v
             .par_iter_mut()
             .zip(rho.par_iter_mut().zip(p.par_iter_mut()))
             .enumerate()
             .with_min_len(1024)
             .map(|(a, (v, (r, pr)))| {
+                const NONE: usize = usize::MAX;
                 if !fluid[a] {
-                    return (usize::MAX, usize::MAX);
+                    return (NONE, NONE, 0.0, 0.0);
                 }
                 if acc[a].iter().any(|c| !c.is_finite()) {
-                    return (a, usize::MAX);
+                    return (a, NONE, 0.0, 0.0);
                 }
                 integrator::kick_one(v, &acc[a], half);
+                let (v2, a2) = (state::norm2(v), state::norm2(&acc[a]));
                 if cont {
                     *r = rho_half[a] + half * drho[a];
                     *pr = eos.pressure(*r);
                     if r.is_nan() || *r <= 0.0 {
-                        return (usize::MAX, a);
+                        return (NONE, a, v2, a2);
                     }
                 }
-                (usize::MAX, usize::MAX)
+                (NONE, NONE, v2, a2)
             })
             .reduce(
-                || (usize::MAX, usize::MAX),
-                |x, y| (x.0.min(y.0), x.1.min(y.1)),
+                || (usize::MAX, usize::MAX, 0.0, 0.0),
+                |x, y| (x.0.min(y.0), x.1.min(y.1), x.2.max(y.2), x.3.max(y.3)),
             );
+        self.maxima = Some((v2, a2));
         let some = |a: usize| (a != usize::MAX).then_some(a);
         (some(bad_acc), some(bad_rho))
     }
@@ -843,8 +841,7 @@ impl<const D: usize> Simulation<D> {
             return Err(self.blow_up(amax, reason));
         }
         let half = 0.5 * dt;
-        self.first_half(dt);
-        if let Some((a, reason)) = self.check_positions() {
+        if let Some((a, reason)) = self.first_half(dt) {
             return Err(self.blow_up(a, reason));
         }
         if let Err(e) = self.accelerations() {
@@ -1021,6 +1018,8 @@ impl<const D: usize> Simulation<D> {
             &ck.verlet_reference,
             builds,
         )?;
+        self.maxima = None;
+        self.moved = None;
         self.state.v.clone_from(&ck.v);
         self.state.acc.clone_from(&ck.acc);
         self.state.rho.clone_from(&ck.rho);

@@ -193,17 +193,24 @@ impl<const D: usize> Scheme<D> for Sph {
     }
 
     fn volumes(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
+        let eos = ctx.phys.eos;
         if let DensityForm::Continuity { .. } = self.density {
             let State {
-                fluid, m, rho, vol, ..
+                fluid,
+                m,
+                rho,
+                vol,
+                p,
+                ..
             } = st;
             vol.par_iter_mut()
-                .zip(rho.par_iter())
+                .zip(rho.par_iter().zip(p.par_iter_mut()))
                 .enumerate()
                 .with_min_len(1024)
-                .for_each(|(a, (va, &r))| {
+                .for_each(|(a, (va, (&r, pa)))| {
                     if fluid[a] {
                         *va = m[a] / r;
+                        *pa = eos.pressure(r);
                     }
                 });
             return Ok(());
@@ -211,14 +218,19 @@ impl<const D: usize> Scheme<D> for Sph {
         let (pts, lists, k, metric) = (ctx.points, ctx.lists, ctx.kernel, ctx.metric);
         let rc2 = k.radius2();
         let State {
-            fluid, m, rho, vol, ..
+            fluid,
+            m,
+            rho,
+            vol,
+            p,
+            ..
         } = st;
         vol.par_iter_mut()
-            .zip(rho.par_iter_mut())
+            .zip(rho.par_iter_mut().zip(p.par_iter_mut()))
             .enumerate()
             .with_min_len(128)
             .with_max_len(PAIR_CHUNK)
-            .for_each(|(a, (va, ra))| {
+            .for_each(|(a, (va, (ra, pa)))| {
                 if !fluid[a] {
                     return;
                 }
@@ -233,6 +245,7 @@ impl<const D: usize> Scheme<D> for Sph {
                 }
                 *va = 1.0 / s;
                 *ra = m[a] * s;
+                *pa = eos.pressure(*ra);
             });
         Ok(())
     }
@@ -255,6 +268,7 @@ impl<const D: usize> Scheme<D> for Sph {
         let c0 = ctx.phys.eos.c0;
         let gh = ctx.phys.body.map(|g| ctx.phys.eos.rho0 * g / (c0 * c0));
         let transport = self.transport;
+        let g = ctx.phys.body;
         let State {
             fluid,
             m,
@@ -351,7 +365,7 @@ impl<const D: usize> Scheme<D> for Sph {
                 *dr = if cont { rhoa * div + dcoef * diff } else { 0.0 };
                 let inv = 1.0 / m[a];
                 for i in 0..D {
-                    out[i] = f[i] * inv;
+                    out[i] = f[i] * inv + g[i];
                 }
                 *shift = [0.0; D];
                 if let Some(pt) = transport {

@@ -184,17 +184,19 @@ impl<const D: usize> Scheme<D> for Voronoi {
             };
         }
         let thermo = &self.thermo;
+        let eos = ctx.phys.eos;
         let State {
-            fluid, rho, vol, ..
+            fluid, rho, vol, p, ..
         } = st;
         vol.par_iter_mut()
-            .zip(rho.par_iter_mut())
+            .zip(rho.par_iter_mut().zip(p.par_iter_mut()))
             .enumerate()
             .with_min_len(CHUNK)
-            .for_each(|(a, (va, ra))| {
+            .for_each(|(a, (va, (ra, pa)))| {
                 if fluid[a] {
                     *va = areas[a];
                     *ra = thermo[a] / areas[a];
+                    *pa = eos.pressure(*ra);
                 }
             });
         if let Some(a) =
@@ -255,6 +257,7 @@ impl<const D: usize> Scheme<D> for Voronoi {
                 });
         }
         let (force, lap) = (&self.force, &self.lap);
+        let g = ctx.phys.body;
         let State { fluid, m, acc, .. } = st;
         acc.par_iter_mut()
             .enumerate()
@@ -270,6 +273,7 @@ impl<const D: usize> Scheme<D> for Voronoi {
                     if viscous {
                         out[i] += nu * lap[a][i] * inv;
                     }
+                    out[i] += g[i];
                 }
             });
         Ok(())
