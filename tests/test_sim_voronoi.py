@@ -5,6 +5,7 @@ and every scenario running with ``scheme="voronoi"``. The analytic comparisons
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -122,6 +123,28 @@ def test_voronoi_restart_continues_bit_for_bit(tmp_path):
     assert np.array_equal(cont.state["v"], full.state["v"])
 
 
+def test_voronoi_transport_velocity_restarts_bit_for_bit_and_keeps_momentum(tmp_path):
+    # Taylor–Green runs with the centroidal transport velocity by default, on 1 and 2
+    # threads alike
+    kw = {"scheme": "voronoi", "resolution": 12, "progress": False, "frames": False}
+    full = pdf.simulate("taylor-green", max_steps=40, **kw)
+    assert full.params["transport"] == 5.0 * full.params["rho0"] * full.params["c0"] ** 2
+    two = pdf.simulate("taylor-green", max_steps=40, workers=2, **kw)
+    part = str(tmp_path / "part")
+    pdf.simulate("taylor-green", max_steps=15, out=part, **kw)
+    rest = pdf.simulate(restart=part, max_steps=40, progress=False, frames=False)
+    for k in ("x", "v", "p", "rho"):
+        assert np.array_equal(full.state[k], rest.state[k]), k
+        assert np.array_equal(full.state[k], two.state[k]), k
+    off = pdf.simulate("taylor-green", max_steps=40, transport=False, **kw)
+    assert off.params["transport"] is None
+    assert not np.array_equal(off.state["x"], full.state["x"])
+    m = full.monitors
+    scale = np.sum(full.state["m"] * np.hypot(*full.state["v"].T))
+    drift = np.hypot(m["momentum_x"] - m["momentum_x"][0], m["momentum_y"] - m["momentum_y"][0])
+    assert drift.max() < 1e-12 * scale, drift.max() / scale
+
+
 def test_user_geometry_runs_with_voronoi():
     f = scenarios.lattice(8, 8, 0.1)
     w = np.vstack([scenarios.lattice(14, 3, 0.1, -0.3, -0.3),
@@ -138,7 +161,7 @@ def test_user_geometry_runs_with_voronoi():
         ({"viscous_operator": "morris"}, "unknown viscous_operator 'morris' for scheme"),
         ({"eta": 0.0}, "eta must be finite and > 0"),
         ({"eta": float("nan")}, "eta must be finite and > 0"),
-        ({"transport": 1.0}, "scheme 'voronoi' has none"),
+        ({"transport": 1.0}, "without a free surface"),
     ],
 )
 def test_bad_voronoi_options_raise(kw, match):
@@ -150,11 +173,14 @@ def test_bad_voronoi_options_raise(kw, match):
 # ---- validation against analytic solutions and experiment (slow) -------------------
 
 VORONOI_BLOW_UP = (
-    "the plain Voronoi scheme has no mesh regularisation: the Lagrangian motion compresses "
-    "the lattice at the Taylor-Green stagnation points (nearest-neighbour distance 0.29 dx at "
-    "t = 0.22, aspect ratio of the cells > 10) and the run blows up at t = 0.23 (30 x 30); "
-    "in the dam break (20 across a) a particle near the floor is shot downwards (-37 m/s) "
-    "and leaves the tank through the floor's wall layers at T = 2.9 (cause not diagnosed)"
+    "the summation-density Voronoi dam break (20 across a): a particle near the floor is "
+    "shot downwards (-37 m/s) and leaves the tank through the floor's wall layers at T = 2.9 "
+    "(cause not diagnosed; the continuity density runs to T = 3)"
+)
+
+VORONOI_TG_NOT_MET = (
+    "Voronoi-FEM Taylor-Green with the centroidal transport velocity: 4.9 % fast at 50 x 50 "
+    "(14.3 %, 8.0 %, 4.9 % at 20, 30, 50; it converges, but the 3 % target is not met)"
 )
 
 
@@ -186,18 +212,39 @@ def test_voronoi_poiseuille_follows_the_series_and_reaches_the_parabola():
 def test_voronoi_taylor_green_decay_rate_before_the_lattice_collapses():
     from partdiff.sim.validation import decay_rate
 
+    # the plain scheme (no transport velocity) before its lattice collapses at t = 0.23
     run = pdf.simulate("taylor-green", scheme="voronoi", resolution=30, t_end=0.15,
-                       progress=False, frames=False)
+                       transport=False, progress=False, frames=False)
     rate = decay_rate(run.monitors) / run.params["decay_rate"]
     # measured 0.994 over t in [0, 0.15]
     assert abs(rate - 1) < 0.02, rate
 
 
+@functools.cache
+def _voronoi_tg_rate(resolution):
+    from partdiff.sim.validation import decay_rate
+
+    run = pdf.simulate("taylor-green", scheme="voronoi", resolution=resolution,
+                       progress=False, frames=False)
+    return decay_rate(run.monitors) / run.params["decay_rate"]
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(reason=VORONOI_BLOW_UP, strict=True, raises=pdf.SimulationError)
-def test_voronoi_taylor_green_runs_to_t_1():
-    pdf.simulate("taylor-green", scheme="voronoi", resolution=30, progress=False,
-                 frames=False)
+def test_voronoi_taylor_green_runs_to_t_1_and_its_decay_rate_converges():
+    # with the centroidal transport velocity (the default) the vortex runs to t = 1;
+    # measured rates / exact: 1.143, 1.080, 1.049 at 20, 30, 50 (docs/simulation.md)
+    with pytest.raises(pdf.SimulationError):
+        pdf.simulate("taylor-green", scheme="voronoi", resolution=30, transport=False,
+                     t_end=0.4, progress=False, frames=False)
+    e = [abs(_voronoi_tg_rate(n) - 1) for n in (20, 30, 50)]
+    assert e[0] < 0.2 and e[1] < 0.7 * e[0] and e[2] < 0.7 * e[1], e
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=VORONOI_TG_NOT_MET, strict=True)
+def test_voronoi_taylor_green_decay_rate_within_3_percent_at_50():
+    rate = _voronoi_tg_rate(50)
+    assert abs(rate - 1) < 0.03, rate
 
 
 @pytest.mark.slow

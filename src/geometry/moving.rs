@@ -41,7 +41,8 @@
 //!   when the motion allows, a fresh Bowyer–Watson build otherwise (the report says which).
 //! * Per particle: [`VoronoiGeometry::areas`] `V_a`, [`VoronoiGeometry::free_surface`] (the
 //!   cell has an arc), [`VoronoiGeometry::arc_vectors`] `∫_arcs n dl` (outward surface
-//!   normal times length), [`VoronoiGeometry::wall_vectors`], and
+//!   normal times length), [`VoronoiGeometry::wall_vectors`],
+//!   [`VoronoiGeometry::moments`] (first and polar second moments of the cell), and
 //!   [`VoronoiGeometry::lumped_mass`] (the FEM lumped mass `m_a = Σ_T |T|/3`).
 //! * Volume derivatives, matrix-free: [`VoronoiGeometry::pressure_force`]
 //!   `F_a = Σ_b p_b ∂V_b/∂r_a` (eq. 4.14) and [`VoronoiGeometry::volume_rate`]
@@ -209,6 +210,8 @@ pub struct VoronoiGeometry {
     diag: Vec<[f64; 2]>,
     arc: Vec<[f64; 2]>,
     wall: Vec<[f64; 2]>,
+    /// `(M_a, J_a)`: first and polar second moments of the cell about its particle.
+    moments: Vec<([f64; 2], f64)>,
     surface: Vec<bool>,
     mass: Vec<f64>,
     ready: bool,
@@ -335,6 +338,7 @@ impl VoronoiGeometry {
             diag: vec![[0.0; 2]; n],
             arc: vec![[0.0; 2]; n],
             wall: vec![[0.0; 2]; n],
+            moments: vec![([0.0; 2], 0.0); n],
             surface: vec![false; n],
             mass: vec![0.0; n],
             ready: false,
@@ -655,12 +659,16 @@ impl VoronoiGeometry {
             .zip(self.diag.par_chunks_mut(CHUNK))
             .zip(self.arc.par_chunks_mut(CHUNK))
             .zip(self.wall.par_chunks_mut(CHUNK))
+            .zip(self.moments.par_chunks_mut(CHUNK))
             .zip(self.surface.par_chunks_mut(CHUNK))
             .zip(self.mass.par_chunks_mut(CHUNK))
             .zip(self.scratch.par_iter_mut())
             .enumerate()
             .for_each(
-                |(c, ((((((((((nb, wo), wi), lp), ar), dg), arc), wall), surf), mass), s))| {
+                |(
+                    c,
+                    (((((((((((nb, wo), wi), lp), ar), dg), arc), wall), mom), surf), mass), s),
+                )| {
                     let base = bounds[c];
                     s.surface = 0;
                     s.polygon = 0;
@@ -769,6 +777,7 @@ impl VoronoiGeometry {
                                 dg[x] = g.diag;
                                 arc[x] = g.arc;
                                 wall[x] = g.wall;
+                                mom[x] = (g.moment, g.inertia);
                                 surf[x] = g.surface;
                                 s.surface += usize::from(g.surface);
                                 s.polygon += usize::from(g.polygon);
@@ -824,6 +833,17 @@ impl VoronoiGeometry {
     #[must_use]
     pub fn wall_vectors(&self) -> &[[f64; 2]] {
         &self.wall
+    }
+
+    /// First moment of each cell about its particle, `M_a = ∫_{C_a} (x − r_a) dx =
+    /// V_a (x̄_a − r_a)` (`x̄_a` the centroid), and its polar second moment
+    /// `J_a = ∫_{C_a} |x − r_a|² dx`. With equal disk radii `R`,
+    /// `∂/∂r_a Σ_b (J_b − R² V_b) = −2 M_a` (see
+    /// [`crate::geometry::voronoi::free_surface`]): the centroidal offset is the gradient
+    /// of the cells' moment of inertia.
+    #[must_use]
+    pub fn moments(&self) -> &[([f64; 2], f64)] {
+        &self.moments
     }
 
     /// FEM lumped masses `m_a` (see the module docs for the triangles used).

@@ -511,6 +511,7 @@ impl<const D: usize> Simulation<D> {
                 particles.domain(),
                 params.voronoi_viscous,
                 params.density,
+                params.transport,
             )?),
         };
         let walls = Walls::new(&fluid);

@@ -40,6 +40,25 @@
 //! * **Artificial viscosity** `α` (inviscid runs): the shear viscosity of Monaghan's
 //!   form, `ν_α = α h c₀/(2(d+2))`, added to `ν` in the same Laplacian.
 //!
+//! * **Transport velocity** (closed flows, option `transport = p_t`): a purely
+//!   Lagrangian Voronoi mesh collapses where the flow strains it (the lattice at the
+//!   Taylor–Green stagnation points reaches cells of aspect ratio > 10 and blows up at
+//!   t ≈ 0.23), so, as in the SPH scheme's Adami, Hu & Adams (2013) correction,
+//!   particles drift with `ṽ_a = v_a + ½Δt ã_a`. The shift descends the cells' moment of
+//!   inertia `G = Σ_b ∫_{C_b} |x − r_b|² dx` (smallest for round cells), whose gradient is
+//!   `∂G/∂r_a = −2 M_a`, `M_a = ∫_{C_a} (x − r_a) dx = V_a (x̄_a − r_a)`
+//!   ([`VoronoiGeometry::moments`]): `ã⁰_a = 2 p_t M_a/(m_a Δx²)`, towards the centroid
+//!   (a Lloyd step of `≈ 0.09 p_t/ρ₀c₀²` of the offset per step). Left alone it changes
+//!   the cell areas, which the summation density turns into pressure (the kinetic
+//!   energy of the vortex grew by half), so it is projected onto the motions that keep
+//!   every area to first order: `ã = ã⁰ − Dᵀλ`, `D Dᵀ λ = D ã⁰`, `(D u)_b = Σ_a
+//!   ∂V_b/∂r_a · u_a` over the fluid (matrix-free conjugate gradients on
+//!   [`VoronoiGeometry::volume_rate`] and [`VoronoiGeometry::pressure_force`], sums in
+//!   a fixed order). The momentum equation gets the flux of the shift,
+//!   `−Σ_b A_b ∂V_b/∂r_a ≈ V_a ∇·A`, `A = ρ v ⊗ (ṽ − v)` (eq. 4.14's form: momentum
+//!   is still conserved to round-off). Not for free surfaces (a surface cell's centroid
+//!   lies outside the fluid: the shift would push it out).
+//!
 //! Every sum runs over a particle's own row of the geometry, in fan order: the result
 //! does not depend on the number of threads.
 
@@ -49,6 +68,7 @@ use super::state::{norm2, State};
 use super::{Ctx, DensityForm, Scheme};
 use crate::geometry::moving::{Boundary, VoronoiGeometry};
 use crate::geometry::voronoi::Rect;
+use crate::linalg::reduce::det_sum;
 use crate::particles::Domain;
 use crate::{Error, Result};
 
@@ -86,6 +106,13 @@ const CHUNK: usize = 1024;
 pub struct Voronoi {
     viscous: VoronoiViscous,
     density: DensityForm,
+    /// `p_t` of the centroidal shift (None: off).
+    transport: Option<f64>,
+    spacing: f64,
+    /// Buffers of the shift: the unprojected `ã`, CG vectors, `Dᵀ` products.
+    sh: Vec<[f64; 2]>,
+    cg: [Vec<f64>; 4],
+    cg_u: Vec<[f64; 2]>,
     geo: VoronoiGeometry,
     /// Positions as 2D points (wrapped into the period by the engine).
     pts: Vec<[f64; 2]>,
@@ -114,6 +141,7 @@ impl Voronoi {
         domain: Option<&Domain<D>>,
         viscous: VoronoiViscous,
         density: DensityForm,
+        transport: Option<f64>,
     ) -> Result<Self> {
         if D != 2 {
             return Err(Error::InvalidInput(format!(
@@ -149,6 +177,11 @@ impl Voronoi {
         Ok(Self {
             viscous,
             density,
+            transport,
+            spacing,
+            sh: Vec::new(),
+            cg: Default::default(),
+            cg_u: Vec::new(),
             geo,
             pts: Vec::with_capacity(n),
             thermo: Vec::new(),
@@ -163,11 +196,124 @@ impl Voronoi {
     pub fn geometry(&self) -> &VoronoiGeometry {
         &self.geo
     }
+
+    /// The centroidal shift into `st.acc_shift`: `ã_a = 2 p_t M_a / (m_a Δx²)` (towards
+    /// the cell's centroid), projected onto the motions that keep every cell area to first
+    /// order, `ã ← ã − Dᵀλ` with `D Dᵀ λ = D ã` (`(D u)_b = Σ_a ∂V_b/∂r_a · u_a` over the
+    /// fluid; conjugate gradients, matrix-free). Zero for walls, and everywhere without
+    /// transport.
+    fn centroidal_shift<const D: usize>(&mut self, st: &mut State<D>) -> Result<()> {
+        let Some(pt) = self.transport else {
+            return Ok(());
+        };
+        let n = st.len();
+        let k = 2.0 * pt / (self.spacing * self.spacing);
+        let moments = self.geo.moments();
+        let fluid = &st.fluid;
+        let m = &st.m;
+        let sh = &mut self.sh;
+        sh.resize(n, [0.0; 2]);
+        sh.par_iter_mut()
+            .enumerate()
+            .with_min_len(CHUNK)
+            .for_each(|(a, out)| {
+                *out = [0.0; 2];
+                if fluid[a] {
+                    let c = k / m[a];
+                    *out = [c * moments[a].0[0], c * moments[a].0[1]];
+                }
+            });
+        // CG on D Dᵀ λ = D ã (semi-definite in a periodic box: constant λ; the right side
+        // is orthogonal to it, Σ_b (D ã)_b = 0)
+        let geo = &self.geo;
+        let mask = |u: &mut [[f64; 2]]| {
+            u.par_iter_mut()
+                .enumerate()
+                .with_min_len(CHUNK)
+                .for_each(|(a, x)| {
+                    if !fluid[a] {
+                        *x = [0.0; 2];
+                    }
+                });
+        };
+        let dot = |x: &[f64], y: &[f64]| det_sum::<1>(x.len(), |i| [x[i] * y[i]])[0];
+        let [lam, r, p, q] = &mut self.cg;
+        let u = &mut self.cg_u;
+        for v in [&mut *lam, &mut *r, &mut *p, &mut *q] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        u.resize(n, [0.0; 2]);
+        geo.volume_rate(sh, r)?; // r = D ã − D Dᵀ 0
+        let b2 = dot(r, r);
+        if b2 > 0.0 {
+            p.copy_from_slice(r);
+            let mut rr = b2;
+            for _ in 0..500 {
+                geo.pressure_force(p, u)?;
+                mask(u);
+                geo.volume_rate(u, q)?;
+                let pq = dot(p, q);
+                if pq <= 0.0 {
+                    break;
+                }
+                let alpha = rr / pq;
+                lam.par_iter_mut()
+                    .zip(p.par_iter())
+                    .for_each(|(l, pi)| *l += alpha * pi);
+                r.par_iter_mut()
+                    .zip(q.par_iter())
+                    .for_each(|(ri, qi)| *ri -= alpha * qi);
+                let rn = dot(r, r);
+                if rn <= 1e-20 * b2 {
+                    break;
+                }
+                let beta = rn / rr;
+                rr = rn;
+                p.par_iter_mut()
+                    .zip(r.par_iter())
+                    .for_each(|(pi, ri)| *pi = ri + beta * *pi);
+            }
+            geo.pressure_force(lam, u)?;
+            mask(u);
+        }
+        let u = &*u;
+        let sh = &*sh;
+        st.acc_shift
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(CHUNK)
+            .for_each(|(a, out)| {
+                *out = [0.0; D];
+                if fluid[a] && b2 > 0.0 {
+                    out[0] = sh[a][0] - u[a][0];
+                    out[1] = sh[a][1] - u[a][1];
+                } else if fluid[a] {
+                    out[0] = sh[a][0];
+                    out[1] = sh[a][1];
+                }
+            });
+        Ok(())
+    }
 }
 
 impl<const D: usize> Scheme<D> for Voronoi {
     fn name(&self) -> &'static str {
         "voronoi"
+    }
+
+    fn transports(&self) -> bool {
+        self.transport.is_some()
+    }
+
+    fn shift(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
+        if self.transport.is_some() {
+            self.pts.clear();
+            self.pts.extend(ctx.points.iter().map(|p| [p[0], p[1]]));
+            self.geo.update(&self.pts)?;
+            self.centroidal_shift(st)?;
+        }
+        Ok(())
     }
 
     fn volumes(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
@@ -212,6 +358,7 @@ impl<const D: usize> Scheme<D> for Voronoi {
 
     fn forces(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
         self.geo.pressure_force(&st.p, &mut self.force)?;
+        self.centroidal_shift(st)?;
         #[allow(clippy::cast_precision_loss)]
         let nu = ctx.phys.nu
             + ctx.phys.alpha * ctx.kernel.h() * ctx.phys.eos.c0 / (2.0 * (D as f64 + 2.0));
@@ -253,6 +400,32 @@ impl<const D: usize> Scheme<D> for Voronoi {
                             s[1] += coef * (vb[1] - va[1]);
                         }
                         *o = s;
+                    }
+                });
+        }
+        if self.transport.is_some() {
+            // the momentum flux of the shift, −Σ_b A_b ∂V_b/∂r_a ≈ V_a ∇·A,
+            // A = ρ v ⊗ (ṽ − v) (Adami, Hu & Adams 2013), in the form of eq. 4.14
+            let d = self.geo.derivatives();
+            let (v, v_adv, rho) = (&st.v, &st.v_adv, &st.rho);
+            let flux = |b: usize, g: [f64; 2]| {
+                let s = (v_adv[b][0] - v[b][0]) * g[0] + (v_adv[b][1] - v[b][1]) * g[1];
+                [rho[b] * v[b][0] * s, rho[b] * v[b][1] * s]
+            };
+            self.force
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, out)| {
+                    for (x, f) in out.iter_mut().enumerate() {
+                        let a = c * CHUNK + x;
+                        let mut s = flux(a, d.diag[a]);
+                        for k in d.ptr[a]..d.ptr[a + 1] {
+                            let t = flux(d.nbr[k] as usize, d.dvb_dra[k]);
+                            s[0] += t[0];
+                            s[1] += t[1];
+                        }
+                        f[0] -= s[0];
+                        f[1] -= s[1];
                     }
                 });
         }

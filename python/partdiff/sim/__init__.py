@@ -128,9 +128,11 @@ def simulate(
         ``"summation"`` (the document's) or ``"continuity"`` (δ-SPH with coefficient
         ``delta``); default: the scenario's.
     transport : bool or float, optional
-        The SPH transport-velocity correction (Adami, Hu & Adams 2013) for flows without
-        a free surface: its background pressure in units of ρ₀c₀² (True: 1, the paper's;
-        False: off); default: the scenario's (Taylor–Green: 5, elsewhere off).
+        The transport-velocity correction for flows without a free surface, its pressure
+        ``p_t`` in units of ρ₀c₀² (True: 1; False: off); default: the scenario's
+        (Taylor–Green: 5, elsewhere off). SPH: Adami, Hu & Adams (2013), the shift of a
+        uniform background pressure. Voronoi: the shift towards each cell's centroid,
+        projected so that it keeps every cell area to first order (docs/simulation.md).
     keep_snapshots : bool
         Also keep every snapshot in memory (``result.snapshots``).
     eta : float
@@ -176,10 +178,6 @@ def simulate(
             raise ValueError(
                 f"unknown scenario {scenario!r}; expected one of {sorted(SCENARIOS)} or a Setup"
             )
-        if scheme == "voronoi" and transport not in (None, False, 0):
-            raise ValueError(
-                "transport is the SPH transport-velocity correction; scheme 'voronoi' has none"
-            )
         opts = dict(scenario_options)
         opts["kernel"] = kernel
         if h_factor is not None:
@@ -194,10 +192,6 @@ def simulate(
             # the scenario sets its equation of state for it (e.g. Taylor–Green's background)
             opts["transport"] = float(transport)
             cfg.transport = None
-        elif scheme == "voronoi" and "transport" in inspect.signature(SCENARIOS[scenario]).parameters:
-            # no transport velocity in the Voronoi scheme: the scenario keeps its
-            # background pressure in the equation of state (Taylor–Green: ρ₀U²)
-            opts["transport"] = 0.0
         try:
             setup = SCENARIOS[scenario](**opts)
         except TypeError as exc:

@@ -54,12 +54,13 @@ class SimConfig:
     delta : float
         δ-SPH coefficient of the continuity density.
     transport : bool, float or None
-        SPH transport-velocity correction (Adami, Hu & Adams 2013): particles move with
-        ``v`` plus the shift a uniform background pressure ``p_t`` gives them, which
-        keeps them uniformly spaced; for flows without a free surface (summation density,
-        no clamp). A number is ``p_t`` in units of ρ₀c₀² (True: 1, the paper's value;
-        False or 0: off); None takes the scenario's choice (Taylor–Green: 5, see
-        docs/simulation.md).
+        Transport-velocity correction: particles move with ``v`` plus a shift of strength
+        ``p_t`` that keeps them regularly spaced; for flows without a free surface
+        (summation density, no clamp). SPH: the shift a uniform background pressure
+        gives (Adami, Hu & Adams 2013); Voronoi: towards each cell's centroid, projected
+        onto the motions that keep every cell area to first order. A number is ``p_t``
+        in units of ρ₀c₀² (True: 1; False or 0: off); None takes the scenario's choice
+        (Taylor–Green: 5, see docs/simulation.md).
     h_factor : float or None
         h / Δx; None takes the scenario's value.
     skin_factor : float

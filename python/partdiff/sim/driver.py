@@ -80,9 +80,9 @@ def build(setup: Setup, cfg: SimConfig):
     h = hf * setup.spacing
     density = cfg.density or setup.density
     transport = float(setup.transport if cfg.transport is None else cfg.transport)
-    # the background pressure of the shift, in units of ρ₀c₀² (Adami, Hu & Adams 2013: 1)
+    # p_t of the transport-velocity shift (either scheme), in units of ρ₀c₀²
     p_transport = (
-        transport * setup.rho0 * setup.c0**2 if transport > 0 and cfg.scheme == "sph" else None
+        transport * setup.rho0 * setup.c0**2 if transport > 0 else None
     )
     m = np.asarray(setup.m, dtype=float)
     if cfg.scheme == "voronoi":

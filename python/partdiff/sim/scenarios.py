@@ -46,8 +46,8 @@ class Setup:
     density : str
         Default SPH density form (``"summation"`` or ``"continuity"``).
     transport : float
-        Default background pressure of the SPH transport-velocity correction, in units
-        of ρ₀c₀² (0: off; for flows without a free surface).
+        Default pressure ``p_t`` of the transport-velocity correction (both schemes), in
+        units of ρ₀c₀² (0: off; for flows without a free surface).
     body : tuple
         Body acceleration (gravity, driving force).
     nu, alpha : float
@@ -328,10 +328,11 @@ def taylor_green(
     """Taylor–Green vortex in the doubly periodic square of side L at Re = U L/ν = 100:
     u = −U cos(2πx/L) sin(2πy/L), v = U sin(2πx/L) cos(2πy/L) (docs/definitions.md §5).
 
-    c₀ = 10 U; h = 2 Δx (see :func:`poiseuille`). SPH runs with the transport-velocity
-    correction at background pressure ``transport`` · ρ₀c₀² (5 by default: the paper's
-    1 leaves bursts of particle disorder with this kernel, docs/simulation.md), and
-    then needs no background pressure in the equation of state; without it
+    c₀ = 10 U; h = 2 Δx (see :func:`poiseuille`). Both schemes run with the
+    transport-velocity correction at ``p_t = transport`` · ρ₀c₀² (5 by default: for SPH
+    the paper's 1 leaves bursts of particle disorder with this kernel; without it the
+    Voronoi scheme's lattice collapses at the stagnation points, docs/simulation.md),
+    and then need no background pressure in the equation of state; without it
     (``transport=0``) the background is ρ₀U² (twice the largest |p| of the vortex, so
     that p > 0 everywhere). Default end: t = 1 (kinetic energy e^(−16π²νt/L²) = 0.21).
 

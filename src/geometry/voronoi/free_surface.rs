@@ -93,6 +93,18 @@
 //! because the forces are the exact gradient of `Σ_b U(V_b)`. Walls break both momentum
 //! laws (their reaction), as in the box closure.
 //!
+//! # Moments
+//!
+//! Each cell also gives its first and polar second moments about its particle,
+//! `M_a = ∫_{C_a} (x − r_a) dx` and `J_a = ∫_{C_a} |x − r_a|² dx`, from the same pieces as
+//! the area: a triangle `(r_a, X, Y)` adds `|T|(X + Y)/3` and `|T|(|X|² + X·Y + |Y|²)/6`,
+//! a disk sector of angle `ψ` from `X` to `Y` adds `(R_a²/3) J⁻¹(Y − X)` (its arc vector)
+//! and `R_a⁴ψ/4`. With equal radii the functional `G = Σ_b (J_b − R²V_b)` has
+//! `∂G/∂r_a = −2 M_a`: by the same transport argument as the areas, the integrands
+//! `|x − r_b|² − R²` of two cells agree on their common face (the bisector) and vanish on
+//! the arcs, so only the interior term `−2 ∫_{C_a} (x − r_a) dx` is left (tested by central
+//! differences, with disks, walls and periodic cells).
+//!
 //! # Computing a cell
 //!
 //! Faces always come from the fan (O(1) per neighbour). The area and the arcs:
@@ -140,6 +152,10 @@ pub(crate) struct CellGeometry {
     pub(crate) arc: [f64; 2],
     /// `Σ ℓ n` over the wall pieces of the cell.
     pub(crate) wall: [f64; 2],
+    /// First moment about the particle, `M_a = ∫_{C_a} (x − r_a) dx = V_a (x̄_a − r_a)`.
+    pub(crate) moment: [f64; 2],
+    /// Polar second moment about the particle, `J_a = ∫_{C_a} |x − r_a|² dx`.
+    pub(crate) inertia: f64,
     /// The cell has an arc (its particle is on the free surface).
     pub(crate) surface: bool,
     /// The area came from the polygon path.
@@ -181,6 +197,17 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 #[inline]
 fn rot(v: [f64; 2]) -> [f64; 2] {
     [v[1], -v[0]]
+}
+
+/// Add the triangle `(0, x, y)` (signed) to the area, first and polar second moments:
+/// `|T| = ½ x×y`, `∫_T x = |T|(x + y)/3`, `∫_T |x|² = |T|(|x|² + x·y + |y|²)/6`.
+#[inline]
+fn add_triangle(x: [f64; 2], y: [f64; 2], area: &mut f64, g: &mut CellGeometry) {
+    let t = 0.5 * cross(x, y);
+    *area += t;
+    g.moment[0] += t * (x[0] + y[0]) / 3.0;
+    g.moment[1] += t * (x[1] + y[1]) / 3.0;
+    g.inertia += t * (dot(x, x) + dot(x, y) + dot(y, y)) / 6.0;
 }
 
 /// Counter-clockwise angle from `x` to `y` in `(−π, π]`.
@@ -314,6 +341,7 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
             return Err(Unbounded);
         }
         g.area = std::f64::consts::PI * ra2;
+        g.inertia = 0.5 * std::f64::consts::PI * ra2 * ra2;
         g.surface = true;
         return Ok(());
     }
@@ -321,12 +349,12 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
     let mut any_gap = false;
     for k in 0..m {
         let p = &pieces[k];
-        area += 0.5 * cross(p.x, p.y);
+        add_triangle(p.x, p.y, &mut area, g);
         let q = &pieces[(k + 1) % m];
         if p.cut_end || q.cut_start {
             any_gap = true;
         } else {
-            area += 0.5 * cross(p.y, q.x);
+            add_triangle(p.y, q.x, &mut area, g);
         }
     }
     if any_gap {
@@ -358,6 +386,11 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
             arcs += 2.0 * std::f64::consts::PI;
         }
         area += 0.5 * ra2 * arcs;
+        // a sector of angle ψ from X to Y on the circle: ∫ x = (R²/3) J⁻¹(Y − X) (its arc
+        // vector), ∫ |x|² = R⁴ψ/4
+        g.moment[0] += ra2 / 3.0 * arc[0];
+        g.moment[1] += ra2 / 3.0 * arc[1];
+        g.inertia += 0.25 * ra2 * ra2 * arcs;
         g.arc = arc;
         g.surface = true;
     }
@@ -395,9 +428,11 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
     let nv = poly.v.len();
     if ra2 == f64::INFINITY {
         g.area = poly.area();
+        let mut area = 0.0;
         for i in 0..nv {
+            let (p, q) = poly.edge(i);
+            add_triangle(p, q, &mut area, g);
             if poly.tag[i] == WALL {
-                let (p, q) = poly.edge(i);
                 let c = rot([q[0] - p[0], q[1] - p[1]]);
                 g.wall[0] += c[0];
                 g.wall[1] += c[1];
@@ -415,6 +450,8 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
             let c = rot([r * (y[0] / ny - x[0] / nx), r * (y[1] / ny - x[1] / nx)]);
             g.arc[0] += c[0];
             g.arc[1] += c[1];
+            g.moment[0] += ra2 / 3.0 * c[0];
+            g.moment[1] += ra2 / 3.0 * c[1];
             g.surface = true;
         }
     };
@@ -454,7 +491,7 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
         if s0 > 0.0 {
             sector(p, x, g);
         }
-        area += 0.5 * cross(x, y);
+        add_triangle(x, y, &mut area, g);
         if tag == WALL {
             let c = rot([y[0] - x[0], y[1] - x[1]]);
             g.wall[0] += c[0];
@@ -465,6 +502,7 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
         }
     }
     g.area = area + 0.5 * ra2 * sectors;
+    g.inertia += 0.25 * ra2 * ra2 * sectors;
 }
 
 #[cfg(test)]

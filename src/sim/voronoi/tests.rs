@@ -326,3 +326,71 @@ fn surface_cells_are_closed_by_disks_and_keep_the_initial_density() {
         );
     }
 }
+
+/// The centroidal shift of the transport velocity keeps every cell area to first order
+/// (`D ã = 0` to the CG tolerance, against `D ã⁰` of the unprojected shift), still moves
+/// towards the centroids (`Σ_a m_a ã_a · M_a > 0`: it descends the moment of inertia),
+/// and leaves the total force zero after steps (the momentum flux of the shift is
+/// pairwise).
+#[test]
+fn centroidal_shift_keeps_the_areas_and_the_momentum() {
+    use crate::geometry::moving::{Boundary, VoronoiGeometry};
+    use crate::geometry::voronoi::Rect;
+    let (x, v, dx) = cloud(16, 0.6, 21);
+    let n = x.len();
+    let pt = 5.0 * 10.0 * 10.0;
+    let mut sim = periodic(
+        x,
+        v,
+        dx,
+        params(dx, |p| {
+            p.transport = Some(pt);
+            p.nu = 0.01;
+        }),
+    );
+    let check = |sim: &Simulation<2>| {
+        let st = sim.state();
+        let mut geo = VoronoiGeometry::new(
+            vec![dx; n],
+            f64::INFINITY,
+            Boundary::Periodic(Rect::new(0.0, 0.0, 1.0, 1.0)),
+        )
+        .unwrap();
+        let pts: Vec<[f64; 2]> = sim.positions().to_vec();
+        geo.update(&pts).unwrap();
+        let k = 2.0 * pt / (dx * dx);
+        let a0: Vec<[f64; 2]> = (0..n)
+            .map(|a| {
+                let mo = geo.moments()[a].0;
+                [k * mo[0] / st.m[a], k * mo[1] / st.m[a]]
+            })
+            .collect();
+        let a1: Vec<[f64; 2]> = st.acc_shift.clone();
+        let (mut d0, mut d1) = (vec![0.0; n], vec![0.0; n]);
+        geo.volume_rate(&a0, &mut d0).unwrap();
+        geo.volume_rate(&a1, &mut d1).unwrap();
+        let inf = |d: &[f64]| d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(inf(&d0) > 0.0);
+        assert!(
+            inf(&d1) < 1e-8 * inf(&d0),
+            "D ã = {:e} vs D ã⁰ = {:e}",
+            inf(&d1),
+            inf(&d0)
+        );
+        let descent: f64 = (0..n)
+            .map(|a| {
+                let mo = geo.moments()[a].0;
+                st.m[a] * (a1[a][0] * mo[0] + a1[a][1] * mo[1])
+            })
+            .sum();
+        assert!(descent > 0.0, "{descent}");
+    };
+    check(&sim);
+    sim.advance(20, f64::INFINITY).unwrap();
+    check(&sim);
+    let (tot, scale) = total_force(&sim);
+    assert!(
+        tot[0].abs() < 1e-13 * scale && tot[1].abs() < 1e-13 * scale,
+        "{tot:?} of {scale}"
+    );
+}

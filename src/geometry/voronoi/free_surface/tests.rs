@@ -478,3 +478,120 @@ fn isolated_and_tangent_particles() {
     let exact = union_area(&pts, r, None);
     assert!((total - exact).abs() < 1e-14, "{total} vs {exact}");
 }
+
+/// `G = Σ_b (J_b − R² V_b)` over the closed cells (equal radii `R`; `R = ∞`: `Σ_b J_b`).
+fn inertia_functional(g: &VoronoiGeometry, r: f64) -> f64 {
+    g.moments()
+        .iter()
+        .zip(g.areas())
+        .map(|(&(_, j), &v)| if r.is_finite() { j - r * r * v } else { j })
+        .sum()
+}
+
+/// Largest error of `−2 M_a` against central differences of `G` in `r_a`, relative to
+/// the largest `|2 M_a|`, and that largest `|2 M_a|`.
+fn moment_fd_error(pts: &[[f64; 2]], h: f64, eta: f64, boundary: Boundary, delta: f64) -> f64 {
+    let n = pts.len();
+    let hs = vec![h; n];
+    let g = geometry(pts, &hs, eta, boundary);
+    let scale = g
+        .moments()
+        .iter()
+        .fold(0.0f64, |m, (mo, _)| m.max(2.0 * mo[0].hypot(mo[1])));
+    assert!(scale > 0.0);
+    let mut err = 0.0f64;
+    for a in 0..n {
+        for c in 0..2 {
+            let mut p = pts.to_vec();
+            p[a][c] += delta;
+            let gp = inertia_functional(&geometry(&p, &hs, eta, boundary), eta * h);
+            p[a][c] -= 2.0 * delta;
+            let gm = inertia_functional(&geometry(&p, &hs, eta, boundary), eta * h);
+            let fd = (gp - gm) / (2.0 * delta);
+            err = err.max((fd + 2.0 * g.moments()[a].0[c]).abs());
+        }
+    }
+    let rel = err / scale;
+    eprintln!("moment fd check: {n} particles, eta {eta}, {boundary:?}: relative error {rel:.2e}");
+    rel
+}
+
+/// The first moments are the gradient of the cells' moment of inertia: `∂G/∂r_a = −2 M_a`
+/// by central differences, with disks, walls (polygon path), both, and the periodic
+/// closure (no disks).
+#[test]
+fn first_moments_are_the_gradient_of_the_inertia_functional() {
+    let pts = blob(40, 11, None);
+    let h = (PI / 40.0).sqrt();
+    for eta in [0.8, 1.0, 1.5] {
+        let e = moment_fd_error(&pts, h, eta, Boundary::Free, 1e-6 * h);
+        assert!(e < 1e-7, "free, eta {eta}: {e:e}");
+    }
+    let walls = Rect::new(-0.7, -0.75, 0.65, 3.0);
+    let pts = blob(40, 12, Some(walls));
+    for eta in [1.0, 1.6, f64::INFINITY] {
+        let e = moment_fd_error(&pts, 0.22, eta, Boundary::Walls(walls), 1e-7);
+        assert!(e < 1e-7, "walls, eta {eta}: {e:e}");
+    }
+    let period = Rect::new(0.0, 0.0, 1.0, 0.8);
+    let mut rng = SmallRng::seed_from_u64(13);
+    let pts: Vec<[f64; 2]> = (0..60)
+        .map(|_| [rng.random::<f64>(), 0.8 * rng.random::<f64>()])
+        .collect();
+    let e = moment_fd_error(&pts, 0.1, f64::INFINITY, Boundary::Periodic(period), 1e-7);
+    assert!(e < 1e-7, "periodic: {e:e}");
+}
+
+/// Moments in closed form on a lattice column with a free top: an interior square of side
+/// `s` has `M = 0`, `J = s⁴/6`; a top cell is `|x| ≤ s/2`, `−s/2 ≤ y ≤ √(R² − x²)` (the
+/// disk's cap above the half square), so `M = (0, ∫ ½(R² − x² − s²/4) dx)` and `J` is a
+/// one-dimensional integral of a smooth function (Simpson's rule).
+#[test]
+fn lattice_column_moments_in_closed_form() {
+    let s = 0.1;
+    let (nx, ny) = (8, 6);
+    let pts = lattice(nx, ny, s, 0.0, 0);
+    #[allow(clippy::cast_precision_loss)]
+    let tank = Rect::new(-0.5 * s, -0.5 * s, (nx as f64 - 0.5) * s, 20.0 * s);
+    for eta in [0.71, 1.0, 1.5] {
+        let g = geometry(&pts, &vec![s; nx * ny], eta, Boundary::Walls(tank));
+        let r = eta * s;
+        let hs = 0.5 * s;
+        // top cell: x ∈ [−s/2, s/2], y from −s/2 to √(R² − x²):
+        // M_y = ∫ ½(R² − x² − s²/4) dx = ½(R² s − s³/12 − s³/4)
+        let my = 0.5 * (r * r * s - s * s * s / 12.0 - s * s * s / 4.0);
+        // J = ∫∫ (x² + y²) = ∫ [x² (y_t + s/2) + (y_t³ + s³/8)/3] dx, y_t = √(R² − x²):
+        // by Simpson's rule on 2000 panels (smooth integrand; error ~ 1e-16 relative)
+        let f = |x: f64| {
+            let yt = (r * r - x * x).sqrt();
+            x * x * (yt + hs) + (yt * yt * yt + hs * hs * hs) / 3.0
+        };
+        let m = 2000;
+        #[allow(clippy::cast_precision_loss)]
+        let j_top = {
+            let step = s / m as f64;
+            let mut acc = f(-hs) + f(hs);
+            for k in 1..m {
+                let x = -hs + k as f64 * step;
+                acc += if k % 2 == 1 { 4.0 } else { 2.0 } * f(x);
+            }
+            acc * step / 3.0
+        };
+        for (a, &(mo, j)) in g.moments().iter().enumerate() {
+            let top = a / nx == ny - 1;
+            let (ex_m, ex_j) = if top {
+                ([0.0, my], j_top)
+            } else {
+                ([0.0; 2], s.powi(4) / 6.0)
+            };
+            assert!(
+                (mo[0] - ex_m[0]).abs() < 1e-17 && (mo[1] - ex_m[1]).abs() < 1e-17,
+                "eta {eta}, cell {a}: {mo:?} vs {ex_m:?}"
+            );
+            assert!(
+                (j - ex_j).abs() < 1e-12 * ex_j,
+                "eta {eta}, cell {a}: {j} vs {ex_j}"
+            );
+        }
+    }
+}
