@@ -49,6 +49,9 @@
 //!   [`VoronoiGeometry::derivatives`]; as two CSR matrices in the shape of
 //!   [`crate::geometry::voronoi::Dual::volume_gradient`] through
 //!   [`VoronoiGeometry::volume_gradient`] (allocates; for tests and Python).
+//! * The cells as polygons, for drawing: [`VoronoiGeometry::cell_polygons`] (the boundary
+//!   of each closed cell as its area was integrated, disk arcs as chords of at most a given
+//!   angle; [`CellPolygons`]).
 //! * FEM lumped Laplacian on the current triangulation: [`VoronoiGeometry::laplacian`]
 //!   `(L f)_a = (1/m_a) Σ_b Λ_ab (f_b − f_a)` for a vector field, with the cotangent weights
 //!   `Λ_ab = ½(cot α + cot β)` of [`crate::operators::fem`] (eq. 4.2), raw through
@@ -91,6 +94,9 @@ use crate::geometry::voronoi::periodic::INITIAL_MARGIN;
 use crate::geometry::voronoi::{periodic_extension, Rect};
 use crate::linalg::sparse::{split_at_bounds, Csr};
 use crate::{Error, Result};
+
+mod polygons;
+pub use polygons::{CellPolygons, DEFAULT_CHORD_ANGLE};
 
 /// Particles per parallel work item.
 const CHUNK: usize = 1024;
@@ -249,6 +255,37 @@ fn ring_of(tris: &[Tri], v: u32, start: u32, ring: &mut Vec<u32>) -> bool {
         }
     }
     false
+}
+
+/// Rotate a vertex's `ring` to start at the neighbour of smallest (particle, vertex) label,
+/// so the row (and every sum over it) does not depend on how the triangulation was stored
+/// (flips or a fresh build).
+fn canonical_start(ring: &mut [u32], origin: impl Fn(u32) -> usize) {
+    if let Some(i0) = (0..ring.len())
+        .filter(|&i| ring[i] != GHOST)
+        .min_by_key(|&i| (origin(ring[i]), ring[i]))
+    {
+        ring.rotate_left(i0);
+    }
+}
+
+/// The fan edge of the (non-ghost) neighbour `ring[i]` of the particle at `pa`, whose
+/// disk has radius² `rb2`.
+fn fan_edge(ring: &[u32], i: usize, pts: &[[f64; 2]], pa: [f64; 2], rb2: f64) -> FanEdge {
+    let m = ring.len();
+    let (b, l, r) = (ring[i], ring[(i + 1) % m], ring[(i + m - 1) % m]);
+    let local = |u: u32| (u != GHOST).then(|| sub(pts[u as usize], pa));
+    FanEdge {
+        d: sub(pts[b as usize], pa),
+        left: local(l),
+        right: local(r),
+        rb2,
+    }
+}
+
+/// The walls relative to the particle at `pa`.
+fn local_walls(walls: Option<Rect>, pa: [f64; 2]) -> Option<Rect> {
+    walls.map(|w| Rect::new(w.x0 - pa[0], w.y0 - pa[1], w.x1 - pa[0], w.y1 - pa[1]))
 }
 
 /// Whether the triangle with these vertex ids and positions belongs to the FEM mesh: its
@@ -675,15 +712,7 @@ impl VoronoiGeometry {
                             s.failed.get_or_insert(a);
                             continue;
                         }
-                        // canonical start: the neighbour of smallest (particle, vertex)
-                        // label, so the row (and every sum over it) does not depend on
-                        // how the triangulation was stored (flips or a fresh build)
-                        if let Some(i0) = (0..s.ring.len())
-                            .filter(|&i| s.ring[i] != GHOST)
-                            .min_by_key(|&i| (origin(s.ring[i]), s.ring[i]))
-                        {
-                            s.ring.rotate_left(i0);
-                        }
+                        canonical_start(&mut s.ring, origin);
                         let ring = &s.ring;
                         let m = ring.len();
                         if periodic && ring.contains(&GHOST) {
@@ -734,13 +763,7 @@ impl VoronoiGeometry {
                             }
                             let (l, r) = (ring[(i + 1) % m], ring[(i + m - 1) % m]);
                             let pb = pts[b as usize];
-                            let local = |u: u32| (u != GHOST).then(|| sub(pts[u as usize], pa));
-                            s.fan.push(FanEdge {
-                                d: sub(pb, pa),
-                                left: local(l),
-                                right: local(r),
-                                rb2: r2[origin(b)],
-                            });
+                            s.fan.push(fan_edge(ring, i, pts, pa, r2[origin(b)]));
                             let mut w = 0.0;
                             if s.fem_tri[i] {
                                 w += cot_at(pa, pb, pts[l as usize]);
@@ -753,16 +776,14 @@ impl VoronoiGeometry {
                             k += 1;
                         }
                         debug_assert_eq!(k, k1);
-                        let local_walls = walls.map(|w| {
-                            Rect::new(w.x0 - pa[0], w.y0 - pa[1], w.x1 - pa[0], w.y1 - pa[1])
-                        });
                         match closed_cell(
                             &s.fan,
                             r2[a],
-                            local_walls,
+                            local_walls(walls, pa),
                             &mut s.cell,
                             &mut wo[k0..k1],
                             &mut wi[k0..k1],
+                            None,
                         ) {
                             Ok(g) => {
                                 ar[x] = g.area;

@@ -112,6 +112,9 @@
 use super::clip::{Polygon, WALL};
 use super::Rect;
 
+mod outline;
+pub(crate) use outline::Outline;
+
 /// Tag of a polygon edge on the disk's bounding square (outside the disk; not a wall).
 const SQUARE: usize = usize::MAX - 1;
 
@@ -232,7 +235,9 @@ fn disk_clip(lo: f64, hi: f64, big_r2: f64, r2: f64) -> (f64, f64, bool, bool) {
 ///
 /// `fan` lists the Delaunay neighbours in counter-clockwise order (coordinates relative to
 /// the particle); `ra2 = R_a²` (`+∞`: no disk); `walls` is the box relative to the particle.
-/// Writes `∂V_a/∂r_b` to `w_out[k]` and `∂V_b/∂r_a` to `w_in[k]` for the `k`-th fan edge.
+/// Writes `∂V_a/∂r_b` to `w_out[k]` and `∂V_b/∂r_a` to `w_in[k]` for the `k`-th fan edge,
+/// and, given an `outline`, the cell's polygon into it (the pieces integrated here, the arcs
+/// as chords; module [`outline`]).
 pub(crate) fn closed_cell(
     fan: &[FanEdge],
     ra2: f64,
@@ -240,7 +245,11 @@ pub(crate) fn closed_cell(
     scratch: &mut CellScratch,
     w_out: &mut [[f64; 2]],
     w_in: &mut [[f64; 2]],
+    mut outline: Option<&mut Outline>,
 ) -> Result<CellGeometry, Unbounded> {
+    if let Some(o) = outline.as_deref_mut() {
+        o.begin(ra2);
+    }
     let pieces = &mut scratch.pieces;
     pieces.clear();
     let mut g = CellGeometry::default();
@@ -297,9 +306,19 @@ pub(crate) fn closed_cell(
     });
     if use_polygon {
         let b = walls.unwrap_or(Rect::new(0.0, 0.0, 0.0, 0.0));
-        polygon_cell(fan, ra2, b, &mut scratch.poly, &mut g);
+        polygon_cell(
+            fan,
+            ra2,
+            b,
+            &mut scratch.poly,
+            &mut g,
+            outline.as_deref_mut(),
+        );
     } else {
-        fan_cell(&scratch.pieces, ra2, &mut g)?;
+        fan_cell(&scratch.pieces, ra2, &mut g, outline.as_deref_mut())?;
+    }
+    if let Some(o) = outline {
+        o.finish();
     }
     g.diag[0] += g.arc[0];
     g.diag[1] += g.arc[1];
@@ -307,7 +326,12 @@ pub(crate) fn closed_cell(
 }
 
 /// Area and arcs from the face pieces (no wall touches the cell).
-fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbounded> {
+fn fan_cell(
+    pieces: &[Piece],
+    ra2: f64,
+    g: &mut CellGeometry,
+    outline: Option<&mut Outline>,
+) -> Result<(), Unbounded> {
     let m = pieces.len();
     if m == 0 {
         if ra2 == f64::INFINITY {
@@ -315,6 +339,9 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
         }
         g.area = std::f64::consts::PI * ra2;
         g.surface = true;
+        if let Some(o) = outline {
+            o.arc([1.0, 0.0], 2.0 * std::f64::consts::PI);
+        }
         return Ok(());
     }
     let mut area = 0.0;
@@ -329,6 +356,8 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
             area += 0.5 * cross(p.y, q.x);
         }
     }
+    // the arc that wraps past π (if any), found below
+    let mut wraps = None;
     if any_gap {
         if ra2 == f64::INFINITY {
             return Err(Unbounded);
@@ -336,7 +365,7 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
         // every angle around the particle; the arcs' from atan2, one of them may wrap
         let mut total = 0.0;
         let mut arcs = 0.0;
-        let mut most_negative = f64::INFINITY;
+        let mut most_negative = (f64::INFINITY, 0);
         let mut arc = [0.0; 2];
         for k in 0..m {
             let p = &pieces[k];
@@ -346,7 +375,9 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
             total += psi;
             if p.cut_end || q.cut_start {
                 arcs += psi;
-                most_negative = most_negative.min(psi);
+                if psi < most_negative.0 {
+                    most_negative = (psi, k);
+                }
                 let c = rot([q.x[0] - p.y[0], q.x[1] - p.y[1]]);
                 arc[0] += c[0];
                 arc[1] += c[1];
@@ -354,20 +385,43 @@ fn fan_cell(pieces: &[Piece], ra2: f64, g: &mut CellGeometry) -> Result<(), Unbo
         }
         if total < std::f64::consts::PI {
             // the largest arc exceeds π: its atan2 angle is the most negative one
-            debug_assert!(most_negative <= 0.0);
+            debug_assert!(most_negative.0 <= 0.0);
             arcs += 2.0 * std::f64::consts::PI;
+            wraps = Some(most_negative.1);
         }
         area += 0.5 * ra2 * arcs;
         g.arc = arc;
         g.surface = true;
     }
     g.area = area;
+    if let Some(o) = outline {
+        for k in 0..m {
+            let p = &pieces[k];
+            let q = &pieces[(k + 1) % m];
+            o.straight(p.x, p.y);
+            if p.cut_end || q.cut_start {
+                let turn = if wraps == Some(k) {
+                    2.0 * std::f64::consts::PI
+                } else {
+                    0.0
+                };
+                o.arc(p.y, angle(p.y, q.x) + turn);
+            }
+        }
+    }
     Ok(())
 }
 
 /// Area, arcs and wall vector of a cell that a wall may cut: the polygon clipped out of
 /// `walls ∩ [±R_a]²`, then intersected with the disk edge by edge.
-fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &mut CellGeometry) {
+fn polygon_cell(
+    fan: &[FanEdge],
+    ra2: f64,
+    walls: Rect,
+    poly: &mut Polygon,
+    g: &mut CellGeometry,
+    mut outline: Option<&mut Outline>,
+) {
     g.polygon = true;
     let r = ra2.sqrt();
     let side = |w: f64, s: f64, lower: bool| -> (f64, usize) {
@@ -403,21 +457,28 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
                 g.wall[1] += c[1];
             }
         }
+        if let Some(o) = outline {
+            o.polygon(&poly.v);
+        }
         return;
     }
     let mut area = 0.0;
     let mut sectors = 0.0;
-    let mut sector = |x: [f64; 2], y: [f64; 2], g: &mut CellGeometry| {
-        let psi = angle(x, y);
-        if psi != 0.0 {
-            sectors += psi;
-            let (nx, ny) = (dot(x, x).sqrt(), dot(y, y).sqrt());
-            let c = rot([r * (y[0] / ny - x[0] / nx), r * (y[1] / ny - x[1] / nx)]);
-            g.arc[0] += c[0];
-            g.arc[1] += c[1];
-            g.surface = true;
-        }
-    };
+    let mut sector =
+        |x: [f64; 2], y: [f64; 2], g: &mut CellGeometry, o: &mut Option<&mut Outline>| {
+            let psi = angle(x, y);
+            if psi != 0.0 {
+                sectors += psi;
+                if let Some(o) = o {
+                    o.arc(x, psi);
+                }
+                let (nx, ny) = (dot(x, x).sqrt(), dot(y, y).sqrt());
+                let c = rot([r * (y[0] / ny - x[0] / nx), r * (y[1] / ny - x[1] / nx)]);
+                g.arc[0] += c[0];
+                g.arc[1] += c[1];
+                g.surface = true;
+            }
+        };
     for i in 0..nv {
         let (p, q) = poly.edge(i);
         let dir = [q[0] - p[0], q[1] - p[1]];
@@ -430,7 +491,7 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
         let c = dot(p, p) - ra2;
         let disc = b * b - a2 * c;
         if tag == SQUARE || disc <= 0.0 {
-            sector(p, q, g);
+            sector(p, q, g, &mut outline);
             continue;
         }
         // roots of a2 t² + 2 b t + c = 0 without cancellation
@@ -446,22 +507,25 @@ fn polygon_cell(fan: &[FanEdge], ra2: f64, walls: Rect, poly: &mut Polygon, g: &
         };
         let (s0, s1) = (t0.max(0.0), t1.min(1.0));
         if s0 >= s1 {
-            sector(p, q, g);
+            sector(p, q, g, &mut outline);
             continue;
         }
         let x = [p[0] + s0 * dir[0], p[1] + s0 * dir[1]];
         let y = [p[0] + s1 * dir[0], p[1] + s1 * dir[1]];
         if s0 > 0.0 {
-            sector(p, x, g);
+            sector(p, x, g, &mut outline);
         }
         area += 0.5 * cross(x, y);
+        if let Some(o) = outline.as_deref_mut() {
+            o.straight(x, y);
+        }
         if tag == WALL {
             let c = rot([y[0] - x[0], y[1] - x[1]]);
             g.wall[0] += c[0];
             g.wall[1] += c[1];
         }
         if s1 < 1.0 {
-            sector(y, q, g);
+            sector(y, q, g, &mut outline);
         }
     }
     g.area = area + 0.5 * ra2 * sectors;
