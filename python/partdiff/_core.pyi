@@ -31,6 +31,7 @@ __all__ = [
     "fem_periodic_triangles",
     "local_h",
     "sim_lattice_volume",
+    "sim_voronoi_cells",
     "voronoi_box_cells",
     "voronoi_diagram",
     "voronoi_periodic_cells",
@@ -313,3 +314,13 @@ class Simulation2D:
     def scheme(self) -> str: ...
 
 def sim_lattice_volume(kernel: str, h: float, dx: float) -> float: ...
+def sim_voronoi_cells(
+    points: _F64,
+    lo: tuple[float, float],
+    hi: tuple[float, float],
+    periodic: tuple[bool, bool],
+    *,
+    spacing: float,
+    eta: float = 1.0,
+    max_angle: float = ...,
+) -> tuple[_Intp, _F64]: ...

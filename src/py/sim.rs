@@ -9,8 +9,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::convert::{as_points, as_slice};
+use crate::geometry::moving::DEFAULT_CHORD_ANGLE;
 use crate::kernels::Kernel;
 use crate::particles::Domain;
+use crate::sim::voronoi::cell_polygons as voronoi_cell_polygons;
 use crate::sim::{
     lattice_volume, Checkpoint, DensityForm, FrontProbe, Params, SchemeName, SimError, Simulation,
     ViscousOperator, VoronoiViscous,
@@ -320,10 +322,36 @@ fn sim_lattice_volume(kernel: &str, h: f64, dx: f64) -> PyResult<f64> {
     Ok(lattice_volume::<2>(Kernel::from_name(kernel)?, h, dx)?)
 }
 
-/// Register the simulation class, function and exception.
+/// The closed cells the Voronoi scheme uses for the particles at `points` in the domain
+/// `lo`, `hi`, `periodic`, as polygons `(indptr (N + 1,), vertices (K, 2))`, disk arcs as
+/// chords of at most `max_angle` radians (`crate::sim::voronoi::cell_polygons`).
+#[pyfunction]
+#[pyo3(signature = (points, lo, hi, periodic, *, spacing, eta = 1.0, max_angle = DEFAULT_CHORD_ANGLE))]
+fn sim_voronoi_cells<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'_, f64>,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    periodic: [bool; 2],
+    spacing: f64,
+    eta: f64,
+    max_angle: f64,
+) -> PyResult<super::voronoi::CellsCsr<'py>> {
+    let pts = as_points::<2>(&points)?;
+    let dom = Domain::new(lo, hi, periodic)?;
+    let cells = py.detach(|| voronoi_cell_polygons(pts, spacing, eta, Some(&dom), max_angle))?;
+    let k = cells.vertices.len();
+    Ok((
+        super::convert::usize_to_numpy(py, cells.ptr),
+        PyArray1::from_vec(py, cells.vertices.into_flattened()).reshape([k, 2])?,
+    ))
+}
+
+/// Register the simulation class, functions and exception.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add_class::<PySimulation>()?;
     m.add_function(wrap_pyfunction!(sim_lattice_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(sim_voronoi_cells, m)?)?;
     Ok(())
 }

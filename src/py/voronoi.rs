@@ -133,7 +133,7 @@ fn rect(b: (f64, f64, f64, f64)) -> Rect {
     Rect::new(b.0, b.1, b.2, b.3)
 }
 
-type CellsCsr<'py> = (Bound<'py, PyArray1<isize>>, Bound<'py, PyArray2<f64>>);
+pub(super) type CellsCsr<'py> = (Bound<'py, PyArray1<isize>>, Bound<'py, PyArray2<f64>>);
 
 /// The unbounded Voronoi diagram of `points` in scipy's layout
 /// (`crate::geometry::voronoi::diagram`): `(vertices (V, 2), ridge_points (R, 2),

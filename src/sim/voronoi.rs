@@ -47,7 +47,7 @@ use rayon::prelude::*;
 
 use super::state::{norm2, State};
 use super::{Ctx, DensityForm, Scheme};
-use crate::geometry::moving::{Boundary, VoronoiGeometry};
+use crate::geometry::moving::{Boundary, CellPolygons, VoronoiGeometry};
 use crate::geometry::voronoi::Rect;
 use crate::particles::Domain;
 use crate::{Error, Result};
@@ -126,25 +126,7 @@ impl Voronoi {
                  got {eta}"
             )));
         }
-        let (boundary, eta_used) = match domain {
-            Some(d) if d.periodic[0] && d.periodic[1] => (
-                Boundary::Periodic(Rect::new(d.lo[0], d.lo[1], d.hi[0], d.hi[1])),
-                f64::INFINITY,
-            ),
-            Some(d) if d.periodic[0] || d.periodic[1] => {
-                let gap = 4.0 * eta * spacing;
-                let (gx, gy) = if d.periodic[0] {
-                    (0.0, gap)
-                } else {
-                    (gap, 0.0)
-                };
-                (
-                    Boundary::Periodic(Rect::new(d.lo[0], d.lo[1], d.hi[0] + gx, d.hi[1] + gy)),
-                    eta,
-                )
-            }
-            _ => (Boundary::Free, eta),
-        };
+        let (boundary, eta_used) = closure(spacing, eta, domain);
         let geo = VoronoiGeometry::new(vec![spacing; n], eta_used, boundary)?;
         Ok(Self {
             viscous,
@@ -163,6 +145,65 @@ impl Voronoi {
     pub fn geometry(&self) -> &VoronoiGeometry {
         &self.geo
     }
+}
+
+/// How the scheme closes the cells of particles of spacing `spacing` in `domain` (see
+/// [`Voronoi::new`]): the boundary of the geometry and the disk factor it uses
+/// (`f64::INFINITY`, no disk, when both axes are periodic).
+#[must_use]
+pub fn closure<const D: usize>(
+    spacing: f64,
+    eta: f64,
+    domain: Option<&Domain<D>>,
+) -> (Boundary, f64) {
+    match domain {
+        Some(d) if D == 2 && d.periodic[0] && d.periodic[1] => (
+            Boundary::Periodic(Rect::new(d.lo[0], d.lo[1], d.hi[0], d.hi[1])),
+            f64::INFINITY,
+        ),
+        Some(d) if D == 2 && (d.periodic[0] || d.periodic[1]) => {
+            let gap = 4.0 * eta * spacing;
+            let (gx, gy) = if d.periodic[0] {
+                (0.0, gap)
+            } else {
+                (gap, 0.0)
+            };
+            (
+                Boundary::Periodic(Rect::new(d.lo[0], d.lo[1], d.hi[0] + gx, d.hi[1] + gy)),
+                eta,
+            )
+        }
+        _ => (Boundary::Free, eta),
+    }
+}
+
+/// The closed cells the scheme uses for the particles at `points` (fluid and wall, spacing
+/// `spacing`, disk factor `eta`, in `domain`) as polygons, the disk arcs as chords of at
+/// most `max_angle` radians: the geometry of [`Voronoi::new`]'s [`closure`] built afresh
+/// at these positions ([`VoronoiGeometry::cell_polygons`], whose docs bound the area the
+/// chords miss). The polygon of particle `a` has the area `V_a` the scheme gives it at
+/// these positions, less the circular segments under the chords.
+///
+/// # Errors
+/// As [`Voronoi::new`], [`VoronoiGeometry::update`] (positions outside the period, which
+/// the engine wraps into it) and [`VoronoiGeometry::cell_polygons`].
+pub fn cell_polygons(
+    points: &[[f64; 2]],
+    spacing: f64,
+    eta: f64,
+    domain: Option<&Domain<2>>,
+    max_angle: f64,
+) -> Result<CellPolygons> {
+    if !(eta.is_finite() && eta > 0.0) {
+        return Err(Error::InvalidInput(format!(
+            "eta (the Voronoi disk radius in units of the spacing) must be finite and > 0, \
+             got {eta}"
+        )));
+    }
+    let (boundary, eta_used) = closure(spacing, eta, domain);
+    let mut geo = VoronoiGeometry::new(vec![spacing; points.len()], eta_used, boundary)?;
+    geo.update(points)?;
+    geo.cell_polygons(max_angle)
 }
 
 impl<const D: usize> Scheme<D> for Voronoi {

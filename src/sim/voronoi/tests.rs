@@ -326,3 +326,70 @@ fn surface_cells_are_closed_by_disks_and_keep_the_initial_density() {
         );
     }
 }
+
+/// `(|P_a|, V_a)` of every fluid particle: the area of its drawn polygon (chords of at most
+/// `theta`) and the scheme's volume.
+fn drawn_areas(sim: &Simulation<2>, theta: f64) -> Vec<(f64, f64, bool)> {
+    let pts: Vec<[f64; 2]> = sim.positions().to_vec();
+    let p = sim.params();
+    let cells =
+        super::cell_polygons(&pts, p.spacing, p.eta, sim.particles.domain(), theta).unwrap();
+    let st = sim.state();
+    (0..st.len())
+        .filter(|&a| st.fluid[a])
+        .map(|a| {
+            let poly = cells.polygon(a);
+            let k = poly.len();
+            let o = pts[a];
+            let area: f64 = (0..k)
+                .map(|i| {
+                    let (u, w) = (poly[i], poly[(i + 1) % k]);
+                    0.5 * ((u[0] - o[0]) * (w[1] - o[1]) - (u[1] - o[1]) * (w[0] - o[0]))
+                })
+                .sum();
+            // a cell with an arc has vertices on its circle
+            let r = p.eta * p.spacing;
+            let arc = poly
+                .iter()
+                .any(|v| ((v[0] - o[0]).hypot(v[1] - o[1]) - r).abs() < 1e-12 * r);
+            (area, st.vol[a], arc)
+        })
+        .collect()
+}
+
+#[test]
+fn drawn_cells_have_the_volumes_of_the_scheme() {
+    // a tank after some steps of motion (the geometry repaired by flips) and a periodic
+    // box: each fluid particle's polygon, built afresh from the positions, has the area
+    // the scheme uses, less at most the segments under its chords (πR²θ²/6)
+    let (g, dx) = (9.81, 0.05);
+    let mut sim = tank(6, 8, 2, dx, g, 20.0);
+    // shake it: the column is in balance, so start it moving sideways
+    for a in 0..sim.state.len() {
+        if sim.state.fluid[a] {
+            sim.state.v[a] = [0.3 * (a as f64 * 0.7).sin(), 0.2 * (a as f64 * 1.3).cos()];
+        }
+    }
+    sim.advance(30, f64::INFINITY).unwrap();
+    let theta = crate::geometry::moving::DEFAULT_CHORD_ANGLE;
+    let r = sim.params().eta * dx;
+    let bound = std::f64::consts::PI * r * r * theta * theta / 6.0;
+    let mut arcs = 0;
+    for (a, (p, v, arc)) in drawn_areas(&sim, theta).into_iter().enumerate() {
+        let d = v - p;
+        assert!(d >= -1e-12 * v && d <= bound + 1e-12 * v, "{a}: {p} vs {v}");
+        if arc {
+            arcs += 1;
+        } else {
+            assert!(d.abs() <= 1e-12 * v, "{a}: {p} vs {v}");
+        }
+    }
+    assert!(arcs >= 6, "{arcs} surface cells");
+    // periodic, no disks: exact
+    let (x, v, dx) = cloud(12, 0.6, 3);
+    let mut sim = periodic(x, v, dx, params(dx, |_| {}));
+    sim.advance(20, f64::INFINITY).unwrap();
+    for (a, (p, v, _)) in drawn_areas(&sim, theta).into_iter().enumerate() {
+        assert!((p - v).abs() <= 1e-12 * v, "{a}: {p} vs {v}");
+    }
+}
