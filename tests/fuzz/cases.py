@@ -175,7 +175,12 @@ def damage(rng: np.random.Generator, points: np.ndarray, how: str):
     if how == "string":
         return p.astype(str)
     if how == "int":
-        return (p * 1000).astype(np.int64)
+        # integer coordinates; beyond the int64 range the float-to-int cast is undefined
+        # (NumPy warns), so the far points are clipped to it first
+        big = float(2**62)
+        return np.clip(np.nan_to_num(p * 1000, posinf=big, neginf=-big), -big, big).astype(
+            np.int64
+        )
     if how == "bool":
         return p > 0.5
     if how == "list":
