@@ -6,6 +6,7 @@ and every scenario running with ``scheme="voronoi"``. The analytic comparisons
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -253,3 +254,115 @@ def test_voronoi_dam_break_with_continuity_density_runs_to_t_3_and_its_front_con
             assert np.all(np.abs(dz) < 0.2), (n, dz)
     # measured max |Z(20) - Z(40)| = 0.106 a over T <= 2.5 (0.096 a between 40 and 80)
     assert np.abs(z[20] - z[40]).max() < 0.15
+
+
+# ---- frames: the closed cells, coloured by pressure --------------------------------
+
+
+def _shoelace(poly):
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _run_cells(name, steps, **kw):
+    setup = getattr(scenarios, name.replace("-", "_"))(**kw)
+    cfg = SimConfig(scheme="voronoi").validate()
+    sim, _ = build(setup, cfg)
+    sim.advance(steps, np.inf)
+    cells = {"spacing": setup.spacing, "eta": cfg.eta, "lo": setup.lo, "hi": setup.hi,
+             "periodic": setup.periodic}
+    return sim.state(), cells
+
+
+def test_frame_polygons_are_the_cells_whose_areas_the_run_uses():
+    from partdiff.sim.plots import voronoi_polygons
+
+    st, cells = _run_cells("dam-break", 25, resolution=8)
+    x, fl = st["x"], st["fluid"]
+    polys, owner = voronoi_polygons(x, cells)
+    # no periodic axis: one polygon per particle, in order
+    assert len(polys) == len(x) and np.array_equal(owner, np.arange(len(x)))
+    r = cells["eta"] * cells["spacing"]
+    theta = np.pi / 18  # the default chord angle
+    bound = np.pi * r**2 * theta**2 / 6
+    arcs = 0
+    for a in np.flatnonzero(fl):
+        p, v = polys[a], st["vol"][a]
+        area = _shoelace(p - x[a])
+        # counter-clockwise, convex, holding its particle: every edge has it on the left
+        e = np.roll(p, -1, axis=0) - p
+        rel = x[a] - p
+        assert (e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0] > 0).all(), a
+        on_circle = np.abs(np.hypot(*(p - x[a]).T) - r) < 1e-12 * r
+        if on_circle.any():
+            arcs += 1
+            assert -1e-12 * v <= v - area <= bound + 1e-12 * v, (a, v, area)
+        else:
+            assert abs(v - area) <= 1e-12 * v, (a, v, area)
+    assert arcs >= 8  # the free surface of the column
+
+
+def test_frame_polygons_repeat_the_cells_across_periodic_sides():
+    from partdiff.sim.plots import voronoi_polygons
+
+    st, cells = _run_cells("taylor-green", 10, resolution=12)
+    x = st["x"]
+    polys, owner = voronoi_polygons(x, cells)
+    n = len(x)
+    assert np.array_equal(owner[:n], np.arange(n)) and len(polys) > n
+    # doubly periodic, no disks: the cells are exact and tile the period
+    areas = np.array([_shoelace(p) for p in polys[:n]])
+    np.testing.assert_allclose(areas, st["vol"], rtol=1e-12)
+    side = cells["hi"][0] - cells["lo"][0]
+    assert abs(areas.sum() - side**2) < 1e-12 * side**2
+    # every extra polygon is its particle's cell shifted by whole periods
+    for p, a in zip(polys[n:], owner[n:], strict=True):
+        k = np.round((p - polys[a]) / side)
+        assert (k != 0).any() and np.abs(p - polys[a] - k * side).max() < 1e-12
+
+
+def test_voronoi_frames_draw_one_coloured_cell_per_fluid_particle(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PathCollection, PolyCollection
+
+    from partdiff.sim import plots
+
+    built = []
+    real = plots.voronoi_polygons
+
+    def spy(x, cells, max_angle=None):
+        out = real(x, cells, max_angle)
+        built.append(out)
+        return out
+
+    monkeypatch.setattr(plots, "voronoi_polygons", spy)
+    run = pdf.simulate("dam-break", scheme="voronoi", resolution=6, max_steps=8,
+                       output_every=1e-4, out=str(tmp_path), progress=False)
+    frames = run.files["frames"]
+    assert len(frames) >= 2 and len(built) == len(frames)
+    assert all(Path(f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for f in frames)
+    assert (tmp_path / "pressure.gif").exists()
+    # the figure of the last state: the fluid cells as one PolyCollection coloured by p,
+    # one polygon per fluid particle; the walls' cells in a grey one
+    st = run.state
+    fl = st["fluid"]
+    setup = scenarios.dam_break(resolution=6)
+    cells = {"spacing": setup.spacing, "eta": run.params["eta"], "lo": setup.lo,
+             "hi": setup.hi, "periodic": setup.periodic}
+    fig = plots.frame_figure(st, "t", (0.0, 1.0), (-0.1, -0.1, 1.0, 1.0), cells)
+    polys = [c for c in fig.axes[0].collections if isinstance(c, PolyCollection)]
+    coloured = [c for c in polys if c.get_array() is not None]
+    assert len(coloured) == 1 and len(coloured[0].get_paths()) == fl.sum()
+    np.testing.assert_array_equal(coloured[0].get_array(), st["p"][fl])
+    grey = [c for c in polys if c.get_array() is None]
+    assert len(grey) == 1 and len(grey[0].get_paths()) == (~fl).sum()
+    assert not any(isinstance(c, PathCollection) for c in fig.axes[0].collections)
+    plt.close(fig)
+    # an SPH run keeps the dots
+    built.clear()
+    pdf.simulate("dam-break", resolution=6, max_steps=2, out=str(tmp_path / "sph"),
+                 progress=False)
+    assert built == []
+    fig = plots.frame_figure(st, "t", (0.0, 1.0), (-0.1, -0.1, 1.0, 1.0))
+    assert not any(isinstance(c, PolyCollection) for c in fig.axes[0].collections)
+    plt.close(fig)

@@ -183,6 +183,11 @@ def run(
         pmax = pmin + max(abs(pmin), 1.0) * 0.01
     plim = (min(0.0, pmin), 1.1 * pmax) if setup.clamp else (pmin, pmax)
     box = (*setup.lo, *setup.hi)
+    # Voronoi frames draw the cells: the closure the run uses (src/sim/voronoi.rs)
+    cells = None
+    if cfg.scheme == "voronoi":
+        cells = {"spacing": setup.spacing, "eta": float(cfg.eta), "lo": tuple(setup.lo),
+                 "hi": tuple(setup.hi), "periodic": tuple(setup.periodic)}
     if setup.name in ("dam-break", "hydrostatic"):
         box = (setup.lo[0], setup.lo[1], setup.hi[0], setup.hi[1] / 1.5)
 
@@ -223,7 +228,7 @@ def run(
             title = f"{setup.name}, t = {sim.t:.4g} s, step {sim.steps}"
             if setup.name == "dam-break":
                 title += f", T = t√(2g/a) = {sim.t * setup.params['T_scale']:.2f}"
-            frame_paths.append(plots.pressure_frame(fp, st, sim.t, title, plim, box))
+            frame_paths.append(plots.pressure_frame(fp, st, sim.t, title, plim, box, cells))
         snap_index += 1
 
     def write_checkpoint():

@@ -1,6 +1,6 @@
-"""Figures of a simulation: particles coloured by pressure (the document's Fig. 8.1),
-an animated GIF of the frames, the monitored quantities, and the dam-break surge front
-against Martin & Moyce (1952)."""
+"""Figures of a simulation: particles (Voronoi runs: their closed cells) coloured by
+pressure (the document's Fig. 8.1), an animated GIF of the frames, the monitored
+quantities, and the dam-break surge front against Martin & Moyce (1952)."""
 
 from __future__ import annotations
 
@@ -20,23 +20,110 @@ def _plt():
     return plt
 
 
-def pressure_frame(path: str, state: dict, t: float, title: str, plim: tuple, box) -> str:
-    """Particles coloured by pressure (Pa) with a colour bar; walls in grey."""
+def voronoi_polygons(x, cells: dict, max_angle: float | None = None):
+    """The closed cells the Voronoi scheme uses at positions ``x``, as polygons.
+
+    The cells come from the Rust geometry (:func:`partdiff._core.sim_voronoi_cells`, the
+    closure of ``src/sim/voronoi.rs``): disks of radius ``eta * spacing`` at a free
+    surface, the periodic closure along periodic axes; each polygon is the cell whose area
+    is the particle's ``V_a``, its disk arcs split into chords of at most ``max_angle``
+    radians (default 10°, see ``VoronoiGeometry::cell_polygons``). A cell that reaches
+    across a periodic side is repeated, shifted by the period, on the other side.
+
+    Parameters
+    ----------
+    x : (n, 2) array_like
+        Positions of all particles (fluid and wall), wrapped into the period.
+    cells : dict
+        ``spacing``, ``eta``, ``lo``, ``hi``, ``periodic``: the run's (the driver's
+        ``cells`` argument of :func:`pressure_frame`).
+    max_angle : float, optional
+
+    Returns
+    -------
+    polygons : list of (k, 2) ndarray
+        Counter-clockwise; first one per particle in order, then the periodic copies.
+    owner : (len(polygons),) ndarray of intp
+        The particle of each polygon.
+    """
+    from .. import _core
+
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    kw = {} if max_angle is None else {"max_angle": float(max_angle)}
+    lo = tuple(float(c) for c in cells["lo"])
+    hi = tuple(float(c) for c in cells["hi"])
+    periodic = tuple(bool(p) for p in cells["periodic"])
+    indptr, verts = _core.sim_voronoi_cells(
+        x, lo, hi, periodic, spacing=float(cells["spacing"]), eta=float(cells["eta"]), **kw
+    )
+    polys = np.split(verts, indptr[1:-1])
+    owner = np.arange(len(polys))
+    for axis in (0, 1):
+        if not periodic[axis]:
+            continue
+        period = hi[axis] - lo[axis]
+        shift = np.zeros(2)
+        shift[axis] = period
+        extra, extra_owner = [], []
+        for poly, a in zip(polys, owner, strict=True):
+            c = poly[:, axis]
+            if c.min() < lo[axis]:
+                extra.append(poly + shift)
+                extra_owner.append(a)
+            if c.max() > hi[axis]:
+                extra.append(poly - shift)
+                extra_owner.append(a)
+        polys = polys + extra
+        owner = np.concatenate([owner, np.asarray(extra_owner, dtype=owner.dtype)])
+    return polys, owner
+
+
+def frame_figure(state: dict, title: str, plim: tuple, box, cells: dict | None = None):
+    """The figure of :func:`pressure_frame` (not saved): fluid coloured by pressure (Pa)
+    with a colour bar, walls in grey; particles as dots, or with ``cells`` (a Voronoi run,
+    see :func:`voronoi_polygons`) the closed cells as polygons with thin edges."""
     plt = _plt()
     x, fl = state["x"], state["fluid"]
     w, h = box[2] - box[0], box[3] - box[1]
     fig, ax = plt.subplots(figsize=(7.0, max(2.5, 7.0 * h / w * 0.9)))
-    size = max(0.5, 12000.0 / max(len(x), 1))
-    ax.scatter(x[~fl, 0], x[~fl, 1], s=size, c="0.6", marker="s", linewidths=0)
-    sc = ax.scatter(x[fl, 0], x[fl, 1], s=size, c=state["p"][fl], cmap="viridis",
-                    vmin=plim[0], vmax=plim[1], linewidths=0)
-    fig.colorbar(sc, ax=ax, label="pressure p [Pa]", fraction=0.046, pad=0.03)
+    if cells is None:
+        size = max(0.5, 12000.0 / max(len(x), 1))
+        ax.scatter(x[~fl, 0], x[~fl, 1], s=size, c="0.6", marker="s", linewidths=0)
+        mappable = ax.scatter(x[fl, 0], x[fl, 1], s=size, c=state["p"][fl], cmap="viridis",
+                              vmin=plim[0], vmax=plim[1], linewidths=0)
+    else:
+        from matplotlib.collections import PolyCollection
+
+        polys, owner = voronoi_polygons(x, cells)
+        is_fluid = fl[owner]
+        walls = [p for p, f in zip(polys, is_fluid, strict=True) if not f]
+        fluid = [p for p, f in zip(polys, is_fluid, strict=True) if f]
+        # edges thin against the cells: a cell is about 0.75 * 7 in * 72 pt/in * Δx / width
+        cell_pt = 378.0 * float(cells["spacing"]) / w
+        lw = float(np.clip(0.06 * cell_pt, 0.05, 0.3))
+        ax.add_collection(PolyCollection(walls, facecolors="0.6", edgecolors="0.45",
+                                         linewidths=lw))
+        mappable = PolyCollection(fluid, array=state["p"][owner[is_fluid]], cmap="viridis",
+                                  edgecolors="0.1", linewidths=lw)
+        mappable.set_clim(plim[0], plim[1])
+        ax.add_collection(mappable)
+    fig.colorbar(mappable, ax=ax, label="pressure p [Pa]", fraction=0.046, pad=0.03)
     ax.set_aspect("equal")
     ax.set_xlim(box[0], box[2])
     ax.set_ylim(box[1], box[3])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title, fontsize=9)
+    return fig
+
+
+def pressure_frame(path: str, state: dict, t: float, title: str, plim: tuple, box,
+                   cells: dict | None = None) -> str:
+    """A PNG of the state, the document's Fig. 8.1: fluid coloured by pressure (Pa) with a
+    colour bar, walls in grey; with ``cells`` (Voronoi runs: ``spacing``, ``eta``, ``lo``,
+    ``hi``, ``periodic``) the particles' closed Voronoi cells, else dots."""
+    plt = _plt()
+    fig = frame_figure(state, title, plim, box, cells)
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png", bbox_inches="tight"))
     plt.close(fig)
     return path
