@@ -190,6 +190,33 @@ fn a_lone_disk_is_a_regular_polygon() {
 }
 
 #[test]
+fn an_arc_past_half_a_turn() {
+    // two particles 0.6 R apart (and one far away): each cell is its disk less the cap
+    // beyond the bisector at 0.3 R, with an arc of ψ = 2π − 2 acos(0.3) = 214.9°, i.e.
+    // 22 chords of at most 10°
+    let r = 0.25;
+    let pts = [[0.0, 0.0], [0.6 * r, 0.0], [5.0, 5.0]];
+    let g = geometry(&pts, r, 1.0, Boundary::Free);
+    let c = 0.3 * r;
+    let cap = r * r * (c / r).acos() - c * (r * r - c * c).sqrt();
+    let cell = PI * r * r - cap;
+    let psi = 2.0 * PI - 2.0 * 0.3f64.acos();
+    let n = 22.0;
+    assert!((psi / DEFAULT_CHORD_ANGLE).ceil() == n);
+    let cells = g.cell_polygons(DEFAULT_CHORD_ANGLE).unwrap();
+    for a in 0..2 {
+        assert!((g.areas()[a] - cell).abs() < 1e-15);
+        let poly = cells.polygon(a);
+        // the two ends of the face, 21 chord points between
+        assert_eq!(poly.len(), 2 + 21);
+        let exact = cell - 0.5 * r * r * (psi - n * (psi / n).sin());
+        let p = area(poly, pts[a]);
+        assert!((p - exact).abs() < 1e-15, "{p} vs {exact}");
+        check_shape(poly, pts[a], r, "pair");
+    }
+}
+
+#[test]
 fn random_blobs_with_a_free_surface() {
     for (seed, n) in [(1, 40), (2, 200), (3, 600)] {
         let pts = blob(n, seed);

@@ -18,13 +18,15 @@
 //! default `θ = 10°` that is at most `0.016 R²` per cell (a lone particle's full disk loses
 //! 0.51 % of `πR²`), and the boundary is within `0.0038 R` of the arc. A cell with no arc
 //! is the exact polygon: its area is the one [`super::closed_cell`] sums, to round-off
-//! (and the merge below).
+//! and the merge of near-coincident vertices below.
 //!
 //! The vertices are relative to the particle, counter-clockwise; the cell is convex (a
 //! Voronoi cell ∩ a disk ∩ a box) and so is the polygon (its vertices lie on the cell's
-//! boundary in order). Consecutive vertices that coincide up to round-off (the circumcentre
-//! that ends one face and starts the next, computed from each) are merged, which changes
-//! the area by less than `1e-12` of the cell's size squared.
+//! boundary in order). Consecutive vertices closer than `1e-12` of the cell's size (the
+//! circumcentre that ends one face and starts the next, computed from each) are merged,
+//! which changes the area by less than `1e-12` of the cell's size squared; without the
+//! merge, the round-off between the two copies can point the tiny edge between them
+//! backwards, and the polygon would not be simple.
 
 /// One piece of a cell's boundary, relative to the particle.
 #[derive(Debug, Clone, Copy)]
@@ -162,10 +164,10 @@ impl Outline {
 ///
 /// The corner where two faces meet is computed once from each face (their common
 /// circumcentre, from two triangles), and a face of a cocircular quadrilateral has two
-/// ends that coincide: such pairs differ by round-off (`1e-14` of the cell's size or
-/// less), while distinct corners of the cells of a particle set are at least several
-/// orders of magnitude further apart. Merging changes the area by less than
-/// `MERGE · size²`.
+/// ends that coincide: such pairs differ by round-off (measured: `1e-14` of the cell's
+/// size or less on lattices and random clouds, where the next shortest edges were
+/// `1e-4` of it). A genuine face shorter than `MERGE` times the cell's size is merged
+/// too; either way the area changes by less than `MERGE · size²`.
 const MERGE: f64 = 1e-12;
 
 /// Number of chords for an arc of angle `psi` (at least one).
