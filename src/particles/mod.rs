@@ -218,6 +218,14 @@ impl<const D: usize> ParticleSet<D> {
     /// # Errors
     /// As [`ParticleSet::spacing`].
     pub fn near_duplicate(&self, fraction: f64) -> Result<Option<(usize, usize, f64, f64)>> {
+        if self.spacing.get().is_none()
+            && !self.any_pair_closer_than(2.0 * fraction * self.diagonal())
+        {
+            // `h_a` is at most the diagonal of the bounding box, so no pair is closer than
+            // `fraction · h_a` (twice the fraction covers the rounding): the common case
+            // is settled by a sort instead of a k-nearest search (the spacing)
+            return Ok(None);
+        }
         self.spacing(default_spacing_k(D))?;
         let Some((h, nearest)) = self.spacing.get() else {
             return Ok(None);
@@ -225,6 +233,46 @@ impl<const D: usize> ParticleSet<D> {
         Ok((0..self.len())
             .find(|&a| nearest[a].1 > 0.0 && nearest[a].1 < fraction * h[a])
             .map(|a| (a, nearest[a].0, nearest[a].1, h[a])))
+    }
+
+    /// Diagonal of the bounding box of the points.
+    fn diagonal(&self) -> f64 {
+        let (lo, hi) = self.points.iter().fold(
+            ([f64::INFINITY; D], [f64::NEG_INFINITY; D]),
+            |(mut lo, mut hi), p| {
+                for i in 0..D {
+                    lo[i] = lo[i].min(p[i]);
+                    hi[i] = hi[i].max(p[i]);
+                }
+                (lo, hi)
+            },
+        );
+        (0..D).map(|i| (hi[i] - lo[i]).powi(2)).sum::<f64>().sqrt()
+    }
+
+    /// Whether two distinct positions lie closer than `c` (Euclidean): sorted by the first
+    /// coordinate, a pair closer than `c` is closer than `c` on that axis, so each point is
+    /// compared only with the following ones less than `c` ahead.
+    fn any_pair_closer_than(&self, c: f64) -> bool {
+        if c.is_nan() || c <= 0.0 {
+            return false;
+        }
+        let mut xs: Vec<(f64, u32)> = (0..self.len())
+            .map(|a| (self.points[a][0], a as u32))
+            .collect();
+        xs.par_sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+        let c2 = c * c;
+        (0..xs.len()).into_par_iter().any(|i| {
+            let pa = &self.points[xs[i].1 as usize];
+            xs[i + 1..]
+                .iter()
+                .take_while(|q| q.0 - xs[i].0 < c)
+                .any(|q| {
+                    let pb = &self.points[q.1 as usize];
+                    let d2: f64 = (0..D).map(|k| (pa[k] - pb[k]).powi(2)).sum();
+                    d2 > 0.0 && d2 < c2
+                })
+        })
     }
 
     /// Neighbour lists within `c · h_a` of each particle, `h` the default
@@ -612,6 +660,58 @@ mod tests {
         assert_eq!(b, 1, "still valid: no rebuild");
         let b = set.verlet(0.3, 0.15).unwrap().builds();
         assert_eq!(b, 1, "a new skin starts a new list");
+    }
+
+    /// The sort-and-sweep closest-pair test against brute force, on random sets with
+    /// planted pairs at distances around the threshold (and exact duplicates, which do not
+    /// count), in 2 and 3 dimensions; `near_duplicate` finds the planted pair with or
+    /// without the shortcut.
+    #[test]
+    fn closest_pair_sweep_equals_brute_force() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        fn check<const D: usize>(seed: u64) {
+            let mut rng = SmallRng::seed_from_u64(seed);
+            for trial in 0..40 {
+                let n = 50 + trial * 7;
+                let mut pts: Vec<[f64; D]> = (0..n)
+                    .map(|_| std::array::from_fn(|_| rng.random::<f64>()))
+                    .collect();
+                let c = 10f64.powi(-(trial as i32 % 9) - 1);
+                // a pair at 0.5 c or 1.5 c along a random direction, and a duplicate
+                let a = rng.random_range(0..n);
+                let f = if trial % 2 == 0 { 0.5 } else { 1.5 };
+                let mut q = pts[a];
+                q[trial % D] += f * c;
+                pts.push(q);
+                pts.push(pts[0]);
+                let set = ParticleSet::new(pts.clone(), None).unwrap();
+                let brute = (0..pts.len()).any(|i| {
+                    (i + 1..pts.len()).any(|j| {
+                        let d2: f64 = (0..D).map(|k| (pts[i][k] - pts[j][k]).powi(2)).sum();
+                        d2 > 0.0 && d2 < c * c
+                    })
+                });
+                assert_eq!(set.any_pair_closer_than(c), brute, "D {D}, trial {trial}");
+            }
+        }
+        check::<2>(1);
+        check::<3>(2);
+        // a planted near-duplicate is reported either way (the shortcut sees the pair)
+        let mut rng = SmallRng::seed_from_u64(3);
+        let mut pts: Vec<[f64; 2]> = (0..400).map(|_| [rng.random(), rng.random()]).collect();
+        pts.push([pts[7][0] + 1e-12, pts[7][1]]);
+        let set = ParticleSet::new(pts.clone(), None).unwrap();
+        let (a, b, r, _) = set.near_duplicate(1e-8).unwrap().unwrap();
+        assert_eq!((a.min(b), a.max(b)), (7, 400));
+        assert!((r - 1e-12).abs() < 1e-15);
+        pts.pop();
+        assert_eq!(
+            ParticleSet::new(pts, None)
+                .unwrap()
+                .near_duplicate(1e-8)
+                .unwrap(),
+            None
+        );
     }
 }
 
