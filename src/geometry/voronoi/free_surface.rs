@@ -570,4 +570,4 @@ fn polygon_cell(
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

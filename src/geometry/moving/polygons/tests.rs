@@ -7,9 +7,9 @@
 
 use super::*;
 use crate::geometry::moving::Boundary;
+use crate::geometry::voronoi::free_surface::tests::blob as blob_in;
+use crate::geometry::voronoi::tests::random_points as uniform;
 use crate::geometry::voronoi::Rect;
-use rand::rngs::SmallRng;
-use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
 
 fn geometry(pts: &[[f64; 2]], h: f64, eta: f64, boundary: Boundary) -> VoronoiGeometry {
@@ -18,33 +18,9 @@ fn geometry(pts: &[[f64; 2]], h: f64, eta: f64, boundary: Boundary) -> VoronoiGe
     g
 }
 
-/// `n` points uniform in `r`.
-fn uniform(n: usize, seed: u64, r: Rect) -> Vec<[f64; 2]> {
-    let mut rng = SmallRng::seed_from_u64(seed);
-    (0..n)
-        .map(|_| {
-            [
-                r.x0 + r.width() * rng.random::<f64>(),
-                r.y0 + r.height() * rng.random::<f64>(),
-            ]
-        })
-        .collect()
-}
-
 /// `n` points uniform in the unit disk.
 fn blob(n: usize, seed: u64) -> Vec<[f64; 2]> {
-    let mut rng = SmallRng::seed_from_u64(seed);
-    let mut pts = Vec::with_capacity(n);
-    while pts.len() < n {
-        let p = [
-            2.0 * rng.random::<f64>() - 1.0,
-            2.0 * rng.random::<f64>() - 1.0,
-        ];
-        if p[0] * p[0] + p[1] * p[1] < 1.0 {
-            pts.push(p);
-        }
-    }
-    pts
+    blob_in(n, seed, None)
 }
 
 /// Signed area of `poly` (shoelace relative to `o`).

@@ -18,7 +18,7 @@ fn geometry(pts: &[[f64; 2]], h: &[f64], eta: f64, boundary: Boundary) -> Vorono
 }
 
 /// `n` points uniform in the disk of radius 1 about the origin and inside `clip`.
-fn blob(n: usize, seed: u64, clip: Option<Rect>) -> Vec<[f64; 2]> {
+pub(crate) fn blob(n: usize, seed: u64, clip: Option<Rect>) -> Vec<[f64; 2]> {
     let mut rng = SmallRng::seed_from_u64(seed);
     let mut pts = Vec::with_capacity(n);
     while pts.len() < n {
@@ -347,6 +347,46 @@ fn lattice_column_cells_in_closed_form() {
             arc[0].abs() < 1e-15 && (arc[1] - s).abs() < 1e-15,
             "{arc:?}"
         );
+        // the moments: an interior square has M = 0, J = s⁴/6; a top cell is |x| ≤ s/2,
+        // −s/2 ≤ y ≤ √(R² − x²), so M = (0, ∫ ½(R² − x² − s²/4) dx) and J a 1D integral of a
+        // smooth function (Simpson's rule)
+        let hs = 0.5 * s;
+        // top cell: x ∈ [−s/2, s/2], y from −s/2 to √(R² − x²):
+        // M_y = ∫ ½(R² − x² − s²/4) dx = ½(R² s − s³/12 − s³/4)
+        let my = 0.5 * (r * r * s - s * s * s / 12.0 - s * s * s / 4.0);
+        // J = ∫∫ (x² + y²) = ∫ [x² (y_t + s/2) + (y_t³ + s³/8)/3] dx, y_t = √(R² − x²):
+        // by Simpson's rule on 2000 panels (smooth integrand; error ~ 1e-16 relative)
+        let f = |x: f64| {
+            let yt = (r * r - x * x).sqrt();
+            x * x * (yt + hs) + (yt * yt * yt + hs * hs * hs) / 3.0
+        };
+        let m = 2000;
+        #[allow(clippy::cast_precision_loss)]
+        let j_top = {
+            let step = s / m as f64;
+            let mut acc = f(-hs) + f(hs);
+            for k in 1..m {
+                let x = -hs + k as f64 * step;
+                acc += if k % 2 == 1 { 4.0 } else { 2.0 } * f(x);
+            }
+            acc * step / 3.0
+        };
+        for (a, &(mo, j)) in g.moments().iter().enumerate() {
+            let top = a / nx == ny - 1;
+            let (ex_m, ex_j) = if top {
+                ([0.0, my], j_top)
+            } else {
+                ([0.0; 2], s.powi(4) / 6.0)
+            };
+            assert!(
+                (mo[0] - ex_m[0]).abs() < 1e-17 && (mo[1] - ex_m[1]).abs() < 1e-17,
+                "eta {eta}, cell {a}: {mo:?} vs {ex_m:?}"
+            );
+            assert!(
+                (j - ex_j).abs() < 1e-12 * ex_j,
+                "eta {eta}, cell {a}: {j} vs {ex_j}"
+            );
+        }
     }
 }
 
@@ -540,58 +580,4 @@ fn first_moments_are_the_gradient_of_the_inertia_functional() {
         .collect();
     let e = moment_fd_error(&pts, 0.1, f64::INFINITY, Boundary::Periodic(period), 1e-7);
     assert!(e < 1e-7, "periodic: {e:e}");
-}
-
-/// Moments in closed form on a lattice column with a free top: an interior square of side
-/// `s` has `M = 0`, `J = s⁴/6`; a top cell is `|x| ≤ s/2`, `−s/2 ≤ y ≤ √(R² − x²)` (the
-/// disk's cap above the half square), so `M = (0, ∫ ½(R² − x² − s²/4) dx)` and `J` is a
-/// one-dimensional integral of a smooth function (Simpson's rule).
-#[test]
-fn lattice_column_moments_in_closed_form() {
-    let s = 0.1;
-    let (nx, ny) = (8, 6);
-    let pts = lattice(nx, ny, s, 0.0, 0);
-    #[allow(clippy::cast_precision_loss)]
-    let tank = Rect::new(-0.5 * s, -0.5 * s, (nx as f64 - 0.5) * s, 20.0 * s);
-    for eta in [0.71, 1.0, 1.5] {
-        let g = geometry(&pts, &vec![s; nx * ny], eta, Boundary::Walls(tank));
-        let r = eta * s;
-        let hs = 0.5 * s;
-        // top cell: x ∈ [−s/2, s/2], y from −s/2 to √(R² − x²):
-        // M_y = ∫ ½(R² − x² − s²/4) dx = ½(R² s − s³/12 − s³/4)
-        let my = 0.5 * (r * r * s - s * s * s / 12.0 - s * s * s / 4.0);
-        // J = ∫∫ (x² + y²) = ∫ [x² (y_t + s/2) + (y_t³ + s³/8)/3] dx, y_t = √(R² − x²):
-        // by Simpson's rule on 2000 panels (smooth integrand; error ~ 1e-16 relative)
-        let f = |x: f64| {
-            let yt = (r * r - x * x).sqrt();
-            x * x * (yt + hs) + (yt * yt * yt + hs * hs * hs) / 3.0
-        };
-        let m = 2000;
-        #[allow(clippy::cast_precision_loss)]
-        let j_top = {
-            let step = s / m as f64;
-            let mut acc = f(-hs) + f(hs);
-            for k in 1..m {
-                let x = -hs + k as f64 * step;
-                acc += if k % 2 == 1 { 4.0 } else { 2.0 } * f(x);
-            }
-            acc * step / 3.0
-        };
-        for (a, &(mo, j)) in g.moments().iter().enumerate() {
-            let top = a / nx == ny - 1;
-            let (ex_m, ex_j) = if top {
-                ([0.0, my], j_top)
-            } else {
-                ([0.0; 2], s.powi(4) / 6.0)
-            };
-            assert!(
-                (mo[0] - ex_m[0]).abs() < 1e-17 && (mo[1] - ex_m[1]).abs() < 1e-17,
-                "eta {eta}, cell {a}: {mo:?} vs {ex_m:?}"
-            );
-            assert!(
-                (j - ex_j).abs() < 1e-12 * ex_j,
-                "eta {eta}, cell {a}: {j} vs {ex_j}"
-            );
-        }
-    }
 }
