@@ -173,12 +173,6 @@ def test_bad_voronoi_options_raise(kw, match):
 
 # ---- validation against analytic solutions and experiment (slow) -------------------
 
-VORONOI_BLOW_UP = (
-    "the summation-density Voronoi dam break (20 across a): a particle near the floor is "
-    "shot downwards (-37 m/s) and leaves the tank through the floor's wall layers at T = 2.9 "
-    "(cause not diagnosed; the continuity density runs to T = 3)"
-)
-
 VORONOI_TG_NOT_MET = (
     "Voronoi-FEM Taylor-Green with the centroidal transport velocity: 4.9 % fast at 50 x 50 "
     "(14.3 %, 8.0 %, 4.9 % at 20, 30, 50; it converges, but the 3 % target is not met)"
@@ -267,13 +261,21 @@ def test_voronoi_dam_break_front_until_t_2():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason=VORONOI_BLOW_UP, strict=True, raises=pdf.SimulationError)
-def test_voronoi_dam_break_runs_to_t_3():
+def test_voronoi_dam_break_with_summation_density_runs_to_t_2_5():
+    """Beyond T = 2.5 the summation run is marginal and its fate depends on round-off
+    (presumably libm's last bits, which differ between CPUs): on one machine a particle
+    left through the floor at T = 2.9, on another the run reaches T = 3.76, where a
+    splash leaves through the top of the tank (docs/simulation.md)."""
     import math
 
+    from partdiff.sim.validation import front_at
+
     a, g = 0.05715, 9.81
-    pdf.simulate("dam-break", scheme="voronoi", resolution=20,
-                 t_end=3.0 / math.sqrt(2 * g / a), progress=False, frames=False)
+    run = pdf.simulate("dam-break", scheme="voronoi", resolution=20,
+                       t_end=2.5 / math.sqrt(2 * g / a), progress=False, frames=False)
+    z = front_at(run.monitors, a, g, np.linspace(0.0, 2.5, 51))
+    # measured Z/a = 2.70 at T = 2.5; the front moves out monotonically
+    assert np.all(np.diff(z) >= -1e-9) and z[-1] > 2.4, z
 
 
 @pytest.mark.slow

@@ -182,7 +182,8 @@ impl Voronoi {
     /// The centroidal shift into `st.acc_shift`: `ã_a = 2 p_t M_a / (m_a Δx²)` (towards
     /// the cell's centroid), projected onto the motions that keep every cell area to first
     /// order, `ã ← ã − Dᵀλ` with `D Dᵀ λ = D ã` (`(D u)_b = Σ_a ∂V_b/∂r_a · u_a` over the
-    /// fluid; conjugate gradients, matrix-free). Zero for walls, and everywhere without
+    /// fluid; conjugate gradients, matrix-free, to a residual of 1e-10 of `D ã` or 500
+    /// iterations, whichever comes first). Zero for walls, and everywhere without
     /// transport.
     fn centroidal_shift<const D: usize>(&mut self, st: &mut State<D>) -> Result<()> {
         let Some(pt) = self.transport else {
