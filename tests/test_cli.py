@@ -310,7 +310,9 @@ def test_metric_outside_the_registry_is_an_argparse_error(capsys):
         (["sweep", "convergence-case", "--grid", "n"], "--grid", "NAME=V1"),
         (["compare-schemes", "--size", "nope=3"], "--size", "CASE=N"),
         # a scenario that compare-schemes does not run (it used to be accepted, then ignored)
-        (["compare-schemes", "--size", "dam-break=10"], "--size", "periodic-box"),
+        (["compare-schemes", "--size", "custom=10"], "--size", "dam-break"),
+        (["compare-schemes", "--size", "taylor-green=10,0"], "--size", ">= 1"),
+        (["compare-schemes", "--size", "taylor-green="], "--size", "CASE=N"),
     ],
 )
 def test_bad_values_name_the_option(argv, option, detail, capsys):

@@ -67,7 +67,8 @@ EXAMPLES: dict[str | None, tuple[str, ...]] = {
     ),
     "compare-schemes": (
         "partdiff compare-schemes",
-        "partdiff compare-schemes --size hydrostatic=8 --size taylor-green=20 --out cmp.md",
+        ("partdiff compare-schemes --size hydrostatic=8 --size taylor-green=10,20 "
+        "--size dam-break=10,20 --out cmp.md"),
     ),
     "bench": (
         "partdiff bench --sizes 10000 --repeat 1",
@@ -188,11 +189,11 @@ def _case_size(text: str):
     from .sim.compare import DEFAULT_SIZES
 
     case, sep, value = text.partition("=")
-    if not sep or case.strip() not in DEFAULT_SIZES:
+    if not sep or case.strip() not in DEFAULT_SIZES or not value.strip():
         raise argparse.ArgumentTypeError(
-            f"expected CASE=N with CASE one of {', '.join(DEFAULT_SIZES)}, got {text!r}"
+            f"expected CASE=N[,N,...] with CASE one of {', '.join(DEFAULT_SIZES)}, got {text!r}"
         )
-    return case.strip(), _integer(value, 1)
+    return case.strip(), tuple(_integer(v, 1) for v in value.split(","))
 
 
 # -- running -------------------------------------------------------------------------------
@@ -1022,9 +1023,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--size",
         type=_case_size,
         action="append",
-        metavar="CASE=N",
-        help="resolution of a case (hydrostatic, taylor-green, poiseuille, "
-        "periodic-box); repeat for each case",
+        metavar="CASE=N[,N,...]",
+        help="resolution(s) of a case (hydrostatic, taylor-green, poiseuille, "
+        "periodic-box, dam-break; defaults 16; 20,30,50; 20; 12; 40,80); repeat for each "
+        "case",
     )
     cs.set_defaults(func=cmd_compare_schemes, _check=_check_compare_schemes, _parser=cs)
 

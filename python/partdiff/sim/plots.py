@@ -187,16 +187,19 @@ def martin_moyce() -> dict:
     return out
 
 
-def front_plot(path: str, runs: dict, a: float, g: float = 9.81) -> str:
-    """Z/a against T = t√(2g/a) for ``runs`` (label -> monitors) and the experiment."""
+def front_plot(path: str, runs: dict, a: float, g: float = 9.81,
+               T_max: float = 4.2) -> str:
+    """Z/a against T = t√(2g/a) for ``runs`` (label -> monitors) and the experiment,
+    for T ≤ ``T_max``."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.2))
     for label, mon in runs.items():
         ax.plot(mon["t"] * np.sqrt(2 * g / a), mon["front_x"] / a, label=label)
     for width, (tt, z) in martin_moyce().items():
-        ax.plot(tt, z, "o", mfc="none", label=f"Martin & Moyce 1952, a = {width} in")
-    ax.set_xlim(0, 4.2)
-    ax.set_ylim(0.9, 4.2)
+        sel = tt <= T_max
+        ax.plot(tt[sel], z[sel], "o", mfc="none", label=f"Martin & Moyce 1952, a = {width} in")
+    ax.set_xlim(0, T_max)
+    ax.set_ylim(0.9, 4.2 if T_max >= 4.2 else None)
     ax.set_xlabel("T = t √(2g/a)")
     ax.set_ylabel("Z / a (surge front)")
     ax.grid(alpha=0.3)
