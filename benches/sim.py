@@ -30,6 +30,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 
 PYSPH_SNIPPET = r"""
@@ -86,8 +87,10 @@ def bench_partdiff(resolution: int, workers: list, steps: int, warmup: int,
 
 
 def _pysph_run(python: str, steps: int, omp: bool) -> dict:
-    r = subprocess.run([python, "-c", PYSPH_SNIPPET, str(steps), "omp" if omp else "serial"],
-                       capture_output=True, text=True, check=True, timeout=3600)
+    # in a scratch folder: PySPH writes its output folder into the working directory
+    with tempfile.TemporaryDirectory(prefix="pysph-bench-") as cwd:
+        r = subprocess.run([python, "-c", PYSPH_SNIPPET, str(steps), "omp" if omp else "serial"],
+                           capture_output=True, text=True, check=True, timeout=3600, cwd=cwd)
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
