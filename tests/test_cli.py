@@ -309,6 +309,8 @@ def test_metric_outside_the_registry_is_an_argparse_error(capsys):
         (["sweep", "convergence-case"], "--grid", "NAME=V1"),
         (["sweep", "convergence-case", "--grid", "n"], "--grid", "NAME=V1"),
         (["compare-schemes", "--size", "nope=3"], "--size", "CASE=N"),
+        (["simulate", "taylor-green", "--mach", "0.2"], "--mach", "<= 0.1"),
+        (["simulate", "taylor-green", "--mach", "0"], "--mach", "> 0"),
         # a scenario that compare-schemes does not run (it used to be accepted, then ignored)
         (["compare-schemes", "--size", "custom=10"], "--size", "dam-break"),
         (["compare-schemes", "--size", "taylor-green=10,0"], "--size", ">= 1"),

@@ -13,7 +13,7 @@ import pytest
 
 import partdiff as pdf
 from partdiff.cli import main
-from partdiff.sim import SCENARIOS, custom, lattice, read_monitors
+from partdiff.sim import SCENARIOS, custom, lattice, read_monitors, scenarios
 
 COLUMNS = ["t", "step", "dt", "kinetic", "potential", "internal", "momentum_x",
            "momentum_y", "max_speed"]
@@ -259,6 +259,7 @@ def test_cli_simulate_and_restart(tmp_path, capsys):
         (["taylor-green", "--transport", "0"], ("setup", "transport"), 0.0),
         (["taylor-green", "--transport", "2"], ("setup", "transport"), 2.0),
         (["hydrostatic", "--density", "summation"], ("config", "density"), "summation"),
+        (["taylor-green", "--mach", "0.025"], ("setup", "c0"), 40.0),
     ]:
         out = tmp_path / "-".join(args)
         assert main(["simulate", *args, "--resolution", "12", "--max-steps", "2", "--out",
@@ -269,6 +270,19 @@ def test_cli_simulate_and_restart(tmp_path, capsys):
     assert main(["simulate", "dam-break", "--transport", "1", "--quiet", "--no-frames",
                  "--max-steps", "1", "--out", str(tmp_path / "db")]) == 2
     assert "cannot be combined with the p >= 0 clamp" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["hydrostatic", "dam_break", "poiseuille", "taylor_green",
+                                  "periodic_box"])
+def test_mach_sets_the_sound_speed_and_is_checked(name):
+    make = getattr(scenarios, name)
+    base = make(12)
+    # the default is bit for bit 10 x the speed scale; c0 scales as 1/mach
+    assert make(12, mach=0.1).c0 == base.c0
+    assert make(12, mach=0.025).c0 == pytest.approx(4.0 * base.c0, rel=1e-15)
+    for bad in (0.0, -0.1, 0.11, float("nan")):
+        with pytest.raises(ValueError, match="mach must be in"):
+            make(12, mach=bad)
 
 
 @pytest.mark.parametrize(

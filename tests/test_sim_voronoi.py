@@ -174,8 +174,9 @@ def test_bad_voronoi_options_raise(kw, match):
 # ---- validation against analytic solutions and experiment (slow) -------------------
 
 VORONOI_TG_NOT_MET = (
-    "Voronoi-FEM Taylor-Green with the centroidal transport velocity: 4.9 % fast at 50 x 50 "
-    "(14.3 %, 8.0 %, 4.9 % at 20, 30, 50; it converges, but the 3 % target is not met)"
+    "Voronoi-FEM Taylor-Green with the centroidal transport velocity at the default Mach "
+    "number 0.1: 4.9 % fast at 50 x 50 (14.3 %, 8.0 %, 4.9 % at 20, 30, 50; it converges, "
+    "but the 3 % target is met only at Mach 0.025: 2.6 %)"
 )
 
 
@@ -216,10 +217,10 @@ def test_voronoi_taylor_green_decay_rate_before_the_lattice_collapses():
 
 
 @functools.cache
-def _voronoi_tg_rate(resolution):
+def _voronoi_tg_rate(resolution, mach=0.1):
     from partdiff.sim.validation import decay_rate
 
-    run = pdf.simulate("taylor-green", scheme="voronoi", resolution=resolution,
+    run = pdf.simulate("taylor-green", scheme="voronoi", resolution=resolution, mach=mach,
                        progress=False, frames=False)
     return decay_rate(run.monitors) / run.params["decay_rate"]
 
@@ -239,6 +240,19 @@ def test_voronoi_taylor_green_runs_to_t_1_and_its_decay_rate_converges():
 @pytest.mark.xfail(reason=VORONOI_TG_NOT_MET, strict=True)
 def test_voronoi_taylor_green_decay_rate_within_3_percent_at_50():
     rate = _voronoi_tg_rate(50)
+    assert abs(rate - 1) < 0.03, rate
+
+
+@pytest.mark.slow
+def test_voronoi_taylor_green_error_falls_with_the_mach_number():
+    """At fixed resolution the excess decay falls with c₀ (the drift per step is fixed by
+    p_t ∝ ρ₀c₀² and the CFL step, so a smaller Mach number also means more drift steps
+    per unit time: the two effects are not separated here). Measured rates / exact at
+    30²: 1.080, 1.058, 1.044 at Mach 0.1, 0.05, 0.025; at 50² and Mach 0.025: 1.026."""
+    # (30,) is the cached default-Mach run of the convergence test
+    e = [abs(_voronoi_tg_rate(*args) - 1) for args in ((30,), (30, 0.05), (30, 0.025))]
+    assert e[1] < 0.85 * e[0] and e[2] < 0.85 * e[1], e
+    rate = _voronoi_tg_rate(50, 0.025)
     assert abs(rate - 1) < 0.03, rate
 
 

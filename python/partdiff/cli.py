@@ -110,8 +110,8 @@ def _int_arg(minimum: int):
     return parse
 
 
-def _float_arg(minimum: float = 0.0, strict: bool = True):
-    """A finite number ``> minimum`` (``strict``) or ``>= minimum``."""
+def _float_arg(minimum: float = 0.0, strict: bool = True, maximum: float = math.inf):
+    """A finite number ``> minimum`` (``strict``) or ``>= minimum``, and ``<= maximum``."""
 
     def parse(text: str) -> float:
         try:
@@ -122,6 +122,8 @@ def _float_arg(minimum: float = 0.0, strict: bool = True):
             raise argparse.ArgumentTypeError(
                 f"must be a finite number {'>' if strict else '>='} {minimum:g}, got {text!r}"
             )
+        if x > maximum:
+            raise argparse.ArgumentTypeError(f"must be <= {maximum:g}, got {text!r}")
         return x
 
     parse.__name__ = "number"
@@ -478,6 +480,8 @@ def cmd_simulate(args) -> int:
         scenario = args.scenario
     if args.restart is None and args.scenario != "custom":
         opts["resolution"] = args.resolution
+        if args.mach is not None:
+            opts["mach"] = args.mach
     run = simulate(
         scenario if args.restart is None else "dam-break",
         scheme=args.scheme,
@@ -621,6 +625,9 @@ def _check_simulate(args) -> str | None:
             return f"argument --particles: no such file {args.particles!r}"
     if args.restart is not None and not os.path.isdir(args.restart):
         return f"argument --restart: no such folder {args.restart!r}"
+    if args.mach is not None and (args.scenario == "custom" or args.restart is not None):
+        return ("argument --mach: applies to a new run of a built-in scenario (custom: give "
+                "c0 in the particle file; a restart keeps its run's c0)")
     out = _simulate_out(args)
     if out is not None:
         why = _writable_folder(out)
@@ -960,6 +967,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="P",
         help="transport-velocity background pressure / (rho0 c0^2), closed "
         "flows; 0 = off (default: the scenario's)",
+    )
+    sm.add_argument(
+        "--mach",
+        type=_float_arg(0.0, maximum=0.1),
+        default=None,
+        metavar="M",
+        help="Mach number of the equation of state, c0 = speed scale / M, in (0, 0.1] "
+        "(default: 0.1; custom: give c0 in the particle file)",
     )
     sm.add_argument(
         "--out", default=None, metavar="DIR", help="output folder (default: partdiff-SCENARIO)"

@@ -156,6 +156,18 @@ def _check_resolution(resolution, least: int = 4, why: str = "") -> int:
     return int(resolution)
 
 
+def _sound_speed(speed: float, mach: float) -> float:
+    """c₀ = ``speed`` / ``mach``; the weakly compressible model needs ``0 < mach ≤ 0.1``
+    (c₀ at least 10 × the flow's speed scale, docs/definitions.md §5)."""
+    if not (isinstance(mach, (int, float)) and math.isfinite(mach) and 0.0 < mach <= 0.1):
+        raise ValueError(
+            f"mach must be in (0, 0.1] (c0 at least 10 x the flow's speed scale), got {mach!r}"
+        )
+    # speed × (1/mach), not speed / mach: 1/0.1 rounds to exactly 10, so the default is
+    # bit for bit 10 × speed
+    return speed * (1.0 / float(mach))
+
+
 def _tank_setup(name, fluid, nx_tank, ny_tank, dx, hf, kernel, rho0, c0, g, depth, **kw):
     layers = wall_layers(kernel, hf)
     walls = _tank_walls(nx_tank, ny_tank, dx, layers)
@@ -200,12 +212,13 @@ def hydrostatic(
     kernel: str = "wendland",
     alpha: float = 0.1,
     density: str = "continuity",
+    mach: float = 0.1,
 ) -> Setup:
     """Fluid at rest in a tank: ``resolution`` particles across the depth H.
 
     The fluid (H deep, ``width`` wide) starts on a lattice with the hydrostatic density
-    and should stay at rest with ``p = ρ₀ g (H − y)``. c₀ = 10 √(2gH) (the free-fall
-    speed over the depth). Defaults: continuity density with δ-SPH (the summation
+    and should stay at rest with ``p = ρ₀ g (H − y)``. c₀ = √(2gH) / ``mach`` (the
+    free-fall speed over the depth; 10 × by default). Defaults: continuity density with δ-SPH (the summation
     density's surface deficit, clamped, excites a row-alternating pressure mode that the
     symmetric gradient cannot see: ~10 % pressure error) and h = 2Δx (at 1.3Δx the
     lattice second moment of Wendland C2 makes the equilibrium pressure 3.7 % high).
@@ -217,7 +230,7 @@ def hydrostatic(
     n = _check_resolution(resolution)
     dx = depth / n
     nx = round(width / dx)
-    c0 = 10.0 * math.sqrt(2.0 * g * depth)
+    c0 = _sound_speed(math.sqrt(2.0 * g * depth), mach)
     fluid = lattice(nx, n, dx)
     s = _tank_setup(
         "hydrostatic", fluid, nx, round(1.5 * n), dx, h_factor, kernel, rho0, c0, g,
@@ -237,13 +250,14 @@ def dam_break(
     h_factor: float = 1.3,
     kernel: str = "wendland",
     alpha: float = 0.1,
+    mach: float = 0.1,
 ) -> Setup:
     """Martin & Moyce (1952) dam break, n² = 2: a column a wide and 2a high against the
     left wall of a tank 4a long and 4a high, released at t = 0 (docs/definitions.md §5).
 
     ``resolution`` particles across the column width a. Default a = 2.25 in (their
-    larger column). c₀ = 10 √(2g · 2a); artificial viscosity α = 0.1 (the value of
-    PySPH's ``dam_break_2d``), no physical viscosity. Default end T = t√(2g/a) = 4.
+    larger column). c₀ = √(2g · 2a) / ``mach`` (10 × by default); artificial
+    viscosity α = 0.1 (the value of PySPH's ``dam_break_2d``), no physical viscosity. Default end T = t√(2g/a) = 4.
 
     >>> s = dam_break(10)
     >>> s.n_fluid, round(s.params["H"] / s.params["a"], 6)
@@ -251,7 +265,7 @@ def dam_break(
     """
     n = _check_resolution(resolution)
     dx = a / n
-    c0 = 10.0 * math.sqrt(2.0 * g * 2.0 * a)
+    c0 = _sound_speed(math.sqrt(2.0 * g * 2.0 * a), mach)
     fluid = lattice(n, 2 * n, dx)
     s = _tank_setup(
         "dam-break", fluid, 4 * n, 4 * n, dx, h_factor, kernel, rho0, c0, g, 2.0 * a,
@@ -272,11 +286,13 @@ def poiseuille(
     rho0: float = 1000.0,
     h_factor: float = 2.0,
     kernel: str = "wendland",
+    mach: float = 0.1,
 ) -> Setup:
     """Body-force driven flow between plates at y = 0 and y = L, periodic in x, from rest
     (Morris, Fox & Zhu 1997: L = 1 mm, ν = 10⁻⁶ m²/s, F = 2·10⁻⁴ m/s²).
 
-    ``resolution`` particles across the gap. c₀ = 10 v_max with v_max = F L²/(8ν). The
+    ``resolution`` particles across the gap. c₀ = v_max / ``mach`` (10 v_max by default)
+    with v_max = F L²/(8ν). The
     periodic length is L, or at coarse resolutions the few more columns that keep the
     neighbour radius (kernel support plus Verlet skin) below half the period (the flow
     does not depend on x). h = 2 Δx by default: the Morris viscous operator is off by
@@ -290,7 +306,7 @@ def poiseuille(
     n = _check_resolution(resolution)
     dx = L / n
     vmax = F * L**2 / (8.0 * nu)
-    c0 = 10.0 * vmax
+    c0 = _sound_speed(vmax, mach)
     layers = wall_layers(kernel, h_factor)
     nx = max(n, _periodic_columns(kernel, h_factor))
     fluid = lattice(nx, n, dx)
@@ -324,17 +340,20 @@ def taylor_green(
     kernel: str = "wendland",
     background: float | None = None,
     transport: float | bool = 5.0,
+    mach: float = 0.1,
 ) -> Setup:
     """Taylor–Green vortex in the doubly periodic square of side L at Re = U L/ν = 100:
     u = −U cos(2πx/L) sin(2πy/L), v = U sin(2πx/L) cos(2πy/L) (docs/definitions.md §5).
 
-    c₀ = 10 U; h = 2 Δx (see :func:`poiseuille`). Both schemes run with the
-    transport-velocity correction at ``p_t = transport`` · ρ₀c₀² (5 by default: for SPH
-    the paper's 1 leaves bursts of particle disorder with this kernel; without it the
-    Voronoi scheme's lattice collapses at the stagnation points, docs/simulation.md),
-    and then need no background pressure in the equation of state; without it
-    (``transport=0``) the background is ρ₀U² (twice the largest |p| of the vortex, so
-    that p > 0 everywhere). Default end: t = 1 (kinetic energy e^(−16π²νt/L²) = 0.21).
+    c₀ = U / ``mach`` (10 U by default; the Voronoi scheme's decay-rate error falls
+    with the Mach number as well as with Δx, docs/simulation.md); h = 2 Δx (see
+    :func:`poiseuille`). Both schemes run with the transport-velocity correction at
+    ``p_t = transport`` · ρ₀c₀² (5 by default: for SPH the paper's 1 leaves bursts of
+    particle disorder with this kernel; without it the Voronoi scheme's lattice
+    collapses at the stagnation points, docs/simulation.md), and then need no background
+    pressure in the equation of state; without it (``transport=0``) the background is
+    ρ₀U² (twice the largest |p| of the vortex, so that p > 0 everywhere). Default end:
+    t = 1 (kinetic energy e^(−16π²νt/L²) = 0.21).
 
     >>> s = taylor_green(10)
     >>> s.n_fluid, s.periodic
@@ -347,6 +366,7 @@ def taylor_green(
     )
     dx = L / n
     nu = U * L / Re
+    c0 = _sound_speed(U, mach)
     x = lattice(n, n, dx)
     k = 2 * np.pi / L
     v = np.column_stack(
@@ -363,10 +383,10 @@ def taylor_green(
     s = Setup(
         name="taylor-green", x=x, v=v, m=np.full(len(x), rho0 * vlat),
         fluid=np.ones(len(x), dtype=bool), lo=(0.0, 0.0), hi=(L, L), periodic=(True, True),
-        spacing=dx, h_factor=h_factor, rho0=rho0, c0=10.0 * U, background=pb, nu=nu,
+        spacing=dx, h_factor=h_factor, rho0=rho0, c0=c0, background=pb, nu=nu,
         kernel=kernel, mass_volume=vlat, transport=transport,
     )
-    s.params = {"L": L, "U": U, "Re": Re, "nu": nu, "rho0": rho0, "c0": 10.0 * U,
+    s.params = {"L": L, "U": U, "Re": Re, "nu": nu, "rho0": rho0, "c0": c0,
                 "background": pb, "decay_rate": 16 * np.pi**2 * nu / L**2}
     s.t_end = 1.0
     return s
@@ -382,13 +402,14 @@ def periodic_box(
     kernel: str = "wendland",
     background: float | None = None,
     seed: int = 0,
+    mach: float = 0.1,
 ) -> Setup:
     """Closed periodic box, inviscid, random initial velocities (uniform in [−U, U]²,
     mean removed): total momentum must stay at its initial value and energy be
     conserved up to a bounded drift that shrinks with the time step.
 
-    c₀ = 10 √2 U (the largest initial speed); background pressure ρ₀c₀²/10 keeps
-    p > 0 through density fluctuations of ~10 %.
+    c₀ = √2 U / ``mach`` (the largest initial speed; 10 × by default); background
+    pressure ρ₀c₀²/10 keeps p > 0 through density fluctuations of ~10 %.
 
     >>> s = periodic_box(8, seed=1)
     >>> s.n_fluid, bool(abs(s.v.sum(axis=0)).max() < 1e-12)
@@ -404,7 +425,7 @@ def periodic_box(
     x = lattice(n, n, dx)
     v = rng.uniform(-U, U, size=x.shape)
     v -= v.mean(axis=0)
-    c0 = 10.0 * math.sqrt(2.0) * U
+    c0 = _sound_speed(math.sqrt(2.0) * U, mach)
     vlat = lattice_volume(kernel, h_factor * dx, dx)
     pb = 0.1 * rho0 * c0**2 if background is None else float(background)
     s = Setup(
