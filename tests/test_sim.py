@@ -139,13 +139,34 @@ def test_one_and_two_threads_give_the_same_bits():
 @pytest.mark.parametrize("op, tol", [("morris", 0.02), ("monaghan", 0.04)])
 def test_taylor_green_initial_decay_rate_of_each_viscous_operator(op, tol):
     # on the initial lattice the viscous operators give the exact rate 16π²ν/L² up to
-    # the lattice moments of the kernel at h = 2Δx (Morris 1.1 %, Monaghan's form 3 %)
+    # the lattice moments of the kernel at h = 2Δx (measured 0.989 Morris, 1.030
+    # Monaghan's form)
     from partdiff.sim import SimConfig, taylor_green
     from partdiff.sim.validation import initial_decay_rate
 
     s = taylor_green(50)
     rate = initial_decay_rate(s, SimConfig(t_end=1.0, viscous_operator=op))
     assert abs(rate / s.params["decay_rate"] - 1) < tol, rate / s.params["decay_rate"]
+
+
+@pytest.mark.parametrize(("op", "compressive"), [("morris", 1.0), ("monaghan", 3.0)])
+def test_viscous_operators_on_shear_and_on_compression(op, compressive):
+    """Morris's form is ν∇²v for any field; Monaghan's, built on (v_ab·x_ab), tends to
+    ν∇²v + 2ν∇(∇·v) in 2D: a compressive mode (sin kx, 0) decays 3 × faster, a shear
+    mode (sin ky, 0) at the viscous rate 2νk² (both up to the lattice moments at
+    h = 2Δx: measured shear 0.994 / 0.954, compression 0.994 / 3.015)."""
+    from partdiff.sim import SimConfig, taylor_green
+    from partdiff.sim.validation import initial_decay_rate
+
+    rates = {}
+    for mode, axis in (("shear", 1), ("compression", 0)):
+        s = taylor_green(50)
+        k = 2 * np.pi / s.params["L"]
+        s.v = np.column_stack([np.sin(k * s.x[:, axis]), np.zeros(len(s.x))])
+        rate = initial_decay_rate(s, SimConfig(t_end=1.0, viscous_operator=op, transport=0))
+        rates[mode] = rate / (2 * s.nu * k**2)
+    assert abs(rates["shear"] - 1) < 0.05, rates
+    assert abs(rates["compression"] / compressive - 1) < 0.05, rates
 
 
 def test_periodic_box_conserves_momentum_to_round_off():

@@ -104,9 +104,10 @@ def test_poiseuille_reaches_the_parabola(poiseuille_run):
 
 
 MONAGHAN_BIAS = (
-    "Monaghan's form is 3 % fast on the lattice at h = 2 dx (its initial rate is 1.030 x "
-    "16 pi^2 nu / L^2, test_sim.py), and the run adds 2 %: 1.050 at 50 x 50 with the "
-    "transport-velocity correction; the Morris operator meets the target"
+    "Monaghan's form adds a bulk viscosity (it tends to nu lap v + 2 nu grad div v in 2D, "
+    "test_sim.py), which damps the compressive part of the weakly compressible vortex: "
+    "1.050 at 50 x 50 and the default Mach number 0.1 (1.003 at Mach 0.025); the Morris "
+    "operator meets the target"
 )
 
 
@@ -125,6 +126,14 @@ def test_taylor_green_energy_decay_rate(op):
     # transport-velocity SPH (the scenario's default): 0.992 x the exact rate (Morris)
     rate = _tg_rate(50, viscous_operator=op)
     assert abs(rate - 1) < 0.02, (op, rate)
+
+
+def test_taylor_green_monaghan_within_2_percent_at_a_lower_mach_number():
+    # the bulk-viscosity part of Monaghan's form acts on the compressive part of the
+    # flow, which shrinks with the Mach number: measured 1.050 at Mach 0.1, 1.003 at
+    # 0.025 (Morris: 0.992, 0.982)
+    rate = _tg_rate(50, viscous_operator="monaghan", mach=0.025)
+    assert abs(rate - 1) < 0.02, rate
 
 
 def test_taylor_green_decay_rate_converges_with_resolution():
