@@ -149,8 +149,8 @@ def compare(sizes: dict | None = None, tg_t_end: float = 1.0, box_t_end: float =
     ``sizes`` maps ``hydrostatic``, ``taylor-green``, ``poiseuille``, ``periodic-box``,
     ``dam-break`` to a resolution or a sequence of them (defaults in
     :data:`DEFAULT_SIZES`). With ``keep_runs`` each measured row keeps its runs under
-    ``"runs"`` (scheme -> :class:`~partdiff.sim.driver.Run`), for the figures of
-    :func:`main`.
+    ``"runs"`` (scheme -> :class:`~partdiff.sim.driver.SimulationResult`), for the
+    figures of :func:`main`.
 
     >>> rows = compare({"hydrostatic": 4, "taylor-green": (10, 12), "poiseuille": 4,
     ...                 "periodic-box": 8, "dam-break": (4, 6)}, tg_t_end=0.01,
