@@ -292,6 +292,47 @@ def test_voronoi_dam_break_with_summation_density_runs_to_t_2_5():
     assert np.all(np.diff(z) >= -1e-9) and z[-1] > 2.4, z
 
 
+@functools.cache
+def _voronoi_dam_fronts(T_end=2.5):
+    """Z/a on T = 0 … T_end of the default Voronoi dam break at 40 and 80 across a."""
+    import math
+
+    from partdiff.sim.validation import front_at
+
+    a, g = 0.05715, 9.81
+    T = np.linspace(0.0, T_end, 51)
+    out = {}
+    for n in (40, 80):
+        run = pdf.simulate("dam-break", scheme="voronoi", resolution=n,
+                           t_end=T_end / math.sqrt(2 * g / a), progress=False, frames=False)
+        out[n] = front_at(run.monitors, a, g, T)
+    return out
+
+
+VORONOI_FRONT_NOT_MET = (
+    "Voronoi dam break, summation density: the fronts at 40 and 80 across a differ by "
+    "0.085 a for T <= 2.5 (target 0.08 a; the continuity density: 0.096 a)"
+)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=VORONOI_FRONT_NOT_MET, strict=True)
+def test_voronoi_dam_break_fronts_at_40_and_80_agree_within_0_08_a():
+    z = _voronoi_dam_fronts()
+    assert np.abs(z[40] - z[80]).max() < 0.08
+
+
+@pytest.mark.slow
+def test_voronoi_dam_break_fronts_at_40_and_80_measured_bound():
+    # measured max |Z(40) - Z(80)| = 0.0854 a over T <= 2.5; both fronts move out
+    # monotonically, the finer one ahead (Z/a at T = 2.5: 2.887 and 2.972; docs/results/
+    # compare-schemes.md has the figure with SPH and Martin & Moyce)
+    z = _voronoi_dam_fronts()
+    for n in (40, 80):
+        assert np.all(np.diff(z[n]) >= -1e-9) and z[n][-1] > 2.7, (n, z[n][-1])
+    assert np.abs(z[40] - z[80]).max() < 0.1
+
+
 @pytest.mark.slow
 def test_voronoi_dam_break_with_continuity_density_runs_to_t_3_and_its_front_converges():
     """The continuity density (ρ_a V_a constant) does not give a squeezed cell the jump
