@@ -63,7 +63,8 @@ impl ParticleSet<2> {
     pub fn curve_triangulation(&self) -> Result<&Triangulation> {
         try_init(&self.cells.triangulation, || {
             // an error names internal indices: report the caller's instead
-            Triangulation::new(self.curve_points())
+            // the curve points are in curve order already: no second curve sort
+            Triangulation::new_along_curve(self.curve_points())
                 .map_err(|e| Triangulation::new(&self.points).err().unwrap_or(e))
         })
     }

@@ -136,7 +136,24 @@ impl Triangulation {
     /// As [`Triangulation::new`]; [`Error::Duplicate`] only under
     /// [`DuplicatePolicy::Reject`].
     pub fn with_duplicates(points: &[[f64; 2]], policy: DuplicatePolicy) -> Result<Self> {
-        let (distinct, merged, slots) = Self::slots_along_curve(points, policy)?;
+        let (distinct, merged, slots) = Self::slots_along_curve(points, policy, false)?;
+        Ok(Self::from_slots(points, &slots, &distinct, merged))
+    }
+
+    /// [`Triangulation::new`] of points that are already in the order
+    /// [`hilbert::hilbert_order`] gives them, such as the internal labels of
+    /// [`crate::particles::ParticleSet::curve_points`]: the same triangulation, without
+    /// computing the curve a second time. The order of such points along the curve is
+    /// the identity (the curve sorts by a key that depends only on the set of positions,
+    /// ties by index, and the labels already follow it), except when the exact frame
+    /// rescales the points (coordinates beyond the frame's identity range), where the
+    /// curve of the rescaled points is computed as by [`Triangulation::new`].
+    ///
+    /// # Errors
+    /// As [`Triangulation::new`].
+    pub(crate) fn new_along_curve(points: &[[f64; 2]]) -> Result<Self> {
+        let (distinct, merged, slots) =
+            Self::slots_along_curve(points, DuplicatePolicy::Reject, true)?;
         Ok(Self::from_slots(points, &slots, &distinct, merged))
     }
 
@@ -148,7 +165,7 @@ impl Triangulation {
     /// # Errors
     /// As [`Triangulation::new`].
     pub(crate) fn along_curve(points: &[[f64; 2]]) -> Result<(Vec<u32>, Vec<[usize; 3]>)> {
-        let (order, _, slots) = Self::slots_along_curve(points, DuplicatePolicy::Reject)?;
+        let (order, _, slots) = Self::slots_along_curve(points, DuplicatePolicy::Reject, false)?;
         let triangles = slots
             .par_iter()
             .filter(|s| !s.v.contains(&GHOST))
@@ -159,9 +176,12 @@ impl Triangulation {
 
     /// Checked input, the distinct points along the curve, the merge map and the
     /// ghost-closed mesh on the distinct points (mesh vertex `k` is `points[distinct[k]]`).
+    /// `on_curve`: the points are in their order along the curve (see
+    /// [`Triangulation::new_along_curve`]).
     fn slots_along_curve(
         points: &[[f64; 2]],
         policy: DuplicatePolicy,
+        on_curve: bool,
     ) -> Result<(Vec<u32>, Vec<usize>, Vec<Slot>)> {
         check_count_and_finite(points)?;
         // Exact power-of-two rescaling: every predicate sign (and the lexicographic order
@@ -173,7 +193,14 @@ impl Triangulation {
             Cow::Owned(frame.points(points))
         };
         let points = &scaled[..];
-        let order = hilbert::hilbert_order(points);
+        let order = if on_curve && frame.is_identity() {
+            #[allow(clippy::cast_possible_truncation)] // fewer than 2^31 points (checked)
+            let identity: Vec<u32> = (0..points.len() as u32).collect();
+            debug_assert_eq!(hilbert::hilbert_order(points), identity, "not on the curve");
+            identity
+        } else {
+            hilbert::hilbert_order(points)
+        };
         let (distinct, merged) = deduplicate(points, order, policy)?;
         // Vertex k of the mesh is the k-th point along the curve: neighbours in the
         // mesh are neighbours in memory.

@@ -724,3 +724,59 @@ fn unresolvable_coordinates_are_rejected_and_not_certified() {
     let msg = t.sanity_check().unwrap_err();
     assert!(msg.contains("cannot be verified"), "{msg}");
 }
+
+/// Points relabelled along their own curve are in curve order: the curve of the
+/// relabelled points is the identity, and the triangulation that skips it
+/// (`new_along_curve`) equals `Triangulation::new` of the same points, on random
+/// clouds, grids, a dense cluster (cells refined recursively), a set with many points
+/// per grid cell, tiny and huge scales (a rescaling frame: the curve is computed) and
+/// a set with a duplicate (the same error).
+#[test]
+fn triangulation_along_the_curve_equals_a_fresh_one() {
+    let mut rng = SmallRng::seed_from_u64(SEED + 77);
+    let mut sets: Vec<Vec<[f64; 2]>> = vec![
+        random_cloud(3000, SEED + 1),
+        grid(40, 37, [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]),
+        grid(30, 30, [0.5, 0.25], [0.01, 0.003], [-0.002, 0.01]),
+    ];
+    // a cluster of 500 points inside one cell of the 2^16 grid of a unit cloud, with
+    // sub-clusters: runs refined at several depths, and coordinate ties
+    let mut c = random_cloud(500, SEED + 2);
+    for (k, p) in c.iter_mut().enumerate() {
+        let s = if k % 3 == 0 { 1e-9 } else { 1e-6 };
+        *p = [0.3 + s * p[0], 0.6 + s * p[1]];
+    }
+    c.extend(random_cloud(500, SEED + 3));
+    c.push([0.3, 0.7]);
+    c.push([0.3, 0.71]);
+    sets.push(c);
+    for scale in [1e-200, 1e200] {
+        sets.push(
+            random_cloud(400, SEED + 4)
+                .iter()
+                .map(|p| [scale * p[0], scale * p[1]])
+                .collect(),
+        );
+    }
+    for pts in &mut sets {
+        pts.shuffle(&mut rng);
+        let order = hilbert::hilbert_order(pts);
+        let curve: Vec<[f64; 2]> = order.iter().map(|&i| pts[i as usize]).collect();
+        let again = hilbert::hilbert_order(&curve);
+        assert!(again.iter().enumerate().all(|(i, &k)| k as usize == i));
+        let want = Triangulation::new(&curve).unwrap();
+        let got = Triangulation::new_along_curve(&curve).unwrap();
+        assert_eq!(got.triangles, want.triangles);
+        assert_eq!(got.neighbors, want.neighbors);
+        assert_eq!(got.hull, want.hull);
+        assert_eq!(got.merged, want.merged);
+    }
+    let mut dup = random_cloud(200, SEED + 5);
+    dup[150] = dup[20];
+    let order = hilbert::hilbert_order(&dup);
+    let curve: Vec<[f64; 2]> = order.iter().map(|&i| dup[i as usize]).collect();
+    assert_eq!(
+        Triangulation::new_along_curve(&curve).unwrap_err(),
+        Triangulation::new(&curve).unwrap_err()
+    );
+}
