@@ -42,9 +42,9 @@ def dam_breaks():
 
 
 DAM_BREAK_NOT_MET = (
-    "the surge front (the largest x of any fluid particle) is still converging at 80 "
-    "particles across the column: max |Z40 - Z80| = 0.10 a for T <= 2.5 (|Z20 - Z40| = "
-    "0.14 a); the 0.05 a target needs a finer resolution or a smoother front measure"
+    "at the default alpha = 0.1 the artificial viscosity alpha c0 h / 8 halves with h, so "
+    "40 and 80 across solve different flows: max |Z40 - Z80| = 0.10 a for T <= 2.5 "
+    "(|Z20 - Z40| = 0.14 a); at a fixed alpha h they agree within 0.038 a (next test)"
 )
 
 
@@ -65,6 +65,19 @@ def test_dam_break_front_converges_with_resolution_measured_bound(dam_breaks):
     d1 = np.abs(z[20] - z[40]).max()
     d2 = np.abs(z[40] - z[80]).max()
     assert d2 < d1 and d2 < 0.15, (d1, d2)
+
+
+def test_dam_break_front_converges_at_a_fixed_artificial_viscosity(dam_breaks):
+    """With α·h fixed (α = 0.1 at 40 across, 0.2 at 80) both runs have the same
+    artificial viscosity α c₀ h/8 and the fronts agree within 0.05 a: measured 0.038 a
+    for T ≤ 2.5 (0.099 a at the default α = 0.1 for both)."""
+    a, g = 0.05715, 9.81
+    T = np.linspace(0.0, 2.5, 51)
+    fine = pdf.simulate("dam-break", resolution=80, alpha=0.2, t_end=2.5 / math.sqrt(2 * g / a),
+                        progress=False, frames=False)
+    z40 = front_at(dam_breaks[40].monitors, a, g, T)
+    z80 = front_at(fine.monitors, a, g, T)
+    assert np.abs(z40 - z80).max() < 0.05, np.abs(z40 - z80).max()
 
 
 def test_dam_break_front_leads_the_experiment_by_the_known_wcsph_gap(dam_breaks):
