@@ -310,8 +310,10 @@ def _voronoi_dam_fronts(T_end=2.5):
 
 
 VORONOI_FRONT_NOT_MET = (
-    "Voronoi dam break, summation density: the fronts at 40 and 80 across a differ by "
-    "0.085 a for T <= 2.5 (target 0.08 a; the continuity density: 0.096 a)"
+    "Voronoi dam break, summation density, the default alpha = 0.1 at both resolutions: "
+    "the fronts at 40 and 80 across a differ by 0.085 a for T <= 2.5 (target 0.08 a); the "
+    "artificial viscosity alpha c0 h / 8 halves with h, and at a fixed alpha h they agree "
+    "within 0.026 a (next test)"
 )
 
 
@@ -320,6 +322,23 @@ VORONOI_FRONT_NOT_MET = (
 def test_voronoi_dam_break_fronts_at_40_and_80_agree_within_0_08_a():
     z = _voronoi_dam_fronts()
     assert np.abs(z[40] - z[80]).max() < 0.08
+
+
+@pytest.mark.slow
+def test_voronoi_dam_break_front_converges_at_a_fixed_artificial_viscosity():
+    """As for SPH, the artificial viscosity α c₀ h/8 halves with h at a fixed α; with
+    α·h fixed (α = 0.1 at 40 across, 0.2 at 80) the fronts agree within 0.08 a:
+    measured 0.026 a for T ≤ 2.5 (0.085 a at α = 0.1 for both)."""
+    import math
+
+    from partdiff.sim.validation import front_at
+
+    a, g = 0.05715, 9.81
+    T = np.linspace(0.0, 2.5, 51)
+    fine = pdf.simulate("dam-break", scheme="voronoi", resolution=80, alpha=0.2,
+                        t_end=2.5 / math.sqrt(2 * g / a), progress=False, frames=False)
+    d = np.abs(_voronoi_dam_fronts()[40] - front_at(fine.monitors, a, g, T)).max()
+    assert d < 0.08, d
 
 
 @pytest.mark.slow
