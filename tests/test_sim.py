@@ -301,7 +301,8 @@ def test_mach_sets_the_sound_speed_and_is_checked(name):
     # the default is bit for bit 10 x the speed scale; c0 scales as 1/mach
     assert make(12, mach=0.1).c0 == base.c0
     assert make(12, mach=0.025).c0 == pytest.approx(4.0 * base.c0, rel=1e-15)
-    for bad in (0.0, -0.1, 0.11, float("nan")):
+    assert make(12, mach=np.float32(0.05)).c0 == pytest.approx(2.0 * base.c0, rel=1e-7)
+    for bad in (0.0, -0.1, 0.11, float("nan"), "fast", None):
         with pytest.raises(ValueError, match="mach must be in"):
             make(12, mach=bad)
 

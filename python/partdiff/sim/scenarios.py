@@ -159,13 +159,17 @@ def _check_resolution(resolution, least: int = 4, why: str = "") -> int:
 def _sound_speed(speed: float, mach: float) -> float:
     """c₀ = ``speed`` / ``mach``; the weakly compressible model needs ``0 < mach ≤ 0.1``
     (c₀ at least 10 × the flow's speed scale, docs/definitions.md §5)."""
-    if not (isinstance(mach, (int, float)) and math.isfinite(mach) and 0.0 < mach <= 0.1):
+    try:
+        m = float(mach)
+    except (TypeError, ValueError):
+        m = math.nan
+    if not (math.isfinite(m) and 0.0 < m <= 0.1):
         raise ValueError(
             f"mach must be in (0, 0.1] (c0 at least 10 x the flow's speed scale), got {mach!r}"
         )
     # speed × (1/mach), not speed / mach: 1/0.1 rounds to exactly 10, so the default is
     # bit for bit 10 × speed
-    return speed * (1.0 / float(mach))
+    return speed * (1.0 / m)
 
 
 def _tank_setup(name, fluid, nx_tank, ny_tank, dx, hf, kernel, rho0, c0, g, depth, **kw):
