@@ -120,32 +120,54 @@ impl Relabel {
     ) -> Csr {
         let n = self.len();
         assert_eq!(indptr.len(), n + 1, "parts_to_user: shape mismatch");
+        self.rows_to_user(
+            |i| {
+                let (s, e) = (indptr[i], indptr[i + 1]);
+                (&indices[s..e], &data[s..e])
+            },
+            empty,
+        )
+    }
+
+    /// [`Relabel::parts_to_user`] of the square matrix whose internal row `i` is
+    /// `row(i)` (columns of any [`Label`] type, values), e.g. rows kept in the pieces
+    /// they were computed in: no flat copy of the matrix is needed first.
+    ///
+    /// # Panics
+    /// If the mask does not have one entry per node.
+    #[must_use]
+    pub(crate) fn rows_to_user<'a, T, F>(&self, row: F, empty: Option<&[bool]>) -> Csr
+    where
+        T: Label + 'a,
+        F: Fn(usize) -> (&'a [T], &'a [f64]) + Sync,
+    {
+        let n = self.len();
         assert!(
             empty.is_none_or(|e| e.len() == n),
-            "parts_to_user: mask length"
+            "rows_to_user: mask length"
         );
-        // Source range of every user row: independent random reads, so many are in
-        // flight at once; the copy below then reads each source row without a dependent
-        // lookup first.
-        let src: Vec<(usize, usize)> = self
+        // Length of every user row: independent random reads, so many are in flight at
+        // once; the copy below then reads each source row without a dependent lookup.
+        let lens: Vec<usize> = self
             .rank
             .par_iter()
             .enumerate()
             .map(|(u, &i)| {
                 if empty.is_some_and(|e| e[u]) {
-                    (indptr[i], indptr[i])
+                    0
                 } else {
-                    (indptr[i], indptr[i + 1])
+                    row(i).0.len()
                 }
             })
             .collect();
         let mut out_ptr = Vec::with_capacity(n + 1);
         out_ptr.push(0usize);
         let mut acc = 0;
-        for &(s, e) in &src {
-            acc += e - s;
+        for &l in &lens {
+            acc += l;
             out_ptr.push(acc);
         }
+        drop(lens);
         let mut out_idx = vec![0usize; acc];
         let mut out_val = vec![0.0f64; acc];
         let bounds: Vec<usize> = (0..=n.div_ceil(ROW_CHUNK))
@@ -165,22 +187,25 @@ impl Relabel {
                     // independent, so their cache misses overlap instead of queueing
                     // behind each row's work.
                     let mut touch = 0usize;
-                    for &(s, e) in &src[b0..b1] {
-                        if s < e {
-                            touch ^= self.order[indices[s]] ^ data[s].to_bits() as usize;
+                    for u in b0..b1 {
+                        if out_ptr[u + 1] > out_ptr[u] {
+                            let (cols, vals) = row(self.rank[u]);
+                            touch ^= self.order[cols[0].ix()] ^ vals[0].to_bits() as usize;
                         }
                     }
                     std::hint::black_box(touch);
                     for u in b0..b1 {
-                        let (s, e) = src[u];
+                        let len = out_ptr[u + 1] - out_ptr[u];
+                        if len == 0 {
+                            continue;
+                        }
+                        let (sc, sv) = row(self.rank[u]);
                         let o = out_ptr[u] - base;
-                        let (cols, vals) = (&mut ci[o..o + e - s], &mut cd[o..o + e - s]);
-                        for ((c, v), (&sc, &sv)) in cols
-                            .iter_mut()
-                            .zip(vals.iter_mut())
-                            .zip(indices[s..e].iter().zip(&data[s..e]))
+                        let (cols, vals) = (&mut ci[o..o + len], &mut cd[o..o + len]);
+                        for ((c, v), (&sc, &sv)) in
+                            cols.iter_mut().zip(vals.iter_mut()).zip(sc.iter().zip(sv))
                         {
-                            *c = self.order[sc];
+                            *c = self.order[sc.ix()];
                             *v = sv;
                         }
                         sort_pairs(cols, vals, &mut scratch);
@@ -194,6 +219,26 @@ impl Relabel {
             indices: out_idx,
             data: out_val,
         }
+    }
+}
+
+/// A node label stored as `u32` (compact) or `usize`.
+pub(crate) trait Label: Copy + Send + Sync {
+    /// The label as an index.
+    fn ix(self) -> usize;
+}
+
+impl Label for usize {
+    #[inline]
+    fn ix(self) -> usize {
+        self
+    }
+}
+
+impl Label for u32 {
+    #[inline]
+    fn ix(self) -> usize {
+        self as usize
     }
 }
 
@@ -247,6 +292,56 @@ mod tests {
             let (cols, _) = b.row(u);
             assert!(cols.windows(2).all(|w| w[0] < w[1]));
         }
+    }
+
+    #[test]
+    fn rows_in_pieces_with_u32_columns_equal_the_flat_matrix() {
+        // a 50 x 50 matrix with rows of 0..=30 entries, kept in pieces of 7 rows with u32
+        // columns (as the SME-Galerkin assembly keeps them), against the flat CSR
+        let n = 50;
+        let trip: Vec<(usize, usize, f64)> = (0..n)
+            .flat_map(|i| (0..(i * 7) % 31).map(move |k| (i, (k * 13 + i) % n, (i * n + k) as f64)))
+            .collect();
+        let a = Csr::from_triplets(n, n, &trip);
+        let pieces: Vec<(Vec<usize>, Vec<u32>, Vec<f64>)> = (0..n.div_ceil(7))
+            .map(|c| {
+                let (lo, hi) = (c * 7, ((c + 1) * 7).min(n));
+                let mut ptr = vec![0];
+                let (mut cols, mut vals) = (Vec::new(), Vec::new());
+                for i in lo..hi {
+                    let (ci, vi) = a.row(i);
+                    cols.extend(ci.iter().map(|&j| j as u32));
+                    vals.extend_from_slice(vi);
+                    ptr.push(cols.len());
+                }
+                (ptr, cols, vals)
+            })
+            .collect();
+        let r = Relabel::from_order((0..n).map(|i| (i * 17 + 3) % n).collect());
+        let mut empty = vec![false; n];
+        empty[4] = true;
+        empty[31] = true;
+        let got = r.rows_to_user(
+            |i| {
+                let (ptr, cols, vals) = &pieces[i / 7];
+                let (s, e) = (ptr[i % 7], ptr[i % 7 + 1]);
+                (&cols[s..e], &vals[s..e])
+            },
+            Some(&empty),
+        );
+        // the definition: out[order[i], order[j]] = a[i, j], rows masked empty, sorted
+        let (da, db) = (a.to_dense(), got.to_dense());
+        for i in 0..n {
+            for j in 0..n {
+                let (u, v) = (r.user(i), r.user(j));
+                let want = if empty[u] { 0.0 } else { da[i * n + j] };
+                assert_eq!(db[u * n + v], want, "({i}, {j})");
+            }
+        }
+        for u in 0..n {
+            assert!(got.row(u).0.windows(2).all(|w| w[0] < w[1]));
+        }
+        assert!(got.nnz() > 400);
     }
 
     #[test]

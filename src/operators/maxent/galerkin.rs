@@ -17,6 +17,13 @@
 //! entries a row touches lie close together in memory; `K` is relabelled to the caller's
 //! labels (rows sorted) in one pass at the end.
 //!
+//! Memory: `K` has ~280 entries per row against ~54 for `G`, so its copies dominate, and
+//! every fresh 4 KB page costs a fault (several µs each on a virtual machine: at
+//! 3·10⁵ particles they took a third of the run). The rows stay in the chunks they are computed in (`u32` columns)
+//! and go straight to the caller's labels ([`Relabel::rows_to_user`]), with no flat copy
+//! in between; the shape functions are freed once copied into `G`, and `G` and its
+//! transpose before that last pass.
+//!
 //! Exact symmetry: the term for `(a, b)` is `w_q · Σ_i x_i y_i` with `x = G[q,a]`,
 //! `y = G[q,b]`; products commute exactly, so it equals the term for `(b, a)`, and both
 //! entries sum the same `q` in the same (increasing) order. `K = Kᵀ` bit for bit, with no
@@ -27,7 +34,7 @@
 
 use rayon::prelude::*;
 
-use super::{from_particles, Derivs, MaxEntParams, Method, NodeReport, Status};
+use super::{from_particles, Derivs, MaxEntParams, Method, NodeReport, ShapeFunctions, Status};
 use crate::linalg::sparse::{split_at_bounds, Csr};
 use crate::operators::fem::Mesh;
 use crate::particles::relabel::Relabel;
@@ -141,6 +148,12 @@ pub fn galerkin_laplacian<const D: usize>(
     let sf = from_particles(set, None, &params, Derivs::Gradient)?;
     // K_ab / m_a = Σ_q w_q ∇s_a·∇s_b / m_a scales as 1/h², as a Laplacian does
     super::engine::check_scales(&sf.h, None, super::engine::LAPLACIAN_ONLY)?;
+    let ShapeFunctions {
+        values,
+        gradient,
+        report,
+        ..
+    } = sf;
     let owned;
     let w: &[f64] = match weights {
         Some(w) => w,
@@ -151,8 +164,8 @@ pub fn galerkin_laplacian<const D: usize>(
     };
     let tree = set.tree()?;
     let relabel = Relabel::from_order(tree.leaf_order().to_vec());
-    let grads = sf.gradient.as_ref().expect("gradient requested");
-    let (stiffness, mass) = assemble::<D>(&sf.values, grads, &sf.report, w, &relabel);
+    let grads = gradient.expect("gradient requested");
+    let (stiffness, mass) = assemble::<D>(values, grads, &report, w, &relabel);
     let rows: Vec<usize> = at.map_or_else(|| (0..n).collect(), <[usize]>::to_vec);
     let failed: Vec<usize> = rows
         .iter()
@@ -209,7 +222,7 @@ pub fn galerkin_laplacian<const D: usize>(
         mass,
         rows,
         failed,
-        quadrature: sf.report,
+        quadrature: report,
     })
 }
 
@@ -223,8 +236,8 @@ struct Rows<const D: usize> {
 
 /// `K` (caller labels, rows sorted) and `m` from the shape functions at every particle.
 fn assemble<const D: usize>(
-    values: &Csr,
-    grads: &[Csr; D],
+    values: Csr,
+    grads: [Csr; D],
     report: &NodeReport,
     w: &[f64],
     relabel: &Relabel,
@@ -287,6 +300,8 @@ fn assemble<const D: usize>(
                 }
             });
     }
+    // the shape functions are in g now: free them before the product's memory is touched
+    drop((values, grads));
     // the transpose: for every column a, the rows q (increasing) and the entries
     let mut t_ptr = vec![0usize; n + 1];
     for &a in &g.cols {
@@ -318,14 +333,16 @@ fn assemble<const D: usize>(
                 .sum()
         })
         .collect();
-    // K rows by Gustavson with a dense accumulator (leaf labels)
-    let row_parts: Vec<(Vec<usize>, Vec<usize>, Vec<f64>)> = (0..n.div_ceil(ROW_CHUNK))
+    // K rows by Gustavson with a dense accumulator (leaf labels), kept in the chunks they
+    // are computed in: per chunk the row offsets, columns (u32) and values
+    let parts: Vec<(Vec<usize>, Vec<u32>, Vec<f64>)> = (0..n.div_ceil(ROW_CHUNK))
         .into_par_iter()
         .map_init(
             || (vec![0.0f64; n], vec![u32::MAX; n], Vec::<u32>::new()),
             |(acc, mark, touched), c| {
                 let (lo, hi) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(n));
-                let mut lens = Vec::with_capacity(hi - lo);
+                let mut ptr = Vec::with_capacity(hi - lo + 1);
+                ptr.push(0);
                 let mut cols = Vec::new();
                 let mut vals = Vec::new();
                 for a in lo..hi {
@@ -349,28 +366,23 @@ fn assemble<const D: usize>(
                             acc[b] += wqa * dot;
                         }
                     }
-                    lens.push(touched.len());
-                    for &b in touched.iter() {
-                        cols.push(b as usize);
-                        vals.push(-acc[b as usize]);
-                    }
+                    cols.extend_from_slice(touched);
+                    vals.extend(touched.iter().map(|&b| -acc[b as usize]));
+                    ptr.push(cols.len());
                 }
-                (lens, cols, vals)
+                (ptr, cols, vals)
             },
         )
         .collect();
-    let mut k_ptr = Vec::with_capacity(n + 1);
-    k_ptr.push(0usize);
-    let total: usize = row_parts.iter().map(|p| p.1.len()).sum();
-    let mut k_idx = Vec::with_capacity(total);
-    let mut k_val = Vec::with_capacity(total);
-    for (lens, cols, vals) in row_parts {
-        for l in lens {
-            k_ptr.push(k_ptr.last().copied().unwrap_or(0) + l);
-        }
-        k_idx.extend_from_slice(&cols);
-        k_val.extend_from_slice(&vals);
-    }
-    let k = relabel.parts_to_user(&k_ptr, &k_idx, &k_val, None);
+    drop((g, t_row, t_ent, wi));
+    let k = relabel.rows_to_user(
+        |i| {
+            let (ptr, cols, vals) = &parts[i / ROW_CHUNK];
+            let (s, e) = (ptr[i % ROW_CHUNK], ptr[i % ROW_CHUNK + 1]);
+            (&cols[s..e], &vals[s..e])
+        },
+        None,
+    );
+    drop(parts);
     (k, relabel.scatter(&mass_in))
 }
