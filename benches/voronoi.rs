@@ -8,13 +8,15 @@
 //! the triangles alone (`dual_box_random`); and, on one thread at 10⁶ random points, the
 //! Delaunay triangulation alone against the triangulation plus its box dual
 //! (`dual_cost/delaunay`, `dual_cost/delaunay + box dual`: the dual's cost is their
-//! difference, the price the Voronoi simulation pays every step).
+//! difference), and the same two on the points along the Hilbert curve (`…, curve
+//! order`), the labels a particle set builds its operators on.
 
 use std::hint::black_box;
 
 use _core::geometry::delaunay::Triangulation;
 use _core::geometry::voronoi::{Dual, Rect};
 use _core::operators::voronoi as voronoi_ops;
+use _core::particles::{Domain, ParticleSet};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
@@ -144,6 +146,29 @@ fn bench_dual_cost(c: &mut Criterion) {
             });
         });
     });
+    // the same points along the Hilbert curve, the labels a particle set works on (its
+    // operators triangulate and build the dual there, then relabel): the edge list is
+    // written in spatial order
+    let set = ParticleSet::new(
+        pts.clone(),
+        Some(Domain::closed([0.0; 2], [1.0; 2]).unwrap()),
+    )
+    .expect("a particle set");
+    let curve = set.curve_points().to_vec();
+    g.bench_function(BenchmarkId::new("delaunay, curve order", n), |b| {
+        one.install(|| b.iter(|| Triangulation::new(black_box(&curve)).unwrap()));
+    });
+    g.bench_function(
+        BenchmarkId::new("delaunay + box dual, curve order", n),
+        |b| {
+            one.install(|| {
+                b.iter(|| {
+                    let tri = Triangulation::new(black_box(&curve)).unwrap();
+                    Dual::from_triangulation(&tri, unit).unwrap()
+                });
+            });
+        },
+    );
     g.finish();
 }
 
