@@ -146,28 +146,28 @@ impl Relabel {
             empty.is_none_or(|e| e.len() == n),
             "rows_to_user: mask length"
         );
-        // Length of every user row: independent random reads, so many are in flight at
-        // once; the copy below then reads each source row without a dependent lookup.
-        let lens: Vec<usize> = self
+        // The source row of every user row: independent random reads, so many are in
+        // flight at once; the copy below then reads each source row without a dependent
+        // lookup first.
+        let src: Vec<(&[T], &[f64])> = self
             .rank
             .par_iter()
             .enumerate()
             .map(|(u, &i)| {
                 if empty.is_some_and(|e| e[u]) {
-                    0
+                    (&[][..], &[][..])
                 } else {
-                    row(i).0.len()
+                    row(i)
                 }
             })
             .collect();
         let mut out_ptr = Vec::with_capacity(n + 1);
         out_ptr.push(0usize);
         let mut acc = 0;
-        for &l in &lens {
-            acc += l;
+        for (cols, _) in &src {
+            acc += cols.len();
             out_ptr.push(acc);
         }
-        drop(lens);
         let mut out_idx = vec![0usize; acc];
         let mut out_val = vec![0.0f64; acc];
         let bounds: Vec<usize> = (0..=n.div_ceil(ROW_CHUNK))
@@ -187,19 +187,18 @@ impl Relabel {
                     // independent, so their cache misses overlap instead of queueing
                     // behind each row's work.
                     let mut touch = 0usize;
-                    for u in b0..b1 {
-                        if out_ptr[u + 1] > out_ptr[u] {
-                            let (cols, vals) = row(self.rank[u]);
-                            touch ^= self.order[cols[0].ix()] ^ vals[0].to_bits() as usize;
+                    for &(cols, vals) in &src[b0..b1] {
+                        if let (Some(c), Some(v)) = (cols.first(), vals.first()) {
+                            touch ^= self.order[c.ix()] ^ v.to_bits() as usize;
                         }
                     }
                     std::hint::black_box(touch);
                     for u in b0..b1 {
-                        let len = out_ptr[u + 1] - out_ptr[u];
+                        let (sc, sv) = src[u];
+                        let len = sc.len();
                         if len == 0 {
                             continue;
                         }
-                        let (sc, sv) = row(self.rank[u]);
                         let o = out_ptr[u] - base;
                         let (cols, vals) = (&mut ci[o..o + len], &mut cd[o..o + len]);
                         for ((c, v), (&sc, &sv)) in

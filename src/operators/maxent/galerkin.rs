@@ -18,11 +18,11 @@
 //! labels (rows sorted) in one pass at the end.
 //!
 //! Memory: `K` has ~280 entries per row against ~54 for `G`, so its copies dominate, and
-//! every fresh 4 KB page costs a fault (several µs each on a virtual machine: at
-//! 3·10⁵ particles they took a third of the run). The rows stay in the chunks they are computed in (`u32` columns)
-//! and go straight to the caller's labels ([`Relabel::rows_to_user`]), with no flat copy
-//! in between; the shape functions are freed once copied into `G`, and `G` and its
-//! transpose before that last pass.
+//! every fresh 4 KB page costs a fault (several µs each on a virtual machine: at 3·10⁵
+//! particles they took a third of the run). The rows stay in the chunks they are
+//! computed in (`u32` columns) and go straight to the caller's labels
+//! ([`Relabel::rows_to_user`]), with no flat copy in between; the shape functions are
+//! freed once copied into `G`, and `G` and its transpose before that last pass.
 //!
 //! Exact symmetry: the term for `(a, b)` is `w_q · Σ_i x_i y_i` with `x = G[q,a]`,
 //! `y = G[q,b]`; products commute exactly, so it equals the term for `(b, a)`, and both
