@@ -13,6 +13,7 @@
 
 use rayon::prelude::*;
 
+use crate::geometry::kdtree::NeighbourIndex;
 use crate::linalg::sparse::{split_at_bounds, Csr};
 
 /// Rows per parallel work item of [`Relabel::csr_to_user`].
@@ -130,7 +131,7 @@ impl Relabel {
     }
 
     /// [`Relabel::parts_to_user`] of the square matrix whose internal row `i` is
-    /// `row(i)` (columns of any [`Label`] type, values), e.g. rows kept in the pieces
+    /// `row(i)` (columns of any [`NeighbourIndex`] type, values), e.g. rows kept in the pieces
     /// they were computed in: no flat copy of the matrix is needed first.
     ///
     /// # Panics
@@ -138,7 +139,7 @@ impl Relabel {
     #[must_use]
     pub(crate) fn rows_to_user<'a, T, F>(&self, row: F, empty: Option<&[bool]>) -> Csr
     where
-        T: Label + 'a,
+        T: NeighbourIndex + 'a,
         F: Fn(usize) -> (&'a [T], &'a [f64]) + Sync,
     {
         let n = self.len();
@@ -189,7 +190,7 @@ impl Relabel {
                     let mut touch = 0usize;
                     for &(cols, vals) in &src[b0..b1] {
                         if let (Some(c), Some(v)) = (cols.first(), vals.first()) {
-                            touch ^= self.order[c.ix()] ^ v.to_bits() as usize;
+                            touch ^= self.order[c.to_index()] ^ v.to_bits() as usize;
                         }
                     }
                     std::hint::black_box(touch);
@@ -204,7 +205,7 @@ impl Relabel {
                         for ((c, v), (&sc, &sv)) in
                             cols.iter_mut().zip(vals.iter_mut()).zip(sc.iter().zip(sv))
                         {
-                            *c = self.order[sc.ix()];
+                            *c = self.order[sc.to_index()];
                             *v = sv;
                         }
                         sort_pairs(cols, vals, &mut scratch);
@@ -218,26 +219,6 @@ impl Relabel {
             indices: out_idx,
             data: out_val,
         }
-    }
-}
-
-/// A node label stored as `u32` (compact) or `usize`.
-pub(crate) trait Label: Copy + Send + Sync {
-    /// The label as an index.
-    fn ix(self) -> usize;
-}
-
-impl Label for usize {
-    #[inline]
-    fn ix(self) -> usize {
-        self
-    }
-}
-
-impl Label for u32 {
-    #[inline]
-    fn ix(self) -> usize {
-        self as usize
     }
 }
 

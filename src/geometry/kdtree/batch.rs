@@ -507,6 +507,8 @@ pub trait NeighbourIndex: Copy + Default + Ord + Send + Sync {
     const MAX_LEN: usize;
     /// `i < MAX_LEN` as this type.
     fn from_index(i: usize) -> Self;
+    /// The index this value holds.
+    fn to_index(self) -> usize;
 }
 
 impl NeighbourIndex for usize {
@@ -515,6 +517,10 @@ impl NeighbourIndex for usize {
     fn from_index(i: usize) -> Self {
         i
     }
+    #[inline]
+    fn to_index(self) -> usize {
+        self
+    }
 }
 
 impl NeighbourIndex for u32 {
@@ -522,6 +528,10 @@ impl NeighbourIndex for u32 {
     #[inline]
     fn from_index(i: usize) -> Self {
         u32::try_from(i).unwrap_or(u32::MAX)
+    }
+    #[inline]
+    fn to_index(self) -> usize {
+        self as usize
     }
 }
 
