@@ -62,6 +62,11 @@ pub(crate) struct Rows<'a, const D: usize> {
     pub order: Option<&'a [usize]>,
     /// The node each row stands for (reported, and named by errors).
     pub nodes: Vec<usize>,
+    /// `points` are the rows' own neighbourhoods side by side ([`from_offsets`]), not
+    /// one cloud: a node outside the hull of its neighbours is [`Surround::NotInside`]
+    /// without a look at the hull of `points`, and gets no retries (with no other
+    /// neighbourhood to try, no gap surrounds it).
+    pub local: bool,
 }
 
 /// Outcome of one row, before the rows are put back in order.
@@ -215,6 +220,7 @@ where
         match strictly_inside(xb, nbrs.iter().map(|&a| pts[a as usize])) {
             None => Surround::Unknown,
             Some(true) => Surround::Inside,
+            Some(false) if self.rows.local => Surround::NotInside,
             Some(false) => {
                 let hull = self.hull.get_or_init(|| CloudHull::new(pts));
                 match hull.on_boundary(xb) {
@@ -296,8 +302,9 @@ where
         let failed_first = k0.is_none();
         if failed_first {
             let s = self.surround(nb0, &xb);
-            if s == Surround::OnHull {
-                // no neighbourhood surrounds a point on the hull of the cloud
+            if s == Surround::OnHull || (rows.local && s == Surround::NotInside) {
+                // no neighbourhood surrounds a point on the hull of the cloud, and no gap
+                // helps a point outside the hull of its only neighbourhood
                 let mut rec = record(first.status, &first, (1.0, 1.0), base, 1.0, f64::NAN);
                 rec.surround = s;
                 push_row(out, r, &[], &[], rec);
@@ -706,13 +713,7 @@ pub(crate) fn from_lists<const D: usize>(
             h.len()
         )));
     }
-    if let Some(b) = h.iter().position(|&v| !(v.is_finite() && v > 0.0)) {
-        return Err(Error::InvalidInput(format!(
-            "h must be finite and > 0; h[{b}] = {} (coincident particles?)",
-            h[b]
-        )));
-    }
-    check_scales(h, None, want)?;
+    check_h(h, " (coincident particles?)", want)?;
     // rows sorted (the summation order), u32 like the particle-set lists
     let mut idx: Vec<u32> = nbr_indices.iter().map(|&j| j as u32).collect();
     for b in 0..at.len() {
@@ -735,6 +736,69 @@ pub(crate) fn from_lists<const D: usize>(
         cutoff: f64::NAN,
         order: None,
         nodes: (0..at.len()).collect(),
+        local: false,
+    };
+    run(&rows, params, want)
+}
+
+/// Given length scales: finite and positive (`hint` ends the message), within the range
+/// of [`check_scales`].
+fn check_h(h: &[f64], hint: &str, want: Output) -> Result<()> {
+    if let Some(b) = h.iter().position(|&v| !(v.is_finite() && v > 0.0)) {
+        return Err(Error::InvalidInput(format!(
+            "h must be finite and > 0; h[{b}] = {}{hint}",
+            h[b]
+        )));
+    }
+    check_scales(h, None, want)
+}
+
+/// Max-ent rows at the origin from neighbourhoods given as offsets (see
+/// [`super::laplacian_from_offsets`]): row `r` is built from the neighbours at
+/// `offsets[indptr[r]..indptr[r + 1]]`, and the columns of the result index `offsets`.
+pub(crate) fn from_offsets<const D: usize>(
+    offsets: &[[f64; D]],
+    indptr: &[usize],
+    h: &[f64],
+    params: &MaxEntParams,
+    want: Output,
+) -> Result<(Vec<Csr>, NodeReport)> {
+    crate::error::check_finite(offsets)?;
+    params.validate::<D>()?;
+    let m = h.len();
+    if offsets.len() > u32::MAX as usize {
+        return Err(Error::InvalidInput(format!(
+            "too many neighbour offsets for max-ent: {}",
+            offsets.len()
+        )));
+    }
+    if indptr.len() != m + 1
+        || indptr[0] != 0
+        || indptr.windows(2).any(|w| w[0] > w[1])
+        || indptr[m] != offsets.len()
+    {
+        return Err(Error::InvalidInput(format!(
+            "indptr must have length len(h) + 1 = {}, start at 0, be non-decreasing and end \
+             at len(offsets) = {}",
+            m + 1,
+            offsets.len()
+        )));
+    }
+    check_h(h, "", want)?;
+    // offsets.len() < 2^32, checked above
+    let idx: Vec<u32> = (0..offsets.len() as u32).collect();
+    let centres = vec![[0.0; D]; m];
+    let rows = Rows {
+        points: offsets,
+        centres: &centres,
+        h,
+        indptr,
+        indices: &idx,
+        tree: None,
+        cutoff: f64::NAN,
+        order: None,
+        nodes: (0..m).collect(),
+        local: true,
     };
     run(&rows, params, want)
 }
@@ -879,6 +943,7 @@ pub(crate) fn from_set<const D: usize>(
         cutoff: params.cutoff,
         order: Some(&order),
         nodes: at.map_or_else(|| (0..n).collect(), <[usize]>::to_vec),
+        local: false,
     };
     let (mats, report) = run(&rows, params, want)?;
     Ok((mats, h, report))

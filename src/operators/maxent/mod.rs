@@ -712,6 +712,45 @@ pub fn laplacian<const D: usize>(
     })
 }
 
+/// The max-ent Laplacian at the origin of each of `h.len()` neighbourhoods given as
+/// offsets: row `r` is built from the particles at `offsets[indptr[r]..indptr[r + 1]]`
+/// relative to its evaluation point (include the node itself as `[0; D]` if it is a
+/// particle), with length scale `h[r]`; the columns of the matrix index `offsets`, and
+/// row `r`'s entries follow its offsets in order. For neighbourhoods a caller already
+/// has as separations, e.g. minimum-image ones in a periodic box, rebuilt every step of
+/// a simulation. The adaptive gap and the re-solves of ill-conditioned nodes run on the
+/// given neighbourhoods (no widening); a node outside the hull of its neighbours gets an
+/// empty row and [`Surround::NotInside`] at once.
+///
+/// # Errors
+/// [`Error::InvalidInput`] / [`Error::NonFinite`] for malformed input. Nodes without a
+/// solution are *not* errors: see `report.status`.
+///
+/// # Example
+/// ```
+/// use _core::operators::maxent::{laplacian_from_offsets, MaxEntParams};
+/// // a 5 × 5 lattice around the origin: the Laplacian of x² + y² is 4
+/// let y: Vec<[f64; 2]> = (0..25).map(|k| [f64::from(k % 5) - 2.0, f64::from(k / 5) - 2.0]).collect();
+/// let op = laplacian_from_offsets(&y, &[0, 25], &[1.5], &MaxEntParams::default()).unwrap();
+/// let (cols, l) = op.matrix.row(0);
+/// let lap: f64 = cols.iter().zip(l).map(|(&k, &w)| w * (y[k][0] * y[k][0] + y[k][1] * y[k][1])).sum();
+/// assert!((lap - 4.0).abs() < 1e-10);
+/// ```
+pub fn laplacian_from_offsets<const D: usize>(
+    offsets: &[[f64; D]],
+    indptr: &[usize],
+    h: &[f64],
+    params: &MaxEntParams,
+) -> Result<LaplacianOperator> {
+    let (mut mats, report) =
+        engine::from_offsets(offsets, indptr, h, params, engine::LAPLACIAN_ONLY)?;
+    Ok(LaplacianOperator {
+        matrix: mats.remove(0),
+        h: h.to_vec(),
+        report,
+    })
+}
+
 /// Max-ent shape functions (and derivatives) at the particles `at` of `set` (all of
 /// them if `None`; rows follow `at`), with `h`, the neighbourhoods within
 /// `params.cutoff · h` and the retries of the adaptive strategy all from the set's one

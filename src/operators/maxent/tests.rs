@@ -1351,3 +1351,63 @@ fn galerkin_stiffness_is_exactly_symmetric_and_equals_the_dense_product() {
     assert!(gl.failed.is_empty());
     assert!(galerkin_laplacian(&set, None, Some(&w[..3]), &p).is_err());
 }
+
+#[test]
+fn laplacian_from_offsets_is_the_laplacian_of_the_same_neighbourhoods() {
+    // the same rows as `laplacian` on the lists, from the offsets x_a − x_b (adaptive
+    // gap and re-solves included); a node on the ring has an empty row, NotInside
+    let pr = problem_2d(300, SEED + 11);
+    let params = MaxEntParams::default();
+    let lists = laplacian(
+        &pr.points,
+        &pr.points,
+        &pr.indptr,
+        &pr.indices,
+        &pr.h,
+        &params,
+    )
+    .unwrap();
+    let offsets: Vec<[f64; 2]> = (0..pr.points.len())
+        .flat_map(|b| {
+            let xb = pr.points[b];
+            let pts = &pr.points;
+            pr.indices[pr.indptr[b]..pr.indptr[b + 1]]
+                .iter()
+                .map(move |&a| [pts[a][0] - xb[0], pts[a][1] - xb[1]])
+        })
+        .collect();
+    let off = laplacian_from_offsets(&offsets, &pr.indptr, &pr.h, &params).unwrap();
+    let mut ring = 0;
+    for b in 0..pr.points.len() {
+        let (ca, va) = lists.matrix.row(b);
+        let (cb, vb) = off.matrix.row(b);
+        assert_eq!(ca.len(), cb.len(), "row {b}");
+        assert_eq!(lists.report.status[b], off.report.status[b], "row {b}");
+        let scale = va.iter().map(|v| v.abs()).sum::<f64>();
+        for (k, (&a, &w)) in cb.iter().zip(vb).enumerate() {
+            // brute_neighbours lists each row in increasing particle order
+            assert_eq!(pr.indices[a], ca[k], "row {b}");
+            assert!(
+                (w - va[k]).abs() <= 1e-9 * scale,
+                "row {b}: {w} vs {}",
+                va[k]
+            );
+        }
+        if cb.is_empty() {
+            assert_eq!(off.report.surround[b], Surround::NotInside, "row {b}");
+            ring += 1;
+        }
+    }
+    assert!(ring > 0);
+    // malformed input
+    for (ptr, h) in [
+        (vec![0, 3], vec![1.0]),
+        (vec![1, offsets.len()], vec![1.0]),
+        (vec![0, offsets.len()], vec![0.0]),
+    ] {
+        assert!(matches!(
+            laplacian_from_offsets(&offsets, &ptr, &h, &params),
+            Err(Error::InvalidInput(_))
+        ));
+    }
+}
