@@ -124,6 +124,25 @@ def test_voronoi_restart_continues_bit_for_bit(tmp_path):
     assert np.array_equal(cont.state["v"], full.state["v"])
 
 
+def test_voronoi_sme_viscosity_restarts_bit_for_bit_on_1_and_2_threads(tmp_path):
+    # the SME rows are rebuilt every step (FEM weights at the free surface): the run
+    # depends only on the positions, not on the number of threads or a restart
+    kw = {"scheme": "voronoi", "resolution": 6, "viscous_operator": "sme",
+          "progress": False, "frames": False}
+    full = pdf.simulate("dam-break", max_steps=30, **kw)
+    two = pdf.simulate("dam-break", max_steps=30, workers=2, **kw)
+    pdf.simulate("dam-break", max_steps=12, out=str(tmp_path), **kw)
+    cont = pdf.simulate(restart=str(tmp_path), max_steps=30, progress=False, frames=False)
+    fem = pdf.simulate("dam-break", max_steps=30, **{**kw, "viscous_operator": "fem"})
+    # the free surface falls back to FEM; the interior does not
+    assert 0 < full.params["viscous_fallbacks"] < full.params["n_fluid"]
+    assert fem.params["viscous_fallbacks"] == 0
+    for k in ("x", "v", "p"):
+        assert np.array_equal(cont.state[k], full.state[k]), k
+        assert np.array_equal(two.state[k], full.state[k]), k
+    assert not np.array_equal(fem.state["v"], full.state["v"])
+
+
 def test_voronoi_transport_velocity_restarts_bit_for_bit_and_keeps_momentum(tmp_path):
     # Taylor–Green runs with the centroidal transport velocity by default, on 1 and 2
     # threads alike
@@ -217,11 +236,11 @@ def test_voronoi_taylor_green_decay_rate_before_the_lattice_collapses():
 
 
 @functools.cache
-def _voronoi_tg_rate(resolution, mach=0.1):
+def _voronoi_tg_rate(resolution, mach=0.1, viscous_operator="fem"):
     from partdiff.sim.validation import decay_rate
 
     run = pdf.simulate("taylor-green", scheme="voronoi", resolution=resolution, mach=mach,
-                       progress=False, frames=False)
+                       viscous_operator=viscous_operator, progress=False, frames=False)
     return decay_rate(run.monitors) / run.params["decay_rate"]
 
 
@@ -241,6 +260,16 @@ def test_voronoi_taylor_green_runs_to_t_1_and_its_decay_rate_converges():
 def test_voronoi_taylor_green_decay_rate_within_3_percent_at_50():
     rate = _voronoi_tg_rate(50)
     assert abs(rate - 1) < 0.03, rate
+
+
+@pytest.mark.slow
+def test_voronoi_sme_taylor_green_converges_and_is_within_3_percent_at_50():
+    # the SME Laplacian on the neighbours within the kernel support, rebuilt every step:
+    # measured rates / exact 1.087, 1.040, 1.016 at 20, 30, 50 at the default Mach
+    # number 0.1 (FEM: 1.143, 1.080, 1.049)
+    e = [abs(_voronoi_tg_rate(n, viscous_operator="sme") - 1) for n in (20, 30, 50)]
+    assert e[1] < 0.7 * e[0] and e[2] < 0.7 * e[1], e
+    assert e[2] < 0.03, e
 
 
 @pytest.mark.slow
@@ -307,6 +336,25 @@ def _voronoi_dam_fronts(T_end=2.5):
                            t_end=T_end / math.sqrt(2 * g / a), progress=False, frames=False)
         out[n] = front_at(run.monitors, a, g, T)
     return out
+
+
+@pytest.mark.slow
+def test_voronoi_sme_dam_break_runs_to_T_2_5_and_follows_the_fem_front_at_40():
+    """The SME rows that would anti-diffuse their node (L_aa >= 0, next to a wall just
+    below the surface) fall back to FEM: without that the run blew up at T = 1.3 here.
+    Measured max |Z_sme - Z_fem| = 0.017 a over T <= 2.5 (docs/simulation.md; at 80
+    across the SME front runs ahead, not tested)."""
+    import math
+
+    from partdiff.sim.validation import front_at
+
+    a, g = 0.05715, 9.81
+    T = np.linspace(0.0, 2.5, 51)
+    run = pdf.simulate("dam-break", scheme="voronoi", resolution=40, viscous_operator="sme",
+                       t_end=2.5 / math.sqrt(2 * g / a), progress=False, frames=False)
+    z = front_at(run.monitors, a, g, T)
+    assert run.params["viscous_fallbacks"] > 0
+    assert np.abs(z - _voronoi_dam_fronts()[40]).max() < 0.05
 
 
 VORONOI_FRONT_NOT_MET = (

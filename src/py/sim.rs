@@ -309,6 +309,13 @@ impl PySimulation {
         self.inner.neighbour_builds()
     }
 
+    /// Fluid particles whose viscous operator fell back to the scheme's default at the
+    /// last force evaluation (the Voronoi scheme's SME rows without a usable solution).
+    #[getter]
+    fn viscous_fallbacks(&self) -> usize {
+        self.inner.viscous_fallbacks()
+    }
+
     /// The scheme's name.
     #[getter]
     fn scheme(&self) -> &'static str {

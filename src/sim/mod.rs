@@ -174,6 +174,11 @@ pub trait Scheme<const D: usize>: Send + Sync + std::fmt::Debug {
     fn shift(&mut self, _ctx: &Ctx<'_, D>, _st: &mut State<D>) -> Result<()> {
         Ok(())
     }
+    /// Fluid particles whose viscous operator fell back to the scheme's default at the
+    /// last force evaluation (the Voronoi scheme's SME rows without a usable solution).
+    fn viscous_fallbacks(&self) -> usize {
+        0
+    }
 }
 
 /// Which scheme to run.
@@ -922,6 +927,13 @@ impl<const D: usize> Simulation<D> {
     #[must_use]
     pub fn scheme_name(&self) -> &'static str {
         self.scheme.name()
+    }
+
+    /// Fluid particles whose viscous operator fell back to the scheme's default at the
+    /// last force evaluation ([`Scheme::viscous_fallbacks`]).
+    #[must_use]
+    pub fn viscous_fallbacks(&self) -> usize {
+        self.scheme.viscous_fallbacks()
     }
 
     /// How many times the neighbour lists were built.

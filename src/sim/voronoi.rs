@@ -36,7 +36,10 @@
 //!   Laplacian `(1/V_a) Σ_b Λ_ab (f_b − f_a)` with the cell area as the lumped mass (the
 //!   same as the barycentric lumped mass `Σ_T |T|/3` on a lattice); or **covolume**
 //!   `w_ab = A_ab/r_ab`, `A_ab = 2 u_ab·∂V_a/∂r_b` the face length (§5.3.3). Walls show
-//!   the no-slip velocity `ṽ_w` of [`super::walls`]. Both matrix-free.
+//!   the no-slip velocity `ṽ_w` of [`super::walls`]. Both matrix-free. Or **sme**:
+//!   `w_ab = V_a L_ab` with `L` the SME Laplacian rebuilt every step on the neighbours
+//!   within the kernel support (not symmetric, so its forces do not cancel pairwise;
+//!   FEM weights at nodes without an SME solution, e.g. the free surface; [`sme`]).
 //! * **Artificial viscosity** `α` (inviscid runs): the shear viscosity of Monaghan's
 //!   form, `ν_α = α h c₀/(2(d+2))`, added to `ν` in the same Laplacian.
 //!
@@ -79,10 +82,13 @@ pub enum VoronoiViscous {
     Fem,
     /// Covolume Laplacian `(1/V_a) Σ_b (A_ab/r_ab)(f_b − f_a)` (§5.3.3).
     Covolume,
+    /// SME Laplacian (document ch. 7) rebuilt every step on the neighbours within the
+    /// kernel support ([`sme`]); FEM weights where a node has no SME solution.
+    Sme,
 }
 
 impl VoronoiViscous {
-    /// Parse `"fem"` or `"covolume"`.
+    /// Parse `"fem"`, `"covolume"` or `"sme"`.
     ///
     /// # Errors
     /// [`Error::InvalidInput`] naming the accepted names.
@@ -90,9 +96,10 @@ impl VoronoiViscous {
         match name {
             "fem" => Ok(Self::Fem),
             "covolume" => Ok(Self::Covolume),
+            "sme" => Ok(Self::Sme),
             _ => Err(Error::InvalidInput(format!(
-                "unknown viscous_operator {name:?} for scheme \"voronoi\"; expected \"fem\" or \
-                 \"covolume\""
+                "unknown viscous_operator {name:?} for scheme \"voronoi\"; expected \"fem\", \
+                 \"covolume\" or \"sme\""
             ))),
         }
     }
@@ -121,6 +128,8 @@ pub struct Voronoi {
     force: Vec<[f64; 2]>,
     lap: Vec<[f64; 2]>,
     vel: Vec<[f64; 2]>,
+    /// The SME rows ([`VoronoiViscous::Sme`]).
+    sme: sme::SmeRows,
 }
 
 impl Voronoi {
@@ -170,6 +179,7 @@ impl Voronoi {
             force: vec![[0.0; 2]; n],
             lap: vec![[0.0; 2]; n],
             vel: vec![[0.0; 2]; n],
+            sme: sme::SmeRows::default(),
         })
     }
 
@@ -348,6 +358,12 @@ impl<const D: usize> Scheme<D> for Voronoi {
         self.transport.is_some()
     }
 
+    /// With [`VoronoiViscous::Sme`], the fluid particles whose SME row had no usable
+    /// solution and took the FEM weights ([`sme`]); 0 otherwise.
+    fn viscous_fallbacks(&self) -> usize {
+        self.sme.fallbacks()
+    }
+
     fn shift(&mut self, ctx: &Ctx<'_, D>, st: &mut State<D>) -> Result<()> {
         if self.transport.is_some() {
             self.pts.clear();
@@ -411,7 +427,12 @@ impl<const D: usize> Scheme<D> for Voronoi {
             let d = self.geo.derivatives();
             let fem = self.geo.fem_weights();
             let op = self.viscous;
-            let (vel, rho, pts, metric) = (&self.vel, &st.rho, ctx.points, ctx.metric);
+            if op == VoronoiViscous::Sme {
+                self.sme.update(ctx, &st.fluid)?;
+            }
+            let sme = &self.sme;
+            let (vel, rho, vol, pts, metric) =
+                (&self.vel, &st.rho, &st.vol, ctx.points, ctx.metric);
             let fluid = &st.fluid;
             self.lap
                 .par_chunks_mut(CHUNK)
@@ -425,21 +446,30 @@ impl<const D: usize> Scheme<D> for Voronoi {
                         }
                         let va = vel[a];
                         let mut s = [0.0; 2];
-                        for k in d.ptr[a]..d.ptr[a + 1] {
-                            let b = d.nbr[k] as usize;
-                            let w = match op {
-                                VoronoiViscous::Fem => fem.weights[k],
-                                VoronoiViscous::Covolume => {
-                                    // A_ab / r_ab = 2 (∂V_a/∂r_b · u_ab) / r_ab
-                                    let sep = metric.sep(&pts[b], &pts[a]);
-                                    let g = d.dva_drb[k];
-                                    2.0 * (g[0] * sep[0] + g[1] * sep[1]) / norm2(&sep)
-                                }
-                            };
+                        let mut add = |b: usize, w: f64| {
                             let coef = 0.5 * (rho[a] + rho[b]) * w;
                             let vb = vel[b];
                             s[0] += coef * (vb[0] - va[0]);
                             s[1] += coef * (vb[1] - va[1]);
+                        };
+                        match sme.row(a) {
+                            // w_ab = V_a L_ab (module sme)
+                            Some(row) => row.for_each(|(b, l)| add(b, vol[a] * l)),
+                            None => {
+                                for k in d.ptr[a]..d.ptr[a + 1] {
+                                    let b = d.nbr[k] as usize;
+                                    let w = match op {
+                                        VoronoiViscous::Fem | VoronoiViscous::Sme => fem.weights[k],
+                                        VoronoiViscous::Covolume => {
+                                            // A_ab / r_ab = 2 (∂V_a/∂r_b · u_ab) / r_ab
+                                            let sep = metric.sep(&pts[b], &pts[a]);
+                                            let g = d.dva_drb[k];
+                                            2.0 * (g[0] * sep[0] + g[1] * sep[1]) / norm2(&sep)
+                                        }
+                                    };
+                                    add(b, w);
+                                }
+                            }
                         }
                         *o = s;
                     }
@@ -494,6 +524,8 @@ impl<const D: usize> Scheme<D> for Voronoi {
         Ok(())
     }
 }
+
+pub mod sme;
 
 #[cfg(test)]
 mod tests;

@@ -100,8 +100,8 @@ def simulate(
     viscosity : float, optional
         Kinematic viscosity ν in m²/s (0 = inviscid; default: the scenario's).
     viscous_operator : str, optional
-        SPH: ``"morris"`` (default) or ``"monaghan"``; Voronoi: ``"fem"`` (default) or
-        ``"covolume"``.
+        SPH: ``"morris"`` (default) or ``"monaghan"``; Voronoi: ``"fem"`` (default),
+        ``"covolume"`` or ``"sme"``.
     out : str, optional
         Output folder (snapshots, VTU/PVD, monitors.csv, frames, GIF, checkpoint). It is
         created and checked for writing before any step.

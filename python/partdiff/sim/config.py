@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 SCHEMES = ("sph", "voronoi")
 PLANNED_SCHEMES: tuple = ()
-VISCOUS_OPERATORS = ("morris", "monaghan", "fem", "covolume")
+VISCOUS_OPERATORS = ("morris", "monaghan", "fem", "covolume", "sme")
 #: viscous operators of each scheme; the first is the default
-SCHEME_VISCOUS = {"sph": ("morris", "monaghan"), "voronoi": ("fem", "covolume")}
+SCHEME_VISCOUS = {"sph": ("morris", "monaghan"), "voronoi": ("fem", "covolume", "sme")}
 #: h / Δx of a Voronoi run when none is given: the kernel serves only the wall
 #: extrapolation and the time-step rule there (its support, 2.6 Δx, reaches the fluid
 #: from the second wall layer)
@@ -41,8 +41,10 @@ class SimConfig:
     viscous_operator : str or None
         SPH: ``"morris"`` (Morris et al. 1997 / document eq. 5.5 with Brookshaw's factor
         2) or ``"monaghan"`` (Monaghan 2005 / Cleary 1998). Voronoi: ``"fem"`` (lumped P1
-        Laplacian on the current triangulation) or ``"covolume"``. None: the scheme's
-        first.
+        Laplacian on the current triangulation), ``"covolume"`` or ``"sme"`` (the SME
+        Laplacian rebuilt every step on the neighbours within the kernel support; FEM
+        weights where a node has no usable SME row: at a free surface, ill-conditioned
+        or anti-diffusive rows; docs/simulation.md). None: the scheme's first.
     alpha : float or None
         Artificial viscosity α (Monaghan 1992); None: the scenario's value when the run is
         inviscid, 0 when a physical viscosity is given.

@@ -47,7 +47,9 @@ class SimulationResult:
         ``potential``, ``internal``, ``momentum_x``, ``momentum_y``, ``max_speed``, and
         for the dam break ``front_x``, ``column_h``).
     params : dict
-        Physical and numerical parameters of the run.
+        Physical and numerical parameters of the run, and counts of its last step:
+        ``steps``, ``neighbour_builds``, ``viscous_fallbacks`` (fluid particles whose
+        SME viscous row was unusable and took the FEM weights; 0 for other operators).
     state : dict of ndarray
         Last state: ``x``, ``v``, ``p``, ``rho``, ``m``, ``fluid``.
     out : str or None
@@ -312,6 +314,7 @@ def run(
     state = {k: st[k] for k in ("x", "v", "p", "rho", "m", "fluid")}
     params["steps"] = int(sim.steps)
     params["neighbour_builds"] = int(sim.neighbour_builds)
+    params["viscous_fallbacks"] = int(sim.viscous_fallbacks)
     params["dt0"] = float(sim.dt0)
     return SimulationResult(
         monitors=monitors, params=params, state=state, out=out, files=files,

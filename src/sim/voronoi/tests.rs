@@ -1,7 +1,9 @@
 //! The Voronoi scheme against exact answers: `Σ_a F_a = 0` on random periodic sets,
 //! the force against central differences of the internal energy (periodic and free
 //! surface), the exact continuity density of a fluid at rest, the FEM viscosity on a
-//! quadratic field, the hydrostatic equilibrium of a lattice column with walls.
+//! quadratic field, the hydrostatic equilibrium of a lattice column with walls; the SME
+//! viscosity exact on a quadratic field of a random set, and its FEM fallback at a free
+//! surface.
 
 use rand::{rngs::SmallRng, Rng, SeedableRng};
 
@@ -101,7 +103,11 @@ fn viscous_forces_keep_the_total_force_of_a_uniform_flow_zero() {
     // the FEM Laplacian of a constant field is zero: a uniform translation feels no force
     let (x, _, dx) = cloud(12, 0.6, 5);
     let n = x.len();
-    for op in [VoronoiViscous::Fem, VoronoiViscous::Covolume] {
+    for op in [
+        VoronoiViscous::Fem,
+        VoronoiViscous::Covolume,
+        VoronoiViscous::Sme,
+    ] {
         let sim = periodic(
             x.clone(),
             vec![[0.3, -0.2]; n],
@@ -219,9 +225,67 @@ fn fem_viscosity_is_exact_on_a_quadratic_field_of_a_periodic_lattice() {
     }
 }
 
+#[test]
+fn sme_viscosity_is_exact_on_a_quadratic_field_of_a_random_periodic_set() {
+    // masses equal to the cell areas make ρ = 1 everywhere, so the viscous acceleration
+    // is ν Σ_b L_ab (v_b − v_a): the SME Laplacian, exact for v = (x² + y²/2, xy − y²),
+    // ∇²v = (3, −2), wherever the neighbourhood does not wrap around the period
+    let (x, _, dx) = cloud(16, 0.6, 7);
+    let n = x.len();
+    let dom = Domain::periodic([0.0, 0.0], [1.0, 1.0]).unwrap();
+    let mk = |nu: f64, m: Vec<f64>, v: Vec<[f64; 2]>| {
+        let p = params(dx, |p| {
+            p.nu = nu;
+            p.h = 1.3 * dx;
+            p.voronoi_viscous = VoronoiViscous::Sme;
+        });
+        Simulation::new(x.clone(), v, m, vec![true; n], Some(dom), p).unwrap()
+    };
+    let areas = mk(0.0, vec![dx * dx; n], vec![[0.0; 2]; n])
+        .state()
+        .vol
+        .clone();
+    let v: Vec<[f64; 2]> = x
+        .iter()
+        .map(|p| [p[0] * p[0] + 0.5 * p[1] * p[1], p[0] * p[1] - p[1] * p[1]])
+        .collect();
+    let nu = 0.01;
+    let (with, without) = (mk(nu, areas.clone(), v.clone()), mk(0.0, areas, v));
+    assert_eq!(with.viscous_fallbacks(), 0);
+    let reach = 2.6 * dx + 0.6 * dx;
+    let mut checked = 0;
+    for a in 0..n {
+        if x[a].iter().any(|&c| c < reach || c > 1.0 - reach) {
+            continue;
+        }
+        let lap: Vec<f64> = (0..2)
+            .map(|i| (with.state().acc[a][i] - without.state().acc[a][i]) / nu)
+            .collect();
+        assert!(
+            (lap[0] - 3.0).abs() < 1e-7 && (lap[1] + 2.0).abs() < 1e-7,
+            "{a}: {lap:?}"
+        );
+        checked += 1;
+    }
+    assert!(checked > 40, "{checked}");
+}
+
 /// A lattice column `nx × ny` of spacing `dx` in a tank of `layers` wall layers (left,
 /// right, bottom), hydrostatic density `ρ(p = ρ₀ g (H − y))`, masses `ρ dx²`.
 fn tank(nx: usize, ny: usize, layers: usize, dx: f64, g: f64, c0: f64) -> Simulation<2> {
+    tank_with(nx, ny, layers, dx, g, c0, |_| {})
+}
+
+/// [`tank`] with `f` applied to its parameters.
+fn tank_with(
+    nx: usize,
+    ny: usize,
+    layers: usize,
+    dx: f64,
+    g: f64,
+    c0: f64,
+    f: impl FnOnce(&mut Params<2>),
+) -> Simulation<2> {
     let (rho0, h) = (1000.0, ny as f64 * dx);
     let eos = Tait::new(rho0, c0, 7, 0.0, true).unwrap();
     let (mut x, mut m, mut fluid, mut rho) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -256,6 +320,7 @@ fn tank(nx: usize, ny: usize, layers: usize, dx: f64, g: f64, c0: f64) -> Simula
         p.density = DensityForm::Continuity { delta: 0.0 };
     });
     p.h = 1.3 * dx;
+    f(&mut p);
     let lo = [-(l as f64) * dx, -(l as f64) * dx];
     let hi = [(nx as f64 + l as f64) * dx, 3.0 * h];
     let dom = Domain::closed(lo, hi).unwrap();
@@ -460,4 +525,20 @@ fn drawn_cells_have_the_volumes_of_the_scheme() {
     for (a, (p, v, _)) in drawn_areas(&sim, theta).into_iter().enumerate() {
         assert!((p - v).abs() <= 1e-12 * v, "{a}: {p} vs {v}");
     }
+}
+
+#[test]
+fn sme_viscosity_falls_back_to_fem_at_the_free_surface() {
+    // a lattice column at rest: the top row lies outside the hull of its neighbours and
+    // has no SME row, except the two particles next to each side wall, which see a wall
+    // particle above the surface within the support 2.6 Δx ((i + 1)² + 1 < 2.6² for
+    // i ≤ 1 columns from the wall); of those, the second from each wall (i = 1) is
+    // barely surrounded and its row has h² L_aa = +1.504 (anti-diffusive), so it falls
+    // back too (measured, 4 + 2); below the top row every particle is surrounded
+    let (g, dx, nx, ny) = (9.81, 0.05, 8, 10);
+    let sim = tank_with(nx, ny, 3, dx, g, 30.0, |p| {
+        p.nu = 1e-3;
+        p.voronoi_viscous = VoronoiViscous::Sme;
+    });
+    assert_eq!(sim.viscous_fallbacks(), nx - 2);
 }
