@@ -8,8 +8,9 @@ machine.
 
 partdiff: Martin & Moyce dam break (a column of ``resolution`` × 2 ``resolution``
 fluid particles, 3 wall layers, Wendland C2 at h = 1.3 Δx, summation density, Adami
-walls, α = 0.1; the Voronoi scheme with its defaults), stepped from a column already
-released for ``--warmup`` steps.
+walls, α = 0.1; the Voronoi scheme with its defaults, ``voronoi`` with the FEM viscosity
+and ``voronoi-sme`` with the SME one), stepped from a column already released for
+``--warmup`` steps.
 CPU-seconds are the process's (all threads); "fluid" counts fluid particles only,
 "all" counts wall particles too. The 2-thread speed-up is the ratio of wall-clock times.
 Each thread count keeps its fastest of ``--repeat`` interleaved blocks (PySPH: its
@@ -47,6 +48,11 @@ print(json.dumps({"wall": wall, "cpu": cpu, "steps": steps, "counts": n}))
 """
 
 
+#: the benchmarked schemes: name -> options of the run
+SCHEMES = {"sph": {"scheme": "sph"}, "voronoi": {"scheme": "voronoi"},
+           "voronoi-sme": {"scheme": "voronoi", "viscous_operator": "sme"}}
+
+
 def bench_partdiff(resolution: int, workers: list, steps: int, warmup: int,
                    repeat: int = 1, scheme: str = "sph") -> list:
     """One simulation per thread count, stepped in ``repeat`` interleaved blocks of
@@ -58,7 +64,7 @@ def bench_partdiff(resolution: int, workers: list, steps: int, warmup: int,
     setup = dam_break(resolution)
     sims = {}
     for w in workers:
-        sims[w] = build(setup, SimConfig(t_end=1.0, workers=w, scheme=scheme))
+        sims[w] = build(setup, SimConfig(t_end=1.0, workers=w, **SCHEMES[scheme]))
         sims[w][0].advance(warmup, 1e9)
     best = {w: {"wall": float("inf"), "cpu": float("inf"), "steps": 0, "rebuilds": 0}
             for w in workers}
@@ -120,7 +126,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resolutions", default="40,80")
     ap.add_argument("--workers", default="1,2")
-    ap.add_argument("--schemes", default="sph,voronoi")
+    ap.add_argument("--schemes", default=",".join(SCHEMES),
+                    help=f"comma-separated, of {', '.join(SCHEMES)}")
     ap.add_argument("--steps", type=int, default=400, help="timed steps per case")
     ap.add_argument("--warmup", type=int, default=200, help="steps before timing")
     ap.add_argument("--pysph", default=None, metavar="PYTHON",
