@@ -20,9 +20,9 @@ def test_exponent_of_an_exact_power_law_and_its_failed_points():
     ("sph", "voronoi", "larger", "want"),
     [
         (0.01, -0.02, False, "SPH"),
-        (-0.05, 0.01, False, "Voronoi"),
+        (-0.05, 0.01, False, "Voronoi-FEM"),
         (0.0100, 0.0105, False, "even"),
-        (math.nan, 0.3, False, "Voronoi"),
+        (math.nan, 0.3, False, "Voronoi-FEM"),
         (math.nan, math.nan, False, "—"),
         (2.0, 1.0, True, "SPH"),
         (1.0, 1.05, True, "even"),
@@ -30,6 +30,22 @@ def test_exponent_of_an_exact_power_law_and_its_failed_points():
 )
 def test_the_more_accurate_scheme(sph, voronoi, larger, want):
     assert compare._better({"sph": sph, "voronoi": voronoi}, larger=larger) == want
+
+
+@pytest.mark.parametrize(
+    ("values", "larger", "want"),
+    [
+        ((0.05, 0.02, 0.01), False, "Voronoi-SME"),
+        ((0.05, 0.0100, -0.0105), False, "even"),  # the best two within 10 %
+        ((0.01, 0.02, math.nan), False, "SPH"),
+        ((math.nan, math.nan, 0.3), False, "Voronoi-SME"),
+        ((1.0, 2.5, 2.0), True, "Voronoi-FEM"),
+        ((1.0, 2.0, 1.95), True, "even"),
+    ],
+)
+def test_the_most_accurate_of_three_schemes(values, larger, want):
+    row = dict(zip(("sph", "voronoi", "voronoi-sme"), values, strict=True))
+    assert compare._better(row, larger=larger) == want
 
 
 def test_sizes_are_checked_and_normalised():
@@ -51,8 +67,9 @@ def test_main_writes_the_table_and_its_figures(tmp_path):
     for piece in ("| taylor-green | 10, 12 |", "convergence exponent", "| dam-break | 4, 6 |",
                   "Which scheme wins where", "(c-dam-break.png)", "(c-taylor-green.png)"):
         assert piece in text, piece
-    # every table row has the header's nine cells (pipes inside a measure are escaped)
+    # every table row has the header's eleven cells (pipes inside a measure are escaped)
     rows = [ln for ln in text.splitlines() if ln.startswith("| ")]
-    assert all(ln.replace("\\|", "").count("|") == 10 for ln in rows), rows
+    assert all(ln.replace("\\|", "").count("|") == 12 for ln in rows), rows
+    assert "Voronoi-SME" in rows[0]
     for png in ("c-dam-break.png", "c-taylor-green.png"):
         assert (out.parent / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

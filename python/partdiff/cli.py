@@ -1023,10 +1023,11 @@ def build_parser() -> argparse.ArgumentParser:
     cs = _subparser(
         sub,
         "compare-schemes",
-        "SPH vs Voronoi-FEM at equal particle counts (markdown table)",
-        "Run the hydrostatic tank, Taylor-Green vortex, Poiseuille flow and periodic box "
-        "with both schemes at equal particle counts and write the errors against the "
-        "exact answers as a markdown table.",
+        "SPH vs Voronoi-FEM vs Voronoi-SME at equal particle counts (markdown table)",
+        "Run the hydrostatic tank, Taylor-Green vortex, Poiseuille flow, periodic box and "
+        "dam break with SPH, Voronoi-FEM and Voronoi-SME at equal particle counts and write "
+        "the errors against the exact answers (the dam break against Martin & Moyce) as a "
+        "markdown table with figures.",
     )
     cs.add_argument(
         "--out",

@@ -1,6 +1,7 @@
 """SPH against the Voronoi scheme at equal particle counts (``partdiff compare-schemes``).
 
-Each row runs one scenario with both schemes, every other option at its default, and
+Each row runs one scenario with each of :data:`SCHEMES` — SPH, Voronoi with its default
+FEM viscosity, Voronoi with the SME viscosity — every other option at its default, and
 measures against the exact answer:
 
 * hydrostatic tank: largest relative pressure error below the top two layers at the end
@@ -16,8 +17,8 @@ measures against the exact answer:
   0.2–0.3 a), then the resolution convergence max |Z(n₁) − Z(n₂)| over T ≤ ``dam_T_end``
   between the two finest resolutions.
 
-The column *more accurate* names the scheme whose |error| is smaller by more than 10 %
-(larger for the exponent; "even" otherwise; "—" for the dam-break lead, which is
+The column *more accurate* names the scheme whose |error| is smaller than every other's
+by more than 10 % (larger for the exponent; "even" otherwise; "—" for the dam-break lead, which is
 measured against an experiment with a gate, not against an exact answer). Plus
 particle-steps per CPU-second of each run (``time.process_time``: noisy on a shared
 machine, and of whatever build is installed).
@@ -34,15 +35,18 @@ import numpy as np
 from .driver import SimulationError
 from .validation import decay_rate, experiment_lead, front_at, poiseuille_errors
 
-SCHEMES = ("sph", "voronoi")
-NAMES = {"sph": "SPH", "voronoi": "Voronoi"}
+#: the compared schemes: name -> options of :func:`partdiff.simulate`
+SCHEMES = {"sph": {"scheme": "sph"},
+           "voronoi": {"scheme": "voronoi"},
+           "voronoi-sme": {"scheme": "voronoi", "viscous_operator": "sme"}}
+NAMES = {"sph": "SPH", "voronoi": "Voronoi-FEM", "voronoi-sme": "Voronoi-SME"}
 
 
-def _timed(**kw):
+def _timed(scheme, **kw):
     from . import simulate
 
     c0 = time.process_time()
-    run = simulate(progress=False, frames=False, **kw)
+    run = simulate(progress=False, frames=False, **SCHEMES[scheme], **kw)
     cpu = time.process_time() - c0
     n = int(run.params["n_fluid"])
     return run, n * run.steps / cpu if cpu > 0 else float("nan")
@@ -120,17 +124,21 @@ def _sizes(sizes: dict | None) -> dict:
 
 
 def _better(row: dict, larger: bool = False) -> str:
-    """The scheme whose |value| is smaller by more than 10 % (with ``larger``: whose
-    value is larger by more than 10 % of the other's); a failed run loses."""
-    s, v = row["sph"], row["voronoi"]
-    if not (math.isfinite(s) or math.isfinite(v)):
+    """The name (:data:`NAMES`) of the scheme of ``row`` (the keys of :data:`SCHEMES` it
+    has) whose |value| is smaller than every other's by more than 10 % (with ``larger``:
+    whose value is larger than every other's by more than 10 % of it); a failed run (NaN)
+    loses; "even" without such a scheme, "—" if every run failed."""
+    vals = {k: row[k] for k in SCHEMES if k in row}
+    ok = {k: v for k, v in vals.items() if math.isfinite(v)}
+    if not ok:
         return "—"
-    if not (math.isfinite(s) and math.isfinite(v)):
-        return "SPH" if math.isfinite(s) else "Voronoi"
+    if len(ok) == 1:
+        return NAMES[next(iter(ok))] if len(vals) > 1 else "—"
     if larger:
-        return "SPH" if s > v + 0.1 * abs(v) else "Voronoi" if v > s + 0.1 * abs(s) else "even"
-    s, v = abs(s), abs(v)
-    return "SPH" if s < 0.9 * v else "Voronoi" if v < 0.9 * s else "even"
+        (best, v1), (_, v2) = sorted(ok.items(), key=lambda kv: -kv[1])[:2]
+        return NAMES[best] if v1 > v2 + 0.1 * abs(v2) else "even"
+    (best, v1), (_, v2) = sorted(ok.items(), key=lambda kv: abs(kv[1]))[:2]
+    return NAMES[best] if abs(v1) < 0.9 * abs(v2) else "even"
 
 
 def _exponent(ns, errs) -> float:
@@ -143,7 +151,7 @@ def _exponent(ns, errs) -> float:
 
 def compare(sizes: dict | None = None, tg_t_end: float = 1.0, box_t_end: float = 0.1,
             dam_T_end: float = 2.5, keep_runs: bool = False) -> list:
-    """Run every case with both schemes; a list of row dicts (case, resolution, n_fluid,
+    """Run every case with every scheme of :data:`SCHEMES`; a list of row dicts (case, resolution, n_fluid,
     measure, per scheme the value and particle-steps per CPU-second, ``better``).
 
     ``sizes`` maps ``hydrostatic``, ``taylor-green``, ``poiseuille``, ``periodic-box``,
@@ -239,7 +247,7 @@ def to_markdown(rows: list, figures: dict | None = None) -> str:
     particle-steps per CPU-second), a summary of which scheme wins where, and links to
     ``figures`` (caption -> relative path)."""
     lines = [
-        "# SPH against Voronoi-FEM at equal particle counts",
+        "# SPH against Voronoi-FEM and Voronoi-SME at equal particle counts",
         "",
         "Written by `partdiff compare-schemes`. Errors against exact answers; every option",
         ("at its default (docs/simulation.md); resolution = particles across the "
@@ -247,45 +255,49 @@ def to_markdown(rows: list, figures: dict | None = None) -> str:
          "machine, whatever build is installed): compare them only on a quiet machine "
          "with a release build."),
         "",
-        ("| case | resolution | fluid particles | measure | SPH | Voronoi | more accurate | "
-         "SPH particle-steps/CPU-s | Voronoi particle-steps/CPU-s |"),
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ("| case | resolution | fluid particles | measure | "
+         + " | ".join(NAMES[s] for s in SCHEMES) + " | more accurate | "
+         + " | ".join(f"{NAMES[s]} particle-steps/CPU-s" for s in SCHEMES) + " |"),
+        "|" + " --- |" * (5 + 2 * len(SCHEMES)),
     ]
     for r in rows:
-        rates = [_fmt(r[f"{s}_rate"]) if f"{s}_rate" in r else "" for s in SCHEMES]
+        vals = " | ".join(_fmt(r[s]) if s in r else "" for s in SCHEMES)
+        rates = " | ".join(_fmt(r[f"{s}_rate"]) if f"{s}_rate" in r else "" for s in SCHEMES)
         lines.append(
             f"| {r['case']} | {r['resolution']} | {r.get('n_fluid', '')} | "
-            f"{r['measure'].replace('|', chr(92) + '|')} | "
-            f"{_fmt(r['sph'])} | {_fmt(r['voronoi'])} | {r['better']} | "
-            f"{rates[0]} | {rates[1]} |"
+            f"{r['measure'].replace('|', chr(92) + '|')} | {vals} | {r['better']} | {rates} |"
         )
     for r in rows:
         for s in SCHEMES:
             if f"{s}_error" in r:
                 lines.append(f"\n{r['case']} at {r['resolution']}, {NAMES[s]}: "
                              f"{r[f'{s}_error']}")
-    wins = {s: [] for s in ("SPH", "Voronoi", "even")}
+    wins = {k: [] for k in (*NAMES.values(), "even")}
     for r in rows:
         if r["better"] in wins:
             wins[r["better"]].append(f"{r['case']} {r['resolution']}"
                                      + (" (exponent)" if "exponent" in r["measure"] else "")
                                      + (" (convergence)" if "convergence)" in r["measure"]
                                         else ""))
-    lines += ["", "**Which scheme wins where** (|error| smaller by more than 10 %):", ""]
-    for k, label in (("SPH", "SPH"), ("Voronoi", "Voronoi-FEM"), ("even", "within 10 %")):
-        lines.append(f"- {label}: {', '.join(wins[k]) if wins[k] else 'none'}")
-    ratios = [r["sph_rate"] / r["voronoi_rate"] for r in rows
-              if math.isfinite(r.get("sph_rate", math.nan) / r.get("voronoi_rate", math.nan))]
-    if ratios:
-        lines.append(f"- speed: SPH's particle-steps per CPU-second are {np.median(ratios):.2g} × "
-                     "Voronoi's (median over the rows; noisy, see above)")
+    lines += ["", ("**Which scheme wins where** (|error| smaller than every other's by more "
+                   "than 10 %):"), ""]
+    for k, found in wins.items():
+        label = "within 10 %" if k == "even" else k
+        lines.append(f"- {label}: {', '.join(found) if found else 'none'}")
+    for s in list(SCHEMES)[1:]:
+        ratios = [r["sph_rate"] / r[f"{s}_rate"] for r in rows
+                  if math.isfinite(r.get("sph_rate", math.nan) / r.get(f"{s}_rate", math.nan))]
+        if ratios:
+            lines.append(f"- speed: SPH's particle-steps per CPU-second are "
+                         f"{np.median(ratios):.2g} × {NAMES[s]}'s (median over the rows; "
+                         "noisy, see above)")
     for caption, rel in (figures or {}).items():
         lines += ["", f"![{caption}]({rel})"]
     return "\n".join(lines) + "\n"
 
 
 def _figures(rows: list, out: str) -> dict:
-    """The dam-break fronts of both schemes with the experiment, and the Taylor–Green
+    """The dam-break fronts of every scheme with the experiment, and the Taylor–Green
     rate errors against resolution; caption -> path relative to ``out``'s folder."""
     from .outputs import atomic_write
     from .plots import _plt, front_plot
@@ -304,7 +316,7 @@ def _figures(rows: list, out: str) -> dict:
     if fronts:
         name = f"{stem}-dam-break.png"
         front_plot(os.path.join(d, name), fronts, a, g, T_max=1.04 * T_max)
-        figs["dam-break surge front, both schemes and Martin & Moyce"] = name
+        figs["dam-break surge front, every scheme and Martin & Moyce"] = name
     tg = [r for r in rows if r["case"] == "taylor-green" and "," not in r["resolution"]]
     if len(tg) >= 2:
         plt = _plt()
