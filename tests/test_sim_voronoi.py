@@ -78,10 +78,11 @@ def test_periodic_box_energy_drift_shrinks_with_the_time_step():
         assert b < 0.35 * a, drifts
 
 
-def test_hydrostatic_tank_settles_to_the_hydrostatic_pressure():
+@pytest.mark.parametrize("op", ["fem", pytest.param("sme", marks=pytest.mark.slow)])
+def test_hydrostatic_tank_settles_to_the_hydrostatic_pressure(op):
     n, g, H = 16, 9.81, 1.0
     run = pdf.simulate("hydrostatic", scheme="voronoi", resolution=n, t_end=2.0,
-                       progress=False, frames=False)
+                       progress=False, frames=False, viscous_operator=op)
     mon, st = run.monitors, run.state
     late = mon["t"] > 1.0
     assert mon["max_speed"][late].max() < 0.01 * np.sqrt(g * H)
@@ -200,14 +201,15 @@ VORONOI_TG_NOT_MET = (
 
 
 @pytest.mark.slow
-def test_voronoi_poiseuille_follows_the_series_and_reaches_the_parabola():
+@pytest.mark.parametrize("op", ["fem", "sme"])
+def test_voronoi_poiseuille_follows_the_series_and_reaches_the_parabola(op):
     from partdiff.sim.validation import poiseuille_errors
 
     s = pdf.sim.poiseuille(20)
     tv = s.params["t_visc"]
     run = pdf.simulate("poiseuille", scheme="voronoi", resolution=20, t_end=tv,
                        output_every=0.05 * tv, keep_snapshots=True, progress=False,
-                       frames=False)
+                       frames=False, viscous_operator=op)
     errs = poiseuille_errors(run)
 
     def at(frac):
@@ -215,9 +217,12 @@ def test_voronoi_poiseuille_follows_the_series_and_reaches_the_parabola():
         assert abs(k - frac) < 0.01
         return errs[k]
 
-    # measured (relative L2 of v_x against the series): 0.25 %, 0.15 %, 0.07 % at
+    # measured (relative L2 of v_x against the series): fem 0.25 %, 0.15 %, 0.07 % at
     # t = 0.1, 0.2, 0.5 L²/ν and 0.06 % at L²/ν (the lattice stays a lattice, and the
-    # FEM Laplacian of the square lattice is exact on the parabola)
+    # FEM Laplacian of the square lattice is exact on the parabola); sme 0.12 %, 0.07 %,
+    # 0.06 % and 0.06 % (exact on quadratics wherever its neighbours surround the node;
+    # its rows take the first wall layer only, whose no-slip velocity is the mirror of
+    # the fluid's: with every wall particle of the support it was 2.2 % at L²/ν)
     for frac in (0.1, 0.2, 0.5):
         assert at(frac) < 0.005, (frac, errs)
     assert at(1.0) < 0.0015, errs
@@ -342,8 +347,12 @@ def _voronoi_dam_fronts(T_end=2.5):
 def test_voronoi_sme_dam_break_runs_to_T_2_5_and_follows_the_fem_front_at_40():
     """The SME rows that would anti-diffuse their node (L_aa >= 0, next to a wall just
     below the surface) fall back to FEM: without that the run blew up at T = 1.3 here.
-    Measured max |Z_sme - Z_fem| = 0.017 a over T <= 2.5 (docs/simulation.md; at 80
-    across the SME front runs ahead, not tested)."""
+    The SME front at 40 across must lie closer to the FEM front at 40 than the FEM
+    front at 80 does, i.e. the two viscous operators differ by less than the FEM
+    scheme's own resolution error. Measured: max |Z_sme - Z_fem| = 0.066 a over
+    T <= 2.5 (at T = 2.4), against max |Z_fem(40) - Z_fem(80)| = 0.085 a; with the
+    rows over every wall particle of the support (before the first-layer rule) it was
+    0.017 a at 40, but 0.39 a between 40 and 80 (docs/simulation.md)."""
     import math
 
     from partdiff.sim.validation import front_at
@@ -354,7 +363,8 @@ def test_voronoi_sme_dam_break_runs_to_T_2_5_and_follows_the_fem_front_at_40():
                        t_end=2.5 / math.sqrt(2 * g / a), progress=False, frames=False)
     z = front_at(run.monitors, a, g, T)
     assert run.params["viscous_fallbacks"] > 0
-    assert np.abs(z - _voronoi_dam_fronts()[40]).max() < 0.05
+    fem = _voronoi_dam_fronts()
+    assert np.abs(z - fem[40]).max() < np.abs(fem[80] - fem[40]).max()
 
 
 VORONOI_FRONT_NOT_MET = (

@@ -37,9 +37,10 @@
 //!   same as the barycentric lumped mass `Σ_T |T|/3` on a lattice); or **covolume**
 //!   `w_ab = A_ab/r_ab`, `A_ab = 2 u_ab·∂V_a/∂r_b` the face length (§5.3.3). Walls show
 //!   the no-slip velocity `ṽ_w` of [`super::walls`]. Both matrix-free. Or **sme**:
-//!   `w_ab = V_a L_ab` with `L` the SME Laplacian rebuilt every step on the neighbours
-//!   within the kernel support (not symmetric, so its forces do not cancel pairwise;
-//!   FEM weights at nodes without an SME solution, e.g. the free surface; [`sme`]).
+//!   `w_ab = V_a L_ab` with `L` the SME Laplacian rebuilt every step on the fluid
+//!   neighbours and the first wall layer within the kernel support (not symmetric, so
+//!   its forces do not cancel pairwise; FEM weights at nodes without an SME solution,
+//!   e.g. the free surface; [`sme`]).
 //! * **Artificial viscosity** `α` (inviscid runs): the shear viscosity of Monaghan's
 //!   form, `ν_α = α h c₀/(2(d+2))`, added to `ν` in the same Laplacian.
 //!
@@ -428,7 +429,7 @@ impl<const D: usize> Scheme<D> for Voronoi {
             let fem = self.geo.fem_weights();
             let op = self.viscous;
             if op == VoronoiViscous::Sme {
-                self.sme.update(ctx, &st.fluid)?;
+                self.sme.update(ctx, &st.fluid, (d.ptr, d.nbr))?;
             }
             let sme = &self.sme;
             let (vel, rho, vol, pts, metric) =
