@@ -12,8 +12,10 @@
 //! * [`operators`]: the discretisations — [`operators::fem`], [`operators::voronoi`],
 //!   [`operators::sph`], [`operators::maxent`].
 //!
-//! The Python bindings live in `py` (feature `python`) and nowhere else.
+//! The Python bindings live in `py` (feature `python`) and nowhere else; [`alloc`] is the
+//! global allocator (large blocks on transparent huge pages, Linux).
 
+pub mod alloc;
 pub mod error;
 pub mod geometry;
 pub mod kernels;
@@ -26,3 +28,8 @@ pub mod sim;
 mod py;
 
 pub use error::{Error, Result};
+
+/// Large blocks on transparent huge pages ([`alloc`]); the system allocator elsewhere.
+#[cfg(target_os = "linux")]
+#[global_allocator]
+static GLOBAL: alloc::HugePageAlloc = alloc::HugePageAlloc;
