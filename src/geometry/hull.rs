@@ -9,12 +9,21 @@
 //! collinear runs in order along the chain, which the lexicographic sort gives). `O(n
 //! log n)`; exact for any finite input. Duplicates appear once (the smallest index).
 //!
+//! Only the points that can be on the boundary are sorted (the Akl–Toussaint heuristic,
+//! Akl & Toussaint 1978): the points extreme along ±x, ±y and the two diagonals span a
+//! convex polygon `Q` (their own exact hull) inside the hull; a point strictly left of
+//! every edge of `Q` (exact `orient2d > 0`) is interior to `Q`, so interior to the hull,
+//! and is dropped in one parallel pass. The test depends on the coordinates only, so
+//! copies of a point are kept or dropped together and the result is the same as
+//! without the filter. Uniform points in a square leave `O(√n)` survivors.
+//!
 //! Used to find the particles whose operator rows are one-sided (the default boundary
 //! rows of the operators).
 
 use crate::error::check_finite;
 use crate::geometry::delaunay::predicates::{lex_cmp, orient2d};
 use crate::Result;
+use rayon::prelude::*;
 
 /// Indices of the points on the boundary of the convex hull of `points`, collinear ones
 /// included, counter-clockwise from the lexicographically smallest point. Fewer than
@@ -24,12 +33,17 @@ use crate::Result;
 /// [`crate::Error::NonFinite`] for a bad coordinate.
 pub fn convex_hull(points: &[[f64; 2]]) -> Result<Vec<usize>> {
     check_finite(points)?;
-    let mut order: Vec<usize> = (0..points.len()).collect();
+    Ok(monotone_chain(points, candidates(points)))
+}
+
+/// The hull of the points `order` (the others are known not to be on it), as
+/// [`convex_hull`].
+fn monotone_chain(points: &[[f64; 2]], mut order: Vec<usize>) -> Vec<usize> {
     order.sort_by(|&a, &b| lex_cmp(points[a], points[b]).then(a.cmp(&b)));
     order.dedup_by(|b, a| points[*a] == points[*b]);
     let n = order.len();
     if n < 3 {
-        return Ok(order);
+        return order;
     }
     // strict right turn at b on the way a -> b -> c
     let right = |a: usize, b: usize, c: usize| orient2d(points[a], points[b], points[c]) < 0.0;
@@ -47,12 +61,54 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Result<Vec<usize>> {
     let upper = chain(&mut order.iter().rev().copied());
     if lower.len() == n && upper.len() == n {
         // every point on both chains: all collinear
-        return Ok(order);
+        return order;
     }
     let mut hull = lower;
     hull.pop();
     hull.extend_from_slice(&upper[..upper.len() - 1]);
-    Ok(hull)
+    hull
+}
+
+/// Below this many points every point is a candidate (the filter would not pay off).
+const FILTER_MIN: usize = 64;
+
+/// Indices, ascending, of the points not strictly inside the polygon of the extreme
+/// points along the eight directions ±x, ±y, ±(x + y), ±(x − y).
+fn candidates(points: &[[f64; 2]]) -> Vec<usize> {
+    let n = points.len();
+    if n < FILTER_MIN {
+        return (0..n).collect();
+    }
+    // a rounded key may pick a point that is not exactly extreme: harmless, since `Q` is
+    // the exact hull of whatever points are picked, and any `Q` spanned by input points
+    // lies inside the hull
+    let keys: [fn([f64; 2]) -> f64; 4] = [|p| p[0], |p| p[1], |p| p[0] + p[1], |p| p[0] - p[1]];
+    let mut picked: Vec<[f64; 2]> = Vec::with_capacity(8);
+    for key in keys {
+        let (lo, hi) = points
+            .par_iter()
+            .map(|&p| (p, p))
+            .reduce_with(|a, b| {
+                (
+                    if key(b.0) < key(a.0) { b.0 } else { a.0 },
+                    if key(b.1) > key(a.1) { b.1 } else { a.1 },
+                )
+            })
+            .unwrap_or(([0.0; 2], [0.0; 2]));
+        picked.extend([lo, hi]);
+    }
+    let q: Vec<[f64; 2]> = monotone_chain(&picked, (0..picked.len()).collect())
+        .iter()
+        .map(|&i| picked[i])
+        .collect();
+    if q.len() < 3 {
+        return (0..n).collect();
+    }
+    let inside = |p: [f64; 2]| (0..q.len()).all(|k| orient2d(q[k], q[(k + 1) % q.len()], p) > 0.0);
+    (0..n)
+        .into_par_iter()
+        .filter(|&i| !inside(points[i]))
+        .collect()
 }
 
 #[cfg(test)]
@@ -132,5 +188,62 @@ mod tests {
         assert_eq!(convex_hull(&line).unwrap(), (0..10).collect::<Vec<_>>());
         assert_eq!(convex_hull(&[[1.0, 1.0], [1.0, 1.0]]).unwrap(), vec![0]);
         assert!(convex_hull(&[[f64::NAN, 0.0]]).is_err());
+    }
+
+    #[test]
+    fn the_interior_filter_changes_nothing_and_drops_most_points() {
+        let mut rng = SmallRng::seed_from_u64(0xacc1);
+        let all = |p: &[[f64; 2]]| monotone_chain(p, (0..p.len()).collect());
+        // above the filter's size: brute force on a few hundred points, including small
+        // lattices (exact ties on the octagon's edges) with duplicates
+        for _ in 0..4 {
+            let pts: Vec<[f64; 2]> = (0..200).map(|_| [rng.random(), rng.random()]).collect();
+            check(&pts);
+            let lat: Vec<[f64; 2]> = (0..200)
+                .map(|_| {
+                    [
+                        f64::from(rng.random_range(0..6u8)),
+                        f64::from(rng.random_range(0..6u8)),
+                    ]
+                })
+                .collect();
+            check(&lat);
+        }
+        // large clouds: square, disk, a grid (collinear sides), a thin sliver, points
+        // on a circle (all on the hull) and a line (all collinear)
+        let square: Vec<[f64; 2]> = (0..100_000).map(|_| [rng.random(), rng.random()]).collect();
+        let disk: Vec<[f64; 2]> = (0..50_000)
+            .map(|_| {
+                let (r, t): (f64, f64) = (rng.random(), rng.random());
+                let (s, c) = (std::f64::consts::TAU * t).sin_cos();
+                [r.sqrt() * c, r.sqrt() * s]
+            })
+            .collect();
+        let grid: Vec<[f64; 2]> = (0..10_000)
+            .map(|k| [f64::from(k % 100) * 0.1, f64::from(k / 100) * 0.1])
+            .collect();
+        let sliver: Vec<[f64; 2]> = (0..5000)
+            .map(|_| {
+                let x: f64 = rng.random();
+                [x, 1e-9 * rng.random::<f64>() + 2.0 * x]
+            })
+            .collect();
+        let circle: Vec<[f64; 2]> = (0..1000)
+            .map(|k| {
+                let (s, c) = (std::f64::consts::TAU * f64::from(k) / 1000.0).sin_cos();
+                [c, s]
+            })
+            .collect();
+        let line: Vec<[f64; 2]> = (0..1000).map(|k| [f64::from(k), 0.5]).collect();
+        let mut dup = square[..20_000].to_vec();
+        dup.extend_from_slice(&square[..20_000]);
+        for pts in [&square, &disk, &grid, &sliver, &circle, &line, &dup] {
+            assert_eq!(convex_hull(pts).unwrap(), all(pts));
+        }
+        assert_eq!(convex_hull(&grid).unwrap().len(), 396);
+        // the filter does its work: a uniform square keeps well under 1 % of its points
+        let kept = candidates(&square).len();
+        assert!(kept < 1000, "{kept} of 100 000 points kept");
+        assert_eq!(candidates(&circle).len(), 1000);
     }
 }

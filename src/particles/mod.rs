@@ -395,49 +395,76 @@ impl<const D: usize> ParticleSet<D> {
     /// mesh; the operators leave them empty by default. Sorted indices; empty for a
     /// periodic domain.
     ///
-    /// The distance is exact: every hull edge is sampled at spacing `h_max / 2` and the
-    /// particles within `1.03 h_max` of a sample (a superset of those within `h_max` of
-    /// the edge) are measured against that edge; the edge nearest to a particle within
-    /// `h_a ≤ h_max` of the boundary is among those that find it.
+    /// The spacing is needed only near the boundary: with `H ≥ h_a` for every particle
+    /// ([`KdTree::kth_distance_bound`], from the tree's leaf boxes, no search), every hull
+    /// edge is sampled at spacing `H / 2` and the particles within `1.04 H` of a sample (a
+    /// superset of those within `H` of the edge: `√(1 + 1/16) < 1.04`) are measured
+    /// against that edge, so the edge nearest to a particle within `H` of the boundary is
+    /// among those that find it and its distance is exact; `h_a` is then computed (the
+    /// same k-nearest search as [`ParticleSet::spacing`], the same values) for those
+    /// particles only, unless the spacing of all is known already.
     ///
     /// # Errors
-    /// As [`ParticleSet::hull`] and [`ParticleSet::spacing`].
+    /// As [`ParticleSet::hull`] and [`ParticleSet::spacing`] (a particle near the boundary
+    /// with `k` coincident copies).
     pub fn boundary_layer(&self) -> Result<Arc<[usize]>> {
         if let Some(b) = self.boundary_layer.get() {
             return Ok(Arc::clone(b));
         }
         let hull = self.hull()?;
         let mut layer: Vec<usize> = hull.to_vec();
-        if D == 2 && hull.len() >= 3 && self.len() > default_spacing_k(D) {
-            let h = self.spacing(default_spacing_k(D))?;
-            let hmax = h.iter().copied().fold(0.0, f64::max);
+        let k = default_spacing_k(D);
+        if D == 2 && hull.len() >= 3 && self.len() > k {
             let tree = self.tree()?;
+            let mut bound = tree.kth_distance_bound(k).unwrap_or(f64::INFINITY);
+            if bound <= 0.0 {
+                // leaves of coincident points: the spacing's duplicate error
+                bound = self.spacing(k)?.iter().copied().fold(0.0, f64::max);
+            }
             let p = |i: usize| [self.points[i][0], self.points[i][1]];
             let mut dist = vec![f64::INFINITY; self.len()];
             let mut found = Vec::new();
-            for k in 0..hull.len() {
-                let (a, b) = (p(hull[k]), p(hull[(k + 1) % hull.len()]));
-                let e = [b[0] - a[0], b[1] - a[1]];
-                let len = e[0].hypot(e[1]);
+            for e in 0..hull.len() {
+                let (a, b) = (p(hull[e]), p(hull[(e + 1) % hull.len()]));
+                let v = [b[0] - a[0], b[1] - a[1]];
+                let len = v[0].hypot(v[1]);
                 #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-                let samples = (2.0 * len / hmax).ceil().max(1.0) as usize;
+                let samples = (2.0 * len / bound).ceil().max(1.0) as usize;
                 for s in 0..=samples {
                     #[allow(clippy::cast_precision_loss)]
                     let t = s as f64 / samples as f64;
                     let mut q = [0.0; D];
-                    q[0] = a[0] + t * e[0];
-                    q[1] = a[1] + t * e[1];
-                    tree.within(&q, 1.03 * hmax, &mut found);
+                    q[0] = a[0] + t * v[0];
+                    q[1] = a[1] + t * v[1];
+                    tree.within(&q, 1.04 * bound, &mut found);
                     for &i in &found {
                         let x = p(i);
-                        let u = ((x[0] - a[0]) * e[0] + (x[1] - a[1]) * e[1]) / (len * len);
+                        let u = ((x[0] - a[0]) * v[0] + (x[1] - a[1]) * v[1]) / (len * len);
                         let u = u.clamp(0.0, 1.0);
-                        let d = (x[0] - a[0] - u * e[0]).hypot(x[1] - a[1] - u * e[1]);
+                        let d = (x[0] - a[0] - u * v[0]).hypot(x[1] - a[1] - u * v[1]);
                         dist[i] = dist[i].min(d);
                     }
                 }
             }
-            layer.extend((0..self.len()).filter(|&i| dist[i] < h[i]));
+            let near: Vec<usize> = (0..self.len()).filter(|&i| dist[i] <= bound).collect();
+            let h: Vec<f64> = if let Some((h, _)) = self.spacing.get() {
+                near.iter().map(|&i| h[i]).collect()
+            } else {
+                let q: Vec<[f64; D]> = near.iter().map(|&i| self.points[i]).collect();
+                let (d, _) = tree.knn_batch(&q, k + 1);
+                let h: Vec<f64> = (0..near.len()).map(|j| d[j * (k + 1) + k]).collect();
+                if h.iter().any(|&v| v <= 0.0) {
+                    // name the duplicate as the spacing does
+                    self.spacing(k)?;
+                }
+                h
+            };
+            layer.extend(
+                near.iter()
+                    .zip(&h)
+                    .filter(|(&i, &h)| dist[i] < h)
+                    .map(|(&i, _)| i),
+            );
         }
         layer.sort_unstable();
         layer.dedup();
@@ -797,11 +824,31 @@ mod boundary_tests {
                 let (a, b) = (pts[hull[k]], pts[hull[(k + 1) % hull.len()]]);
                 assert!(pts.iter().all(|&p| orient2d(a, b, p) >= 0.0));
             }
+            // the layer computed first (the spacing of the particles near the boundary
+            // only) and after the spacing of all
+            let layer = set.boundary_layer().unwrap();
             let h = set.spacing(6).unwrap();
-            assert_eq!(
-                &*set.boundary_layer().unwrap(),
-                brute_layer(&pts, &hull, &h).as_slice()
-            );
+            assert_eq!(&*layer, brute_layer(&pts, &hull, &h).as_slice());
+            let again = ParticleSet::new(pts.clone(), None).unwrap();
+            again.spacing(6).unwrap();
+            assert_eq!(again.boundary_layer().unwrap(), layer);
+        }
+        // uneven clouds: a dense cluster inside and one against an edge of a sparse cloud
+        // (the leaf boxes, so the spacing bound, vary by 30x), and the spacing bound holds
+        for centre in [[0.5, 0.5], [0.5, 0.02]] {
+            let mut pts: Vec<[f64; 2]> = (0..300).map(|_| [rng.random(), rng.random()]).collect();
+            pts.extend((0..3000).map(|_| {
+                [
+                    centre[0] + 0.03 * rng.random::<f64>(),
+                    centre[1] + 0.03 * rng.random::<f64>(),
+                ]
+            }));
+            let set = ParticleSet::new(pts.clone(), None).unwrap();
+            let layer = set.boundary_layer().unwrap();
+            let h = set.spacing(6).unwrap();
+            let hull = set.hull().unwrap();
+            assert_eq!(&*layer, brute_layer(&pts, &hull, &h).as_slice());
+            assert!(layer.len() > hull.len());
         }
         // a grid: the hull is the outer ring with its collinear points; the next ring, one
         // spacing in, has h = 2 spacings (6th neighbour) and so belongs to the layer too

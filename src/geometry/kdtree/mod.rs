@@ -169,6 +169,32 @@ impl<const D: usize> KdTree<D> {
         }
     }
 
+    /// An upper bound on every point's distance to its `k`-th nearest other point (its
+    /// [`local_h`]), without a search: the largest diagonal of a leaf's bounding box over
+    /// the leaves, each holding at least `k + 1` points (every one of them has `k` others
+    /// inside its box), or the diagonal of all the points if a leaf holds fewer. The
+    /// diagonal is computed as the distances are (squared differences summed in axis
+    /// order, square root, the exact power-of-two frame), and rounding is monotone, so it
+    /// bounds the computed distances too. `None` if there are not `k + 1` points.
+    #[must_use]
+    pub fn kth_distance_bound(&self, k: usize) -> Option<f64> {
+        if k == 0 || self.len() < k + 1 {
+            return None;
+        }
+        let diagonal = |b: &[[f64; D]; 2]| query::dist2(&b[1], &b[0]).sqrt();
+        let first_leaf = (1usize << self.levels) - 1;
+        let small = self.leaf_start.windows(2).any(|w| w[1] - w[0] < k + 1);
+        let d = if small {
+            diagonal(&[self.lo, self.hi])
+        } else {
+            self.boxes[first_leaf..]
+                .iter()
+                .map(diagonal)
+                .fold(0.0, f64::max)
+        };
+        Some(self.frame.length(d))
+    }
+
     /// The points in their original order (a copy).
     #[must_use]
     pub fn points(&self) -> Vec<[f64; D]> {

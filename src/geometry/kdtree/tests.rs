@@ -410,3 +410,36 @@ fn batch_radius_on_grid_ties_matches_brute_force() {
         .zip(&indices)
         .all(|(&a, &b)| a as usize == b));
 }
+
+#[test]
+fn kth_distance_bound_bounds_every_local_h() {
+    let mut rng = SmallRng::seed_from_u64(0xb0d);
+    let uniform: Vec<[f64; 2]> = (0..20_000).map(|_| [rng.random(), rng.random()]).collect();
+    let mut uneven = uniform[..2000].to_vec();
+    uneven.extend((0..5000).map(|_| [0.3 + 1e-3 * rng.random::<f64>(), 0.7]));
+    let tiny: Vec<[f64; 2]> = (0..9).map(|k| [f64::from(k) * 1e-30, 1e-30]).collect();
+    let scaled: Vec<[f64; 2]> = uniform[..3000]
+        .iter()
+        .map(|p| [p[0] * 1e200, p[1]])
+        .collect();
+    for (pts, leaf) in [
+        (&uniform, 16),
+        (&uneven, 16),
+        (&tiny, 16),
+        (&scaled, 4),
+        (&uniform, 1),
+    ] {
+        let tree = KdTree::build(pts, leaf).unwrap();
+        for k in [1, 6, 8] {
+            let h = tree.local_h(k).unwrap();
+            let hmax = h.iter().copied().fold(0.0, f64::max);
+            let bound = tree.kth_distance_bound(k).unwrap();
+            assert!(bound >= hmax, "k = {k}: bound {bound} < max h {hmax}");
+            if pts.len() == uniform.len() && leaf == 16 && k == 6 {
+                // leaves of at least 8 points: the bound is a few spacings, not the box
+                assert!(bound < 4.0 * hmax, "k = {k}: bound {bound}, max h {hmax}");
+            }
+        }
+        assert_eq!(tree.kth_distance_bound(pts.len()), None);
+    }
+}
