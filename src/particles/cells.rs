@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use super::relabel::Relabel;
 use super::{Dual, ParticleSet, Triangulation};
 use crate::geometry::voronoi::{CellFace, Closure, Rect};
+use crate::linalg::sparse::split_at_bounds;
 use crate::{Error, Result};
 
 /// What [`ParticleSet`] caches in 2D (empty in other dimensions).
@@ -162,69 +163,114 @@ impl ParticleSet<2> {
 }
 
 /// `d` with every node index translated to user labels (see the module docs).
+///
+/// Every edge is a face of both its cells (its `a` end, then its `b` end), so the cells
+/// of the user dual are the transpose of its edge list: filled in edge order, each cell
+/// lists its faces sorted by `(edge, reversed)` without a sort. The edges are sorted by
+/// a counting sort on the first end, then by `(b, internal edge)` within each short row.
 fn relabel_dual(d: &Dual, r: &Relabel) -> Dual {
-    let ne = d.edges.len();
-    // (user a, user b, internal edge, swapped)
-    let mut order: Vec<(usize, usize, usize, bool)> = (0..ne)
-        .into_par_iter()
-        .map(|e| {
-            let [a, b] = d.edges[e];
+    let (n, ne) = (d.n, d.edges.len());
+    // the user ends of each internal edge, smaller first, and whether that swapped them
+    let ends: Vec<(usize, usize, bool)> = d
+        .edges
+        .par_iter()
+        .map(|&[a, b]| {
             let (ua, ub) = (r.user(a), r.user(b));
             if ua <= ub {
-                (ua, ub, e, false)
+                (ua, ub, false)
             } else {
-                (ub, ua, e, true)
+                (ub, ua, true)
             }
         })
         .collect();
-    // equal (a, b) pairs occur in periodic duals (faces towards different images):
-    // ties by the internal edge, so the result is deterministic
-    order.par_sort_unstable_by_key(|&(a, b, e, _)| (a, b, e));
-    let flip = |v: [f64; 2], s: bool| if s { [-v[0], -v[1]] } else { v };
-    let edges = order.iter().map(|&(a, b, _, _)| [a, b]).collect();
-    let face_lengths = order
-        .iter()
-        .map(|&(_, _, e, _)| d.face_lengths[e])
-        .collect();
-    let face_midpoints = order
-        .iter()
-        .map(|&(_, _, e, _)| d.face_midpoints[e])
-        .collect();
-    let unit_vectors = order
-        .iter()
-        .map(|&(_, _, e, s)| flip(d.unit_vectors[e], s))
-        .collect();
-    let distances = order.iter().map(|&(_, _, e, _)| d.distances[e]).collect();
-    let c = order.iter().map(|&(_, _, e, _)| d.c[e]).collect();
-    // the faces of each cell are the internal cell's, with the edges renumbered (a face
-    // seen from the other end when its edge was swapped), in edge order
-    let n = d.n;
-    let mut new_edge = vec![0usize; ne];
-    for (k, &(_, _, e, _)) in order.iter().enumerate() {
-        new_edge[e] = k;
+    let mut row = vec![0usize; n + 1];
+    for &(a, _, _) in &ends {
+        row[a + 1] += 1;
     }
-    let mut cell_ptr = Vec::with_capacity(n + 1);
-    cell_ptr.push(0usize);
-    for u in 0..n {
-        let i = r.internal(u);
-        cell_ptr.push(cell_ptr[u] + (d.cell_ptr[i + 1] - d.cell_ptr[i]));
+    for a in 0..n {
+        row[a + 1] += row[a];
     }
-    let mut cell_faces = Vec::with_capacity(cell_ptr[n]);
-    for u in 0..n {
-        let i = r.internal(u);
-        let start = cell_faces.len();
-        cell_faces.extend(
-            d.cell_faces[d.cell_ptr[i]..d.cell_ptr[i + 1]]
-                .iter()
-                .map(|f| {
-                    let k = new_edge[f.edge];
-                    CellFace {
-                        edge: k,
-                        reversed: f.reversed != order[k].3,
-                    }
-                }),
-        );
-        cell_faces[start..].sort_unstable_by_key(|f| (f.edge, f.reversed));
+    // internal edge of each user edge; filled in internal order, so ties in `(a, b)`
+    // (periodic duals: faces towards different images) stay by internal edge
+    let mut order = vec![0usize; ne];
+    let mut next = row[..n].to_vec();
+    for (e, &(a, _, _)) in ends.iter().enumerate() {
+        order[next[a]] = e;
+        next[a] += 1;
+    }
+    drop(next);
+    let bounds: Vec<usize> = (0..=n.div_ceil(ROWS))
+        .map(|c| row[(c * ROWS).min(n)])
+        .collect();
+    split_at_bounds(&mut order, &bounds)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(c, part)| {
+            let base = bounds[c];
+            for a in c * ROWS..((c + 1) * ROWS).min(n) {
+                // stable: equal `b` keep the internal edge order
+                part[row[a] - base..row[a + 1] - base].sort_by_key(|&e| ends[e].1);
+            }
+        });
+    // one pass for every per-edge array: the random reads of an edge's fields are
+    // independent, so their cache misses overlap
+    let mut edges = vec![[0usize; 2]; ne];
+    let mut face_lengths = vec![0.0; ne];
+    let mut face_midpoints = vec![[0.0; 2]; ne];
+    let mut unit_vectors = vec![[0.0; 2]; ne];
+    let mut distances = vec![0.0; ne];
+    let mut c = vec![[0.0; 2]; ne];
+    (
+        order.par_chunks(GATHER),
+        edges.par_chunks_mut(GATHER),
+        face_lengths.par_chunks_mut(GATHER),
+        face_midpoints.par_chunks_mut(GATHER),
+        unit_vectors.par_chunks_mut(GATHER),
+        distances.par_chunks_mut(GATHER),
+        c.par_chunks_mut(GATHER),
+    )
+        .into_par_iter()
+        .for_each(|(order, edges, lengths, midpoints, units, distances, c)| {
+            for (k, &e) in order.iter().enumerate() {
+                let (a, b, swapped) = ends[e];
+                edges[k] = [a, b];
+                lengths[k] = d.face_lengths[e];
+                midpoints[k] = d.face_midpoints[e];
+                let u = d.unit_vectors[e];
+                units[k] = if swapped { [-u[0], -u[1]] } else { u };
+                distances[k] = d.distances[e];
+                c[k] = d.c[e];
+            }
+        });
+    drop(order);
+    drop(ends);
+    let mut cell_ptr = vec![0usize; n + 1];
+    for &[a, b] in &edges {
+        cell_ptr[a + 1] += 1;
+        cell_ptr[b + 1] += 1;
+    }
+    for a in 0..n {
+        cell_ptr[a + 1] += cell_ptr[a];
+    }
+    let mut next = cell_ptr[..n].to_vec();
+    let mut cell_faces = vec![
+        CellFace {
+            edge: 0,
+            reversed: false
+        };
+        cell_ptr[n]
+    ];
+    for (k, &[a, b]) in edges.iter().enumerate() {
+        cell_faces[next[a]] = CellFace {
+            edge: k,
+            reversed: false,
+        };
+        next[a] += 1;
+        cell_faces[next[b]] = CellFace {
+            edge: k,
+            reversed: true,
+        };
+        next[b] += 1;
     }
     Dual {
         n,
@@ -241,6 +287,11 @@ fn relabel_dual(d: &Dual, r: &Relabel) -> Dual {
         cell_faces,
     }
 }
+
+/// Rows (user nodes) per parallel work item when sorting the edge rows.
+const ROWS: usize = 4096;
+/// Edges per parallel work item when gathering the edge arrays.
+const GATHER: usize = 4096;
 
 #[cfg(test)]
 mod tests {
@@ -266,6 +317,73 @@ mod tests {
 
     fn dense_close(a: &crate::linalg::sparse::Csr, b: &crate::linalg::sparse::Csr) {
         close(&a.to_dense(), &b.to_dense(), 1e-12);
+    }
+
+    /// The user-label dual is the internal one with every label translated, bit for bit:
+    /// edges sorted by `(a, b)` (ties by internal edge), swapped edges with `u` reversed,
+    /// each cell's faces those of its internal cell in edge order — box and periodic,
+    /// random clouds and a grid (cocircular quads, many equal pairs in periodic).
+    #[test]
+    fn user_dual_is_the_internal_dual_translated() {
+        let grid: Vec<[f64; 2]> = (0..144)
+            .map(|k| {
+                [
+                    (f64::from(k % 12) + 0.5) / 12.0,
+                    (f64::from(k / 12) + 0.5) / 12.0,
+                ]
+            })
+            .collect();
+        let small: Vec<[f64; 2]> = cloud(5, 3);
+        for pts in [cloud(3000, 21), grid, small] {
+            for dom in [
+                Domain::closed([0.0; 2], [1.0; 2]).unwrap(),
+                Domain::periodic([0.0; 2], [1.0; 2]).unwrap(),
+            ] {
+                let set = ParticleSet::new(pts.clone(), Some(dom)).unwrap();
+                let (d, r, u) = (set.curve_dual().unwrap(), set.curve(), set.dual().unwrap());
+                let ne = d.edges.len();
+                assert_eq!(u.edges.len(), ne);
+                // the expected edge order: (user a, user b, internal edge)
+                let mut want: Vec<(usize, usize, usize, bool)> = (0..ne)
+                    .map(|e| {
+                        let [a, b] = d.edges[e].map(|i| r.user(i));
+                        (a.min(b), a.max(b), e, a > b)
+                    })
+                    .collect();
+                want.sort_unstable();
+                let mut new_of = vec![0; ne];
+                for (k, &(a, b, e, swapped)) in want.iter().enumerate() {
+                    new_of[e] = k;
+                    assert_eq!(u.edges[k], [a, b]);
+                    let bits = |v: [f64; 2]| v.map(f64::to_bits);
+                    let flip = |v: [f64; 2]| if swapped { [-v[0], -v[1]] } else { v };
+                    assert_eq!(u.face_lengths[k].to_bits(), d.face_lengths[e].to_bits());
+                    assert_eq!(u.distances[k].to_bits(), d.distances[e].to_bits());
+                    assert_eq!(bits(u.face_midpoints[k]), bits(d.face_midpoints[e]));
+                    assert_eq!(bits(u.c[k]), bits(d.c[e]));
+                    assert_eq!(bits(u.unit_vectors[k]), bits(flip(d.unit_vectors[e])));
+                }
+                for a in 0..pts.len() {
+                    let i = r.internal(a);
+                    assert_eq!(u.areas[a].to_bits(), d.areas[i].to_bits());
+                    assert_eq!(
+                        u.wall_vectors[a].map(f64::to_bits),
+                        d.wall_vectors[i].map(f64::to_bits)
+                    );
+                    let mut faces: Vec<(usize, bool)> = d.cell_faces
+                        [d.cell_ptr[i]..d.cell_ptr[i + 1]]
+                        .iter()
+                        .map(|f| (new_of[f.edge], f.reversed != want[new_of[f.edge]].3))
+                        .collect();
+                    faces.sort_unstable();
+                    let got: Vec<(usize, bool)> = u.cell_faces[u.cell_ptr[a]..u.cell_ptr[a + 1]]
+                        .iter()
+                        .map(|f| (f.edge, f.reversed))
+                        .collect();
+                    assert_eq!(got, faces, "cell {a}");
+                }
+            }
+        }
     }
 
     /// The set's triangulation and dual in user labels equal the standalone builds.
