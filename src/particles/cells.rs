@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use super::relabel::Relabel;
 use super::{Dual, ParticleSet, Triangulation};
-use crate::geometry::voronoi::{CellFace, Closure, Rect};
+use crate::geometry::voronoi::{cells_of_edges, Closure, Rect};
 use crate::linalg::sparse::split_at_bounds;
 use crate::{Error, Result};
 
@@ -252,26 +252,7 @@ fn relabel_dual(d: &Dual, r: &Relabel) -> Dual {
     for a in 0..n {
         cell_ptr[a + 1] += cell_ptr[a];
     }
-    let mut next = cell_ptr[..n].to_vec();
-    let mut cell_faces = vec![
-        CellFace {
-            edge: 0,
-            reversed: false
-        };
-        cell_ptr[n]
-    ];
-    for (k, &[a, b]) in edges.iter().enumerate() {
-        cell_faces[next[a]] = CellFace {
-            edge: k,
-            reversed: false,
-        };
-        next[a] += 1;
-        cell_faces[next[b]] = CellFace {
-            edge: k,
-            reversed: true,
-        };
-        next[b] += 1;
-    }
+    let cell_faces = cells_of_edges(&cell_ptr, &edges);
     Dual {
         n,
         closure: d.closure,

@@ -34,7 +34,7 @@ use rayon::prelude::*;
 use robust::incircle;
 
 use super::clip::{circ_t_err, Polygon, WALL};
-use super::{coord, CellFace, Closure, Dual, Rect, NONE};
+use super::{coord, Closure, Dual, Rect, NONE};
 use crate::linalg::sparse::split_at_bounds;
 
 /// Edges per parallel work item.
@@ -307,27 +307,10 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
         cell_ptr.push(cell_ptr.last().unwrap() + *g as usize);
     }
     drop(degree);
-    let mut next = cell_ptr[..n].to_vec();
-    let mut cell_faces = vec![
-        CellFace {
-            edge: 0,
-            reversed: false
-        };
-        cell_ptr[n]
-    ];
+    let cell_faces = super::cells_of_edges(&cell_ptr, &edges);
     let mut areas = vec![0.0; n];
     let mut boundary = vec![false; n];
     for (e, &[a, b]) in edges.iter().enumerate() {
-        cell_faces[next[a]] = CellFace {
-            edge: e,
-            reversed: false,
-        };
-        next[a] += 1;
-        cell_faces[next[b]] = CellFace {
-            edge: e,
-            reversed: true,
-        };
-        next[b] += 1;
         // pyramid of the face over its particle: A_ab (r_ab / 2) / 2
         let q = 0.25 * face_lengths[e] * distances[e];
         areas[a] += q;
@@ -337,7 +320,6 @@ pub(crate) fn box_dual(points: &[[f64; 2]], el: EdgeList, rect: Rect) -> Dual {
             boundary[b] = true;
         }
     }
-    drop(next);
 
     // cells along the box: clip the polygon for the area and the wall vector
     let clipped: Vec<usize> = (0..n).filter(|&a| boundary[a]).collect();

@@ -218,6 +218,33 @@ pub struct Dual {
 }
 
 /// Every point lies in `rect`, boundary included (a NaN coordinate does not).
+/// The faces of every cell as the transpose of the edge list: each edge `[a, b]` is a
+/// face of cell `a` and (reversed) of cell `b`; `cell_ptr` counts them per cell. Filled
+/// in edge order, so each cell's faces come sorted by `(edge, reversed)`.
+pub(crate) fn cells_of_edges(cell_ptr: &[usize], edges: &[[usize; 2]]) -> Vec<CellFace> {
+    let mut next = cell_ptr[..cell_ptr.len() - 1].to_vec();
+    let mut cell_faces = vec![
+        CellFace {
+            edge: 0,
+            reversed: false
+        };
+        cell_ptr[cell_ptr.len() - 1]
+    ];
+    for (e, &[a, b]) in edges.iter().enumerate() {
+        cell_faces[next[a]] = CellFace {
+            edge: e,
+            reversed: false,
+        };
+        next[a] += 1;
+        cell_faces[next[b]] = CellFace {
+            edge: e,
+            reversed: true,
+        };
+        next[b] += 1;
+    }
+    cell_faces
+}
+
 pub(crate) fn check_inside(points: &[[f64; 2]], rect: Rect) -> Result<()> {
     match points
         .iter()
