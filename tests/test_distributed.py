@@ -523,7 +523,7 @@ def test_a_killed_worker_has_its_case_rescheduled(cluster, tmp_path):
         "study": ["laplacians2d"],
         "method": ["sme"],
         "layout": ["random"],
-        "n": [6400],  # ~0.2 s per case on one core: long enough to be caught running
+        "n": [25600],  # 0.4-0.8 s per case on one core (6400 took 0.1 s on a fast day): caught running
         "seed": [0, 1, 2, 3],
     }
     pids = client.run(os.getpid)
