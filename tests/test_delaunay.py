@@ -109,6 +109,28 @@ def test_arrays_are_consistent():
     assert tri.npoints == 500 and tri.nsimplex == len(s)
 
 
+def test_points_and_merged_are_frozen_views_that_outlive_the_triangulation():
+    # points and merged are views of the Rust triangulation's own arrays (not second
+    # copies): read-only for good, and valid after the Delaunay object is gone
+    import gc
+
+    pts = np.random.default_rng(3).random((400, 2))
+    dup = np.vstack([pts, pts[:7]])
+    tri = Delaunay(dup, duplicates="merge")
+    p, m = tri.points, tri.merged
+    for a in (p, m):
+        assert not a.flags.writeable and not a.flags.owndata
+        with pytest.raises(ValueError, match="WRITEABLE"):
+            a.flags.writeable = True
+    del tri
+    gc.collect()
+    np.testing.assert_array_equal(p, dup)
+    np.testing.assert_array_equal(m, np.r_[np.arange(400), np.arange(7)])
+    # simplices and neighbors stay writeable copies, as scipy's (whose tests sort them)
+    t2 = Delaunay(pts)
+    assert t2.simplices.flags.writeable and t2.neighbors.flags.writeable
+
+
 def test_find_simplex_against_scipy():
     rng = np.random.default_rng(SEED + 7)
     pts = rng.random((2000, 2))

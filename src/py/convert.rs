@@ -66,6 +66,32 @@ pub fn as_mask<'a>(m: &'a Option<PyReadonlyArray1<'_, bool>>) -> PyResult<Option
         .transpose()
 }
 
+/// A read-only numpy view of data inside a frozen pyclass, without a copy: numpy's
+/// base object is `owner`, which keeps the data alive, and the view cannot be made
+/// writeable from Python (it does not own its data).
+///
+/// Sound because `owner` is frozen (`Bound::get` requires it: Python never obtains a
+/// `&mut`, so nothing moves or reallocates what `project` returns while `owner`
+/// lives) and the projected data has no interior mutability (`project` returns a view
+/// of plain fields, such as a triangulation's `Vec`s behind an `Arc`).
+#[allow(unsafe_code)] // the one unsafe call outside the allocator; see the note above
+pub fn frozen_view<'py, O, T, D>(
+    owner: &Bound<'py, O>,
+    project: for<'a> fn(&'a O) -> numpy::ndarray::ArrayView<'a, T, D>,
+) -> Bound<'py, numpy::PyArray<T, D>>
+where
+    O: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::True> + Sync,
+    T: numpy::Element,
+    D: numpy::ndarray::Dimension,
+{
+    let data = project(owner.get());
+    // SAFETY: `data` borrows from `owner`, which is frozen and becomes the array's base
+    // object (see the note above); the flag is cleared before Python sees the array.
+    let a = unsafe { numpy::PyArray::borrow_from_array(&data, owner.clone().into_any()) };
+    let _ = a.readwrite().make_nonwriteable();
+    a
+}
+
 /// Move a `Vec<usize>` into a numpy intp array (the allocation is reused in place).
 pub fn usize_to_numpy(py: Python<'_>, v: Vec<usize>) -> Bound<'_, PyArray1<isize>> {
     to_isize(v).into_pyarray(py)

@@ -4,12 +4,12 @@
 
 use std::sync::Arc;
 
-use numpy::ndarray::Array2;
+use numpy::ndarray::{Array2, ArrayView1, ArrayView2};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use super::convert::{as_points, usize_to_numpy};
+use super::convert::{as_points, frozen_view, usize_to_numpy};
 use crate::geometry::delaunay::{DuplicatePolicy, Triangulation, NONE};
 
 /// `usize` index to numpy `intp`, [`NONE`] to −1.
@@ -57,9 +57,19 @@ impl PyTriangulation {
         usize_to_numpy(py, self.inner.hull.clone())
     }
 
-    /// `(N,)` representative of each point.
-    fn merged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<isize>> {
-        usize_to_numpy(py, self.inner.merged.clone())
+    /// `(N,)` representative of each point: a read-only view, no copy.
+    fn merged<'py>(slf: &Bound<'py, Self>) -> Bound<'py, PyArray1<isize>> {
+        frozen_view(slf, |t| {
+            ArrayView1::from(bytemuck::cast_slice(&t.inner.merged))
+        })
+    }
+
+    /// `(N, 2)` the input points (the triangulation's own copy): a read-only view.
+    fn points<'py>(slf: &Bound<'py, Self>) -> Bound<'py, PyArray2<f64>> {
+        frozen_view(slf, |t| {
+            let p = &t.inner.points;
+            ArrayView2::from_shape((p.len(), 2), p.as_flattened()).expect("length is 2 n")
+        })
     }
 
     /// `(E, 2)` undirected edges, `i < j`, sorted.

@@ -38,7 +38,8 @@ class Delaunay:
     Attributes
     ----------
     points : (N, 2) ndarray of float64
-        The input points (a read-only copy).
+        The input points (a read-only copy, the one the Rust triangulation keeps:
+        not a second one).
     simplices : (M, 3) ndarray of intp
         Vertex indices of each triangle, counter-clockwise.
     neighbors : (M, 3) ndarray of intp
@@ -49,7 +50,7 @@ class Delaunay:
         starting at the lexicographically smallest point.
     merged : (N,) ndarray of intp
         ``merged[i]`` is the representative of point ``i`` (``i`` if it is not a
-        duplicate).
+        duplicate); read-only, a view of the Rust triangulation's array.
     ndim : int
         2.
     transform, vertex_to_simplex, coplanar, equations : ndarray
@@ -112,10 +113,8 @@ class Delaunay:
                     "kept)"
                 ) from None
             raise
-        if pts is points or not pts.flags.owndata:  # never alias the caller's array
-            pts = pts.copy()
-        pts.flags.writeable = False
-        self._init(tri, pts)
+        # the triangulation's own copy of the points, read-only: never the caller's array
+        self._init(tri, tri.points())
 
     @classmethod
     def _from_core(cls, tri, points: np.ndarray) -> Delaunay:
