@@ -93,6 +93,31 @@ impl<const N: usize> StackRow<N> {
             row.push(c, v);
         }
     }
+
+    /// Append the row's entries to `cols` / `vals`, each column once: the buffer as it
+    /// is (unsorted) when nothing spilled into `spill`, else everything merged through
+    /// `spill` (sorted). `spill` is left empty.
+    pub fn finish_into(&self, spill: &mut RowBuilder, cols: &mut Vec<u32>, vals: &mut Vec<f64>) {
+        if spill.entries.is_empty() {
+            for &(c, v) in &self.buf[..self.len] {
+                cols.push(c as u32);
+                vals.push(v);
+            }
+            return;
+        }
+        self.flush(spill);
+        spill.entries.sort_unstable_by_key(|e| e.0);
+        let start = cols.len();
+        for &(c, v) in &spill.entries {
+            if cols.len() > start && *cols.last().expect("non-empty") as usize == c {
+                *vals.last_mut().expect("non-empty") += v;
+            } else {
+                cols.push(c as u32);
+                vals.push(v);
+            }
+        }
+        spill.entries.clear();
+    }
 }
 
 /// Rows per parallel work item when building row by row.
@@ -133,6 +158,128 @@ where
             }
         });
     data
+}
+
+/// The rows of a square or rectangular matrix kept in the pieces they were computed in:
+/// per piece of `ROW_CHUNK` (1024) consecutive rows, the row offsets, the columns (`u32`) and
+/// the values; each row's columns unique but in no particular order. A builder whose
+/// rows are relabelled next (`Relabel::rows_to_user`, which sorts every row it
+/// writes) reads them from here without a flat copy in between and
+/// without sorting them twice; [`RowPieces::into_csr`] gives the sorted matrix.
+#[derive(Debug)]
+pub struct RowPieces {
+    nrows: usize,
+    parts: Vec<(Vec<usize>, Vec<u32>, Vec<f64>)>,
+}
+
+impl RowPieces {
+    /// Build in parallel: `row(i, spill, cols, vals)` appends row `i`'s entries (unique
+    /// columns) to `cols` / `vals`, with `spill` a scratch builder reused across a piece
+    /// (see [`StackRow::finish_into`]). `reserve(lo, hi)` is the expected entry count of
+    /// rows `lo..hi` (a capacity hint: more is fine, it only costs a reallocation).
+    ///
+    /// # Panics
+    /// If `ncols` does not fit in `u32`.
+    pub fn build<R, F>(nrows: usize, ncols: usize, reserve: R, row: F) -> Self
+    where
+        R: Fn(usize, usize) -> usize + Sync,
+        F: Fn(usize, &mut RowBuilder, &mut Vec<u32>, &mut Vec<f64>) + Sync,
+    {
+        assert!(
+            u32::try_from(ncols).is_ok(),
+            "RowPieces: {ncols} columns do not fit in u32"
+        );
+        let parts = (0..nrows.div_ceil(ROW_CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (lo, hi) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(nrows));
+                let cap = reserve(lo, hi);
+                let mut ptr = Vec::with_capacity(hi - lo + 1);
+                let (mut cols, mut vals) = (Vec::with_capacity(cap), Vec::with_capacity(cap));
+                let mut spill = RowBuilder::default();
+                ptr.push(0);
+                for i in lo..hi {
+                    row(i, &mut spill, &mut cols, &mut vals);
+                    ptr.push(cols.len());
+                }
+                (ptr, cols, vals)
+            })
+            .collect();
+        Self { nrows, parts }
+    }
+
+    /// Row `i`: its columns and values.
+    #[inline]
+    #[must_use]
+    pub fn row(&self, i: usize) -> (&[u32], &[f64]) {
+        let (ptr, cols, vals) = &self.parts[i / ROW_CHUNK];
+        let (s, e) = (ptr[i % ROW_CHUNK], ptr[i % ROW_CHUNK + 1]);
+        (&cols[s..e], &vals[s..e])
+    }
+
+    /// The `nrows × ncols` [`Csr`], each row sorted by column.
+    #[must_use]
+    pub fn into_csr(self, ncols: usize) -> Csr {
+        let mut indptr = Vec::with_capacity(self.nrows + 1);
+        indptr.push(0usize);
+        for (ptr, _, _) in &self.parts {
+            let base = *indptr.last().expect("starts with 0");
+            indptr.extend(ptr[1..].iter().map(|&p| base + p));
+        }
+        let nnz = *indptr.last().expect("starts with 0");
+        let mut indices = vec![0usize; nnz];
+        let mut data = vec![0.0f64; nnz];
+        let bounds: Vec<usize> = (0..=self.parts.len())
+            .map(|c| indptr[(c * ROW_CHUNK).min(self.nrows)])
+            .collect();
+        split_at_bounds(&mut indices, &bounds)
+            .into_par_iter()
+            .zip(split_at_bounds(&mut data, &bounds))
+            .zip(self.parts.par_iter())
+            .for_each(|((ci, cd), (ptr, cols, vals))| {
+                let mut scratch = Vec::new();
+                for (c, &s) in ci.iter_mut().zip(cols) {
+                    *c = s as usize;
+                }
+                cd.copy_from_slice(vals);
+                for w in ptr.windows(2) {
+                    sort_pairs(&mut ci[w[0]..w[1]], &mut cd[w[0]..w[1]], &mut scratch);
+                }
+            });
+        Csr {
+            nrows: self.nrows,
+            ncols,
+            indptr,
+            indices,
+            data,
+        }
+    }
+}
+
+/// Sort a row by column, moving the values along: insertion sort for short rows (mostly
+/// in runs the relabelling left ordered), a pair sort through `scratch` for long ones.
+pub(crate) fn sort_pairs(cols: &mut [usize], vals: &mut [f64], scratch: &mut Vec<(usize, f64)>) {
+    if cols.len() > 16 {
+        scratch.clear();
+        scratch.extend(cols.iter().copied().zip(vals.iter().copied()));
+        scratch.sort_unstable_by_key(|e| e.0);
+        for ((c, v), &(sc, sv)) in cols.iter_mut().zip(vals.iter_mut()).zip(scratch.iter()) {
+            *c = sc;
+            *v = sv;
+        }
+        return;
+    }
+    for k in 1..cols.len() {
+        let (c, v) = (cols[k], vals[k]);
+        let mut j = k;
+        while j > 0 && cols[j - 1] > c {
+            cols[j] = cols[j - 1];
+            vals[j] = vals[j - 1];
+            j -= 1;
+        }
+        cols[j] = c;
+        vals[j] = v;
+    }
 }
 
 impl Csr {
@@ -485,6 +632,52 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn row_pieces_equal_the_triplet_assembly_with_and_without_spill() {
+        // rows of 1..60 distinct columns in scrambled order, every entry pushed twice
+        // through a StackRow of 8 (rows beyond 8 spill), across several pieces
+        let n = 2 * ROW_CHUNK + 5;
+        let cols_of =
+            |i: usize| -> Vec<usize> { (0..1 + i % 60).map(|k| (i * 7 + k * 31) % n).collect() };
+        let val = |i: usize, c: usize| ((i * 13 + c * 5) % 17) as f64 - 8.0;
+        let pieces = RowPieces::build(
+            n,
+            n,
+            |lo, hi| hi - lo,
+            |i, spill, cols, vals| {
+                let mut acc = StackRow::<8>::default();
+                for pass in 0..2 {
+                    for &c in cols_of(i).iter().rev().skip(pass) {
+                        acc.add(c, val(i, c), spill);
+                    }
+                }
+                acc.finish_into(spill, cols, vals);
+            },
+        );
+        let mut trip = Vec::new();
+        for i in 0..n {
+            for pass in 0..2 {
+                for &c in cols_of(i).iter().rev().skip(pass) {
+                    trip.push((i, c, val(i, c)));
+                }
+            }
+        }
+        let want = Csr::from_triplets(n, n, &trip);
+        for i in [0, 7, 8, 9, 59, ROW_CHUNK - 1, ROW_CHUNK, n - 1] {
+            let (c, v) = pieces.row(i);
+            let mut got: Vec<(usize, f64)> = c
+                .iter()
+                .map(|&c| c as usize)
+                .zip(v.iter().copied())
+                .collect();
+            got.sort_by_key(|e| e.0);
+            let (wc, wv) = want.row(i);
+            assert_eq!(got.iter().map(|e| e.0).collect::<Vec<_>>(), wc, "row {i}");
+            assert_eq!(got.iter().map(|e| e.1).collect::<Vec<_>>(), wv, "row {i}");
+        }
+        assert_eq!(pieces.into_csr(n), want);
     }
 
     #[test]

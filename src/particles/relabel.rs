@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 
 use crate::geometry::kdtree::NeighbourIndex;
-use crate::linalg::sparse::{split_at_bounds, Csr};
+use crate::linalg::sparse::{sort_pairs, split_at_bounds, Csr};
 
 /// Rows per parallel work item of [`Relabel::csr_to_user`].
 const ROW_CHUNK: usize = 4096;
@@ -219,32 +219,6 @@ impl Relabel {
             indices: out_idx,
             data: out_val,
         }
-    }
-}
-
-/// Sort a row by column, moving the values along: insertion sort for short rows (mostly
-/// in runs the relabelling left ordered), a pair sort through `scratch` for long ones.
-fn sort_pairs(cols: &mut [usize], vals: &mut [f64], scratch: &mut Vec<(usize, f64)>) {
-    if cols.len() > 16 {
-        scratch.clear();
-        scratch.extend(cols.iter().copied().zip(vals.iter().copied()));
-        scratch.sort_unstable_by_key(|e| e.0);
-        for ((c, v), &(sc, sv)) in cols.iter_mut().zip(vals.iter_mut()).zip(scratch.iter()) {
-            *c = sc;
-            *v = sv;
-        }
-        return;
-    }
-    for k in 1..cols.len() {
-        let (c, v) = (cols[k], vals[k]);
-        let mut j = k;
-        while j > 0 && cols[j - 1] > c {
-            cols[j] = cols[j - 1];
-            vals[j] = vals[j - 1];
-            j -= 1;
-        }
-        cols[j] = c;
-        vals[j] = v;
     }
 }
 

@@ -81,7 +81,7 @@ use crate::geometry::delaunay::predicates::{orient2d, orient2d_value};
 use crate::geometry::delaunay::Triangulation;
 use crate::geometry::frame::Frame;
 use crate::geometry::voronoi::Rect;
-use crate::linalg::sparse::{Csr, StackRow};
+use crate::linalg::sparse::{Csr, RowPieces, StackRow};
 use crate::particles::relabel::Relabel;
 use crate::particles::ParticleSet;
 
@@ -672,11 +672,11 @@ impl Mesh {
     where
         F: Fn(usize, usize, usize) -> f64 + Sync,
     {
-        let a = self.assemble_in(skip, value);
-        if user_labels {
-            self.to_user(a)
-        } else {
-            a
+        let rows = self.rows_in(skip, value);
+        match &self.relabel {
+            // relabelled straight from the pieces the rows were built in (and sorted there)
+            Some(r) if user_labels => r.rows_to_user(|i| rows.row(i), None),
+            _ => rows.into_csr(self.n),
         }
     }
 
@@ -685,8 +685,19 @@ impl Mesh {
     where
         F: Fn(usize, usize, usize) -> f64 + Sync,
     {
+        self.rows_in(skip, value).into_csr(self.n)
+    }
+
+    /// The rows of [`Mesh::assemble`] in internal labels, columns merged but unsorted, in
+    /// the pieces they are computed in.
+    fn rows_in<F>(&self, skip: Option<&[bool]>, value: F) -> RowPieces
+    where
+        F: Fn(usize, usize, usize) -> f64 + Sync,
+    {
         let k = self.dim + 1;
-        Csr::from_row_fn(self.n, self.n, |a, row| {
+        // a node of a conforming mesh has at most (incident elements + 2) distinct columns
+        let reserve = |lo: usize, hi: usize| self.vert_ptr[hi] - self.vert_ptr[lo] + 2 * (hi - lo);
+        RowPieces::build(self.n, self.n, reserve, |a, spill, cols, vals| {
             if skip.is_some_and(|s| s[a]) {
                 return;
             }
@@ -695,10 +706,10 @@ impl Mesh {
             for &slot in &self.vert_slots[self.vert_ptr[a]..self.vert_ptr[a + 1]] {
                 let (e, la) = (slot / 3, slot % 3);
                 for lb in 0..k {
-                    acc.add(self.elements[e][lb], value(e, la, lb), row);
+                    acc.add(self.elements[e][lb], value(e, la, lb), spill);
                 }
             }
-            acc.flush(row);
+            acc.finish_into(spill, cols, vals);
         })
     }
 

@@ -338,6 +338,37 @@ fn cotangent_stiffness_equals_the_gradient_form_and_is_a_laplacian_matrix() {
 }
 
 #[test]
+fn a_node_with_more_neighbours_than_the_stack_row_holds_gets_the_exact_cotangent_weights() {
+    // centre of a regular 40-gon fan: its row has 41 distinct columns, more than the
+    // stack buffer (ROW_BUF = 32), so the spill path merges it. Each spoke has the angle
+    // (π − 2π/n)/2 opposite it in both triangles: Λ_ck = tan(π/n), Λ_cc = −n tan(π/n).
+    let n = 40;
+    assert!(n + 1 > ROW_BUF);
+    let mut pts = vec![[0.0, 0.0]];
+    pts.extend((0..n).map(|k| {
+        let t = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+        [t.cos(), t.sin()]
+    }));
+    let tris: Vec<[usize; 3]> = (0..n).map(|k| [0, 1 + k, 1 + (k + 1) % n]).collect();
+    let w = (std::f64::consts::PI / n as f64).tan();
+    // given triangles (rows built in user labels) and the Delaunay fan (curve labels,
+    // relabelled from the pieces): the same exact row
+    for mesh in [
+        Mesh::from_triangles(&pts, &tris).unwrap(),
+        Mesh::delaunay(&pts).unwrap(),
+    ] {
+        assert_eq!(mesh.num_elements(), n);
+        let k = mesh.stiffness();
+        let (cols, vals) = k.row(0);
+        assert_eq!(cols, (0..=n).collect::<Vec<_>>().as_slice());
+        assert!((vals[0] + n as f64 * w).abs() < 1e-13, "{}", vals[0]);
+        for &v in &vals[1..] {
+            assert!((v - w).abs() < 1e-14, "{v} vs {w}");
+        }
+    }
+}
+
+#[test]
 fn negative_cotangent_weight_appears_on_a_non_delaunay_edge() {
     // Two triangles sharing edge 0–1, both opposite angles obtuse (sum > π): Λ_01 < 0,
     // which is exactly what the Delaunay property rules out.
