@@ -87,7 +87,7 @@ struct Record<const D: usize> {
 struct ChunkOut<const D: usize> {
     rows: Vec<usize>,
     lens: Vec<usize>,
-    cols: Vec<usize>,
+    cols: Vec<u32>,
     streams: Vec<Vec<f64>>,
     records: Vec<Record<D>>,
 }
@@ -467,7 +467,7 @@ fn push_row<const D: usize>(
     let len = if streams.is_empty() { 0 } else { cols.len() };
     out.lens.push(len);
     if len > 0 {
-        out.cols.extend(cols.iter().map(|&a| a as usize));
+        out.cols.extend_from_slice(cols);
         for (dst, src) in out.streams.iter_mut().zip(streams) {
             dst.extend_from_slice(src);
         }
@@ -624,17 +624,34 @@ fn assemble<const D: usize>(
     let bounds: Vec<usize> = (0..=m.div_ceil(ROW_BLOCK))
         .map(|b| indptr[(b * ROW_BLOCK).min(m)])
         .collect();
-    let cols: Vec<&[usize]> = chunks.iter().map(|c| &c.cols[..]).collect();
-    let indices = gather_rows(&cols, &src, &indptr, &bounds);
+    let cols: Vec<&[u32]> = chunks.iter().map(|c| &c.cols[..]).collect();
+    let mut indices = Some(gather_rows(&cols, &src, &indptr, &bounds, |a| a as usize));
+    let mut indptr = Some(indptr);
     let mats = (0..nstore)
         .map(|s| {
             let parts: Vec<&[f64]> = chunks.iter().map(|c| &c.streams[s][..]).collect();
+            let data = gather_rows(
+                &parts,
+                &src,
+                indptr.as_deref().expect("kept"),
+                &bounds,
+                |v| v,
+            );
+            // the pattern is shared: copied for all but the last matrix, which takes it
+            let last = s + 1 == nstore;
+            let take = |x: &mut Option<Vec<usize>>| {
+                if last {
+                    x.take().expect("kept")
+                } else {
+                    x.clone().expect("kept")
+                }
+            };
             Csr {
                 nrows: m,
                 ncols: rows.points.len(),
-                indptr: indptr.clone(),
-                indices: indices.clone(),
-                data: gather_rows(&parts, &src, &indptr, &bounds),
+                indptr: take(&mut indptr),
+                indices: take(&mut indices),
+                data,
             }
         })
         .collect();
@@ -643,11 +660,12 @@ fn assemble<const D: usize>(
 
 /// Row `r` of the result is `parts[c][off..off + len]` for `src[r] = (c, off, len)`;
 /// filled in parallel by blocks of [`ROW_BLOCK`] rows (`bounds` = their first entries).
-fn gather_rows<T: Copy + Default + Send + Sync>(
-    parts: &[&[T]],
+fn gather_rows<S: Copy + Sync, T: Copy + Default + Send>(
+    parts: &[&[S]],
     src: &[(usize, usize, usize)],
     indptr: &[usize],
     bounds: &[usize],
+    convert: impl Fn(S) -> T + Sync,
 ) -> Vec<T> {
     let m = src.len();
     let mut out = vec![T::default(); indptr[m]];
@@ -659,7 +677,9 @@ fn gather_rows<T: Copy + Default + Send + Sync>(
             for r in b * ROW_BLOCK..((b + 1) * ROW_BLOCK).min(m) {
                 let (c, off, len) = src[r];
                 let o = indptr[r] - base;
-                d[o..o + len].copy_from_slice(&parts[c][off..off + len]);
+                for (x, &y) in d[o..o + len].iter_mut().zip(&parts[c][off..off + len]) {
+                    *x = convert(y);
+                }
             }
         });
     out
