@@ -698,7 +698,7 @@ def test_cli_sweep_list_and_bad_arguments(tmp_path, capsys, monkeypatch):
     with pytest.raises(SystemExit):
         main(["sweep", "convergence-case", "--grid", "novalue"])
     bad = ["convergence", "--study", "fem1d", "--sizes", "10,20", "--seeds", "0", "--quiet"]
-    assert main([*bad, "--scheduler", "locale"]) == 2
+    assert main([*bad, "--scheduler", "locale", "--out", str(tmp_path / "b")]) == 2
     assert "unknown scheduler 'locale'" in capsys.readouterr().err
     monkeypatch.setattr(pdd, "CONNECT_TIMEOUT", 0.5)
     assert main([*bad, "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "c")]) == 2
