@@ -185,13 +185,35 @@ impl RowPieces {
         R: Fn(usize, usize) -> usize + Sync,
         F: Fn(usize, &mut RowBuilder, &mut Vec<u32>, &mut Vec<f64>) + Sync,
     {
+        Self::build_with(
+            nrows,
+            ncols,
+            || (),
+            reserve,
+            |(), i, spill, cols, vals| {
+                row(i, spill, cols, vals);
+            },
+        )
+    }
+
+    /// [`RowPieces::build`] with per-thread state: `init()` makes it (e.g. a dense
+    /// accumulator), `row(state, i, spill, cols, vals)` uses it.
+    ///
+    /// # Panics
+    /// As [`RowPieces::build`].
+    pub fn build_with<T, I, R, F>(nrows: usize, ncols: usize, init: I, reserve: R, row: F) -> Self
+    where
+        I: Fn() -> T + Sync + Send,
+        R: Fn(usize, usize) -> usize + Sync,
+        F: Fn(&mut T, usize, &mut RowBuilder, &mut Vec<u32>, &mut Vec<f64>) + Sync,
+    {
         assert!(
             u32::try_from(ncols).is_ok(),
             "RowPieces: {ncols} columns do not fit in u32"
         );
         let parts = (0..nrows.div_ceil(ROW_CHUNK))
             .into_par_iter()
-            .map(|c| {
+            .map_init(init, |state, c| {
                 let (lo, hi) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(nrows));
                 let cap = reserve(lo, hi);
                 let mut ptr = Vec::with_capacity(hi - lo + 1);
@@ -199,7 +221,7 @@ impl RowPieces {
                 let mut spill = RowBuilder::default();
                 ptr.push(0);
                 for i in lo..hi {
-                    row(i, &mut spill, &mut cols, &mut vals);
+                    row(state, i, &mut spill, &mut cols, &mut vals);
                     ptr.push(cols.len());
                 }
                 (ptr, cols, vals)

@@ -35,7 +35,7 @@
 use rayon::prelude::*;
 
 use super::{from_particles, Derivs, MaxEntParams, Method, NodeReport, ShapeFunctions, Status};
-use crate::linalg::sparse::{split_at_bounds, Csr};
+use crate::linalg::sparse::{split_at_bounds, Csr, RowPieces};
 use crate::operators::fem::Mesh;
 use crate::particles::relabel::Relabel;
 use crate::particles::ParticleSet;
@@ -333,56 +333,40 @@ fn assemble<const D: usize>(
                 .sum()
         })
         .collect();
-    // K rows by Gustavson with a dense accumulator (leaf labels), kept in the chunks they
-    // are computed in: per chunk the row offsets, columns (u32) and values
-    let parts: Vec<(Vec<usize>, Vec<u32>, Vec<f64>)> = (0..n.div_ceil(ROW_CHUNK))
-        .into_par_iter()
-        .map_init(
-            || (vec![0.0f64; n], vec![u32::MAX; n], Vec::<u32>::new()),
-            |(acc, mark, touched), c| {
-                let (lo, hi) = (c * ROW_CHUNK, ((c + 1) * ROW_CHUNK).min(n));
-                let mut ptr = Vec::with_capacity(hi - lo + 1);
-                ptr.push(0);
-                let mut cols = Vec::new();
-                let mut vals = Vec::new();
-                for a in lo..hi {
-                    touched.clear();
-                    for k in t_ptr[a]..t_ptr[a + 1] {
-                        let q = t_row[k] as usize;
-                        let ga = g.grads[t_ent[k]];
-                        let wqa = wi[q];
-                        for e in g.indptr[q]..g.indptr[q + 1] {
-                            let b = g.cols[e] as usize;
-                            let gb = &g.grads[e];
-                            let mut dot = 0.0;
-                            for d in 0..D {
-                                dot += ga[d] * gb[d];
-                            }
-                            if mark[b] != a as u32 {
-                                mark[b] = a as u32;
-                                acc[b] = 0.0;
-                                touched.push(b as u32);
-                            }
-                            acc[b] += wqa * dot;
-                        }
+    // K rows by Gustavson with a dense accumulator (leaf labels), kept in the pieces they
+    // are computed in (columns in first-touch order: the relabelling sorts them)
+    let parts = RowPieces::build_with(
+        n,
+        n,
+        || (vec![0.0f64; n], vec![u32::MAX; n], Vec::<u32>::new()),
+        |_, _| 0,
+        |(acc, mark, touched), a, _spill, cols, vals| {
+            touched.clear();
+            for k in t_ptr[a]..t_ptr[a + 1] {
+                let q = t_row[k] as usize;
+                let ga = g.grads[t_ent[k]];
+                let wqa = wi[q];
+                for e in g.indptr[q]..g.indptr[q + 1] {
+                    let b = g.cols[e] as usize;
+                    let gb = &g.grads[e];
+                    let mut dot = 0.0;
+                    for d in 0..D {
+                        dot += ga[d] * gb[d];
                     }
-                    cols.extend_from_slice(touched);
-                    vals.extend(touched.iter().map(|&b| -acc[b as usize]));
-                    ptr.push(cols.len());
+                    if mark[b] != a as u32 {
+                        mark[b] = a as u32;
+                        acc[b] = 0.0;
+                        touched.push(b as u32);
+                    }
+                    acc[b] += wqa * dot;
                 }
-                (ptr, cols, vals)
-            },
-        )
-        .collect();
-    drop((g, t_row, t_ent, wi));
-    let k = relabel.rows_to_user(
-        |i| {
-            let (ptr, cols, vals) = &parts[i / ROW_CHUNK];
-            let (s, e) = (ptr[i % ROW_CHUNK], ptr[i % ROW_CHUNK + 1]);
-            (&cols[s..e], &vals[s..e])
+            }
+            cols.extend_from_slice(touched);
+            vals.extend(touched.iter().map(|&b| -acc[b as usize]));
         },
-        None,
     );
+    drop((g, t_row, t_ent, wi));
+    let k = relabel.rows_to_user(|i| parts.row(i), None);
     drop(parts);
     (k, relabel.scatter(&mass_in))
 }
